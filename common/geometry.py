@@ -1,0 +1,81 @@
+"""SE(3) helpers and the paper's eq. (4) rotation about an axis. Metres and radians."""
+
+from __future__ import annotations
+
+import numpy as np
+
+RIGID_TOLERANCE = 1e-4
+
+
+def make_transform(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    """4x4 homogeneous transform from a 3x3 rotation and a 3-vector translation (m)."""
+    T = np.eye(4)
+    T[:3, :3] = rotation
+    T[:3, 3] = translation
+    return T
+
+
+def invert_transform(T: np.ndarray) -> np.ndarray:
+    """Inverse of a rigid 4x4 transform."""
+    R, t = T[:3, :3], T[:3, 3]
+    return make_transform(R.T, -R.T @ t)
+
+
+def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Apply a 4x4 transform to ``(N, 3)`` points."""
+    return points @ T[:3, :3].T + T[:3, 3]
+
+
+def rigid_transform_error(T: np.ndarray) -> str | None:
+    """Why ``T`` is not a rigid 4x4 transform, or None when it is."""
+    T = np.asarray(T)
+    if T.shape != (4, 4):
+        return f"pose must be 4x4, got shape {T.shape}"
+    if not np.all(np.isfinite(T)):
+        return "pose has NaN or infinite entries"
+    if not np.allclose(T[3], [0, 0, 0, 1], atol=RIGID_TOLERANCE):
+        return f"pose last row must be [0, 0, 0, 1], got {T[3].tolist()}"
+    R = T[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=RIGID_TOLERANCE):
+        return "pose rotation is not orthonormal"
+    if np.linalg.det(R) < 0:
+        return "pose rotation is a reflection (determinant -1)"
+    return None
+
+
+def rotation_about_axis(axis: np.ndarray, angle_rad: float) -> np.ndarray:
+    """Eq. (4): rotation matrix about the unit vector ``axis`` = (x, y, z) by ``angle_rad``.
+
+    With c = cos(beta), s = sin(beta), entries as printed in the paper, e.g. R[0, 0] = x^2 (1-c) + c.
+    """
+    x, y, z = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    C = 1.0 - c
+    return np.array([
+        [x * x * C + c, x * y * C - z * s, x * z * C + y * s],
+        [y * x * C + z * s, y * y * C + c, y * z * C - x * s],
+        [x * z * C - y * s, y * z * C + x * s, z * z * C + c],
+    ])
+
+
+def rotate_point_about_line(point: np.ndarray, origin: np.ndarray, axis: np.ndarray, angle_rad: float) -> np.ndarray:
+    """Eq. (4) applied about a line through ``origin``: Pt = R (Pi - origin) + origin."""
+    R = rotation_about_axis(axis, angle_rad)
+    return R @ (np.asarray(point, float) - origin) + origin
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up_hint: np.ndarray) -> np.ndarray:
+    """Pose of an optical frame (z forward, x right, y down) at ``eye`` looking at ``target``.
+
+    ``up_hint`` is the world direction that should appear up in the image (-y of the frame).
+    """
+    z = np.asarray(target, float) - np.asarray(eye, float)
+    z /= np.linalg.norm(z)
+    up = np.asarray(up_hint, float)
+    y = -(up - np.dot(up, z) * z)
+    if np.linalg.norm(y) < 1e-9:
+        helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+        y = -(helper - np.dot(helper, z) * z)
+    y /= np.linalg.norm(y)
+    x = np.cross(y, z)
+    return make_transform(np.column_stack([x, y, z]), eye)

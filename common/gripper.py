@@ -1,0 +1,40 @@
+"""The gripper spec shared by the sim, the planner and the evaluation (``config/gripper.toml``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, PositiveFloat
+
+from common.config import CONFIG_DIR, load_toml
+
+GRIPPER_TOML = CONFIG_DIR / "gripper.toml"
+
+
+class GripperSpec(BaseModel):
+    """Parallel-jaw gripper geometry in the TCP frame of DESIGN.md (z approach, y closing).
+
+    The TCP sits between the pads, at the middle of their length.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    max_opening_m: PositiveFloat = 0.085
+    pad_width_m: PositiveFloat = 0.022
+    pad_length_m: PositiveFloat = 0.040
+    finger_thickness_m: PositiveFloat = 0.010
+    palm_size_y_m: PositiveFloat = 0.10
+    palm_size_x_m: PositiveFloat = 0.04
+    palm_size_z_m: PositiveFloat = 0.03
+    palm_gap_m: PositiveFloat = 0.005
+    max_force_n: PositiveFloat = 40.0
+
+    @property
+    def palm_near_face_z_m(self) -> float:
+        """TCP-frame z of the palm's near face (negative: behind the pads)."""
+        return -(self.pad_length_m / 2 + self.palm_gap_m)
+
+
+def load_gripper_spec(path: str | Path | None = None) -> GripperSpec:
+    """Read the gripper spec TOML (default: the repository's ``config/gripper.toml``)."""
+    return GripperSpec(**load_toml(Path(path) if path else GRIPPER_TOML))

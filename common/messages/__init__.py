@@ -1,0 +1,24 @@
+"""Messages between services: pydantic headers, numpy arrays as raw bytes.
+
+On the wire a message is a Zenoh payload holding the arrays' little-endian bytes back to back,
+and an attachment holding the JSON header (schema name, version, fields, array layout).
+"""
+
+from common.messages.codec import ArrayRule, ErrorReply, Message, MessageError, decode, decode_error, encode
+from common.messages.episode import EpisodeEvent, EpisodeRequest, EpisodeResult
+from common.messages.motion import (
+    ExecutionResult, GripperCommand, GripperDrive, GripperResult, GripperState, JointState,
+    JointTrajectory, MoveRequest, MoveResult, StateRequest,
+)
+from common.messages.planning import GraspPlan, NextView, NoGrasp, PlanReply, plan_reply_types
+from common.messages.sensing import DepthFrame, FrameRequest, PointCloud
+from common.messages.sim import GroundTruth, GroundTruthRequest, SceneInfo, SceneReset, Verdict, VerdictRequest
+
+__all__ = [
+    "ArrayRule", "DepthFrame", "EpisodeEvent", "EpisodeRequest", "EpisodeResult", "ErrorReply",
+    "ExecutionResult", "FrameRequest", "GraspPlan", "GripperCommand", "GripperDrive", "GripperResult",
+    "GripperState", "GroundTruth", "GroundTruthRequest", "JointState", "JointTrajectory", "Message",
+    "MessageError", "MoveRequest", "MoveResult", "NextView", "NoGrasp", "PlanReply", "PointCloud",
+    "SceneInfo", "SceneReset", "StateRequest", "Verdict", "VerdictRequest", "decode", "decode_error", "encode",
+    "plan_reply_types",
+]

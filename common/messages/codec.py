@@ -1,0 +1,163 @@
+"""Encode/decode: header JSON as the Zenoh attachment, arrays as raw little-endian payload bytes."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+
+MAX_PAYLOAD_BYTES = 64 * 1024 * 1024
+MAX_ATTACHMENT_BYTES = 1024 * 1024
+ALLOWED_DTYPES = ("float32", "float64", "uint8", "uint16", "int32", "int64", "bool")
+
+M = TypeVar("M", bound="Message")
+
+
+class MessageError(ValueError):
+    """A message that cannot be decoded or does not satisfy its schema."""
+
+
+@dataclass(frozen=True)
+class ArrayRule:
+    """What an array field may hold: dtype, allowed ranks, fixed trailing dims (None = any)."""
+
+    dtype: str
+    ndims: tuple[int, ...]
+    trailing: tuple[int | None, ...] = ()
+    max_bytes: int = MAX_PAYLOAD_BYTES
+
+    def check(self, name: str, a: np.ndarray) -> None:
+        if a.dtype != np.dtype(self.dtype):
+            raise MessageError(f"array {name!r} must be {self.dtype}, got {a.dtype}")
+        if a.ndim not in self.ndims:
+            raise MessageError(f"array {name!r} must have {' or '.join(map(str, self.ndims))} dims, got shape {a.shape}")
+        tail = a.shape[a.ndim - len(self.trailing):] if self.trailing else ()
+        if any(want is not None and got != want for want, got in zip(self.trailing, tail)):
+            raise MessageError(f"array {name!r} must end in shape {self.trailing}, got {a.shape}")
+        if a.nbytes > self.max_bytes:
+            raise MessageError(f"array {name!r} is {a.nbytes} bytes, over the cap of {self.max_bytes}")
+
+
+class Message(BaseModel):
+    """Base of every message: a schema name and version, JSON fields, and declared array fields."""
+
+    model_config = ConfigDict(arbitrary_types_allowed=True, extra="forbid")
+
+    SCHEMA: ClassVar[str] = "zgrasp/Message"
+    VERSION: ClassVar[int] = 1
+    ARRAYS: ClassVar[dict[str, ArrayRule]] = {}
+
+    @model_validator(mode="after")
+    def _check_arrays(self) -> "Message":
+        for name, rule in self.ARRAYS.items():
+            value = getattr(self, name)
+            if not isinstance(value, np.ndarray):
+                raise MessageError(f"field {name!r} must be a numpy array")
+            rule.check(name, value)
+        return self
+
+    def header_fields(self) -> dict[str, Any]:
+        return self.model_dump(mode="json", exclude=set(self.ARRAYS))
+
+
+class ErrorReply(Message):
+    """What a queryable answers instead of a result: a machine-readable code and one clear line."""
+
+    SCHEMA: ClassVar[str] = "zgrasp/Error"
+    code: str
+    message: str
+
+
+def encode(msg: Message) -> tuple[bytes, bytes]:
+    """``(payload, attachment)`` for a message: arrays' bytes back to back, and the JSON header."""
+    chunks, specs, offset = [], [], 0
+    for name in msg.ARRAYS:
+        a = np.ascontiguousarray(getattr(msg, name))
+        a = a.astype(a.dtype.newbyteorder("<"), copy=False)
+        specs.append({"name": name, "dtype": str(a.dtype.name), "shape": list(a.shape), "offset": offset, "nbytes": a.nbytes})
+        chunks.append(a.tobytes())
+        offset += a.nbytes
+    header = {"schema": msg.SCHEMA, "version": msg.VERSION, "fields": msg.header_fields(), "arrays": specs}
+    return b"".join(chunks), json.dumps(header, separators=(",", ":")).encode()
+
+
+def decode(payload: bytes | None, attachment: bytes | None, model: type[M]) -> M:
+    """Rebuild a ``model`` message; every malformed input raises :class:`MessageError` with one line."""
+    payload = payload or b""
+    header = _parse_header(attachment, model)
+    if len(payload) > MAX_PAYLOAD_BYTES:
+        raise MessageError(f"payload of {len(payload)} bytes is over the cap of {MAX_PAYLOAD_BYTES}")
+    arrays = _unpack_arrays(payload, header.get("arrays", []), model)
+    fields = header.get("fields")
+    if not isinstance(fields, dict):
+        raise MessageError("header 'fields' must be an object")
+    try:
+        return model.model_validate({**fields, **arrays})
+    except ValidationError as e:
+        first = e.errors()[0]
+        where = ".".join(map(str, first["loc"])) or "message"
+        raise MessageError(f"{model.SCHEMA}: {where}: {first['msg']}") from e
+
+
+def decode_error(payload: bytes | None) -> ErrorReply:
+    """Read an error reply's payload (its JSON fields), tolerating a peer that sent plain text."""
+    text = (payload or b"").decode(errors="replace")
+    try:
+        data = json.loads(text)
+        return ErrorReply(code=str(data.get("code", "error")), message=str(data.get("message", text)))
+    except (json.JSONDecodeError, AttributeError):
+        return ErrorReply(code="error", message=text)
+
+
+def encode_error(err: ErrorReply) -> bytes:
+    return json.dumps(err.header_fields()).encode()
+
+
+def _parse_header(attachment: bytes | None, model: type[Message]) -> dict[str, Any]:
+    if not attachment:
+        raise MessageError(f"missing header attachment (expected {model.SCHEMA})")
+    if len(attachment) > MAX_ATTACHMENT_BYTES:
+        raise MessageError(f"header of {len(attachment)} bytes is over the cap of {MAX_ATTACHMENT_BYTES}")
+    try:
+        header = json.loads(attachment)
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise MessageError(f"header is not JSON: {e}") from e
+    if not isinstance(header, dict):
+        raise MessageError("header must be a JSON object")
+    if header.get("schema") != model.SCHEMA:
+        raise MessageError(f"expected schema {model.SCHEMA}, got {header.get('schema')!r}")
+    if header.get("version") != model.VERSION:
+        raise MessageError(f"{model.SCHEMA}: expected version {model.VERSION}, got {header.get('version')!r}")
+    return header
+
+
+def _unpack_arrays(payload: bytes, specs: Any, model: type[Message]) -> dict[str, np.ndarray]:
+    if not isinstance(specs, list):
+        raise MessageError("header 'arrays' must be a list")
+    names = {s.get("name") for s in specs if isinstance(s, dict)}
+    if names != set(model.ARRAYS):
+        raise MessageError(f"{model.SCHEMA}: arrays must be {sorted(model.ARRAYS)}, got {sorted(map(str, names))}")
+    out = {}
+    for spec in specs:
+        out[spec["name"]] = _unpack_one(payload, spec)
+    return out
+
+
+def _unpack_one(payload: bytes, spec: dict[str, Any]) -> np.ndarray:
+    name, dtype, shape = spec.get("name"), spec.get("dtype"), spec.get("shape")
+    offset, nbytes = spec.get("offset"), spec.get("nbytes")
+    if dtype not in ALLOWED_DTYPES:
+        raise MessageError(f"array {name!r}: dtype {dtype!r} not allowed")
+    if not (isinstance(shape, list) and all(isinstance(d, int) and d >= 0 for d in shape)):
+        raise MessageError(f"array {name!r}: bad shape {shape!r}")
+    if not (isinstance(offset, int) and isinstance(nbytes, int) and offset >= 0 and nbytes >= 0):
+        raise MessageError(f"array {name!r}: bad offset/nbytes")
+    dt = np.dtype(dtype).newbyteorder("<")
+    if int(np.prod(shape, dtype=np.int64)) * dt.itemsize != nbytes:
+        raise MessageError(f"array {name!r}: shape {shape} of {dtype} is not {nbytes} bytes")
+    if offset + nbytes > len(payload):
+        raise MessageError(f"array {name!r}: runs past the end of the {len(payload)}-byte payload")
+    return np.frombuffer(payload, dtype=dt, count=nbytes // dt.itemsize, offset=offset).reshape(shape).astype(dtype, copy=False)

@@ -1,0 +1,56 @@
+"""Sensor data: depth frames from the (sim or real) hardware, point clouds from the camera service."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+from pydantic import Field, PositiveFloat
+
+from common.messages.codec import ArrayRule, Message
+from common.messages.fields import Pose, Seq, Stamp
+
+
+class FrameRequest(Message):
+    """Ask the hardware for one depth frame (the sim renders it on request)."""
+
+    SCHEMA: ClassVar[str] = "zgrasp/FrameRequest"
+    seq: Seq = 0
+
+
+class DepthFrame(Message):
+    """One depth image: metres along the optical z axis, NaN where there is no return.
+
+    Pinhole intrinsics in pixels; ``depth`` is (H, W) float32.
+    """
+
+    SCHEMA: ClassVar[str] = "zgrasp/DepthFrame"
+    ARRAYS: ClassVar[dict[str, ArrayRule]] = {"depth": ArrayRule("float32", (2,))}
+    depth: np.ndarray
+    fx: PositiveFloat
+    fy: PositiveFloat
+    cx: float
+    cy: float
+    stamp: Stamp
+    seq: Seq
+    frame_id: str = "sensor_optical"
+
+
+class PointCloud(Message):
+    """Points in the sensor optical frame (z forward, x right, y down), metres, NaN = no return.
+
+    ``points`` is (H, W, 3) organised or (N, 3); ``T_world_sensor`` comes from forward
+    kinematics and the hand-eye transform. An empty cloud (N = 0) asks the planner for the latest.
+    """
+
+    SCHEMA: ClassVar[str] = "zgrasp/PointCloud"
+    ARRAYS: ClassVar[dict[str, ArrayRule]] = {"points": ArrayRule("float32", (2, 3), (3,))}
+    points: np.ndarray
+    T_world_sensor: Pose = Field(default_factory=lambda: np.eye(4).tolist())
+    stamp: Stamp = 0.0
+    seq: Seq = 0
+    frame_id: str = "sensor_optical"
+
+    @property
+    def is_empty(self) -> bool:
+        return self.points.size == 0

@@ -1,0 +1,214 @@
+"""Zenoh sessions and the few patterns every service uses: publish, serve a queryable, request.
+
+Every session has multicast scouting off and names its endpoints explicitly (loopback by
+default). Services run as clients of one router (``grasp serve router`` or ``grasp up``).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import threading
+import time
+from typing import Callable, TypeVar
+
+import zenoh
+
+from common.messages.codec import ErrorReply, Message, MessageError, decode, decode_error, encode, encode_error
+
+DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
+ROUTER_ENV = "ZGRASP_ROUTER"
+log = logging.getLogger("zgrasp.transport")
+
+M = TypeVar("M", bound=Message)
+R = TypeVar("R", bound=Message)
+
+
+class RemoteError(RuntimeError):
+    """A queryable answered with an error reply, or nobody answered."""
+
+    def __init__(self, code: str, message: str):
+        super().__init__(f"{code}: {message}")
+        self.code = code
+        self.message = message
+
+
+def router_endpoint() -> str:
+    return os.environ.get(ROUTER_ENV, DEFAULT_ROUTER)
+
+
+def session_config(mode: str = "client", connect: list[str] | None = None, listen: list[str] | None = None) -> zenoh.Config:
+    """A Zenoh config with multicast scouting off and explicit endpoints."""
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false" if mode == "client" else "true")
+    conf.insert_json5("listen/endpoints", json.dumps(listen or []))
+    conf.insert_json5("connect/endpoints", json.dumps(connect or []))
+    if mode == "client":
+        conf.insert_json5("connect/timeout_ms", "-1")  # wait for the router instead of failing at once
+    return conf
+
+
+def open_session(router: str | None = None) -> zenoh.Session:
+    """A client session connected to the router (``$ZGRASP_ROUTER`` or loopback 7447)."""
+    return zenoh.open(session_config("client", connect=[router or router_endpoint()]))
+
+
+def open_router(listen: str | None = None) -> zenoh.Session:
+    """A router-mode session: the hub every service connects to."""
+    return zenoh.open(session_config("router", listen=[listen or router_endpoint()]))
+
+
+def publisher(session: zenoh.Session, key: str, bulky: bool = False) -> Callable[[Message], None]:
+    """A function that publishes a message on ``key``; bulky data (clouds) blocks instead of dropping."""
+    cc = zenoh.CongestionControl.BLOCK if bulky else zenoh.CongestionControl.DROP
+    pub = session.declare_publisher(key, congestion_control=cc)
+
+    def put(msg: Message) -> None:
+        payload, attachment = encode(msg)
+        pub.put(payload, attachment=attachment)
+
+    put.publisher = pub  # keep it alive with the function
+    return put
+
+
+def subscribe(session: zenoh.Session, key: str, model: type[M], on_message: Callable[[M], None]) -> zenoh.Subscriber:
+    """Call ``on_message`` with each decoded message; malformed ones are logged and skipped."""
+
+    def handler(sample: zenoh.Sample) -> None:
+        try:
+            msg = decode(_bytes(sample.payload), _bytes(sample.attachment), model)
+        except MessageError as e:
+            log.warning("dropped malformed message on %s: %s", key, e)
+            return
+        on_message(msg)
+
+    return session.declare_subscriber(key, handler)
+
+
+class Latest:
+    """Keeps the newest message seen on a key; ``wait`` blocks until one newer than a stamp arrives."""
+
+    def __init__(self, session: zenoh.Session, key: str, model: type[M]):
+        self._cond = threading.Condition()
+        self._msg: M | None = None
+        self._count = 0
+        self._sub = subscribe(session, key, model, self._store)
+
+    def _store(self, msg: Message) -> None:
+        with self._cond:
+            self._msg, self._count = msg, self._count + 1
+            self._cond.notify_all()
+
+    @property
+    def value(self):
+        with self._cond:
+            return self._msg
+
+    def wait(self, timeout_s: float, after_count: int = 0):
+        with self._cond:
+            self._cond.wait_for(lambda: self._count > after_count, timeout=timeout_s)
+            return self._msg if self._count > after_count else None
+
+    @property
+    def count(self) -> int:
+        with self._cond:
+            return self._count
+
+
+def serve(
+    session: zenoh.Session,
+    key: str,
+    request_model: type[M],
+    handler: Callable[[M], Message],
+    name: str = "",
+) -> zenoh.Queryable:
+    """Answer queries on ``key``: decode, call ``handler``, reply; any failure gets an error reply.
+
+    A malformed request or an exception in the handler never takes the service down.
+    """
+
+    def on_query(query: zenoh.Query) -> None:
+        try:
+            request = decode(_bytes(query.payload), _bytes(query.attachment), request_model)
+        except MessageError as e:
+            query.reply_err(encode_error(ErrorReply(code="bad_request", message=str(e))))
+            return
+        try:
+            reply = handler(request)
+        except RemoteError as e:
+            reply = ErrorReply(code=e.code, message=e.message)
+        except Exception as e:  # the reply names the problem; the service keeps serving
+            log.exception("%s handler failed", name or key)
+            reply = ErrorReply(code="internal", message=f"{type(e).__name__}: {e}")
+        if isinstance(reply, ErrorReply):
+            query.reply_err(encode_error(reply))
+        else:
+            payload, attachment = encode(reply)
+            query.reply(query.key_expr, payload, attachment=attachment)
+
+    return session.declare_queryable(key, on_query)
+
+
+def request(
+    session: zenoh.Session,
+    key: str,
+    msg: Message,
+    reply_models: type[R] | tuple[type[Message], ...],
+    timeout_s: float = 10.0,
+) -> Message:
+    """Query ``key`` with ``msg`` and decode the first reply as one of ``reply_models``.
+
+    Raises :class:`RemoteError` on an error reply (its code) or on no reply (code ``no_reply``).
+    """
+    models = reply_models if isinstance(reply_models, tuple) else (reply_models,)
+    payload, attachment = encode(msg)
+    replies = session.get(
+        key, payload=payload, attachment=attachment, timeout=timeout_s,
+        congestion_control=zenoh.CongestionControl.BLOCK,
+    )
+    for reply in replies:
+        if reply.ok is None:
+            err = decode_error(_bytes(reply.err.payload))
+            raise RemoteError(err.code, err.message)
+        return _decode_any(reply.ok, models)
+    raise RemoteError("no_reply", f"no reply on {key} within {timeout_s:.1f} s (is the service running?)")
+
+
+def _decode_any(sample: zenoh.Sample, models: tuple[type[Message], ...]) -> Message:
+    attachment = _bytes(sample.attachment)
+    schema = json.loads(attachment).get("schema") if attachment else None
+    for model in models:
+        if model.SCHEMA == schema:
+            return decode(_bytes(sample.payload), attachment, model)
+    raise RemoteError("bad_reply", f"unexpected reply schema {schema!r}")
+
+
+def declare_alive(session: zenoh.Session, key: str) -> zenoh.LivelinessToken:
+    """Hold a liveliness token while the service runs."""
+    return session.liveliness().declare_token(key)
+
+
+def alive_keys(session: zenoh.Session, selector: str, timeout_s: float = 1.0) -> list[str]:
+    """The liveliness tokens currently held under ``selector``."""
+    return sorted(str(r.ok.key_expr) for r in session.liveliness().get(selector, timeout=timeout_s) if r.ok is not None)
+
+
+def wait_alive(session: zenoh.Session, keys: list[str], timeout_s: float) -> list[str]:
+    """Wait until every key in ``keys`` is alive; return those still missing after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    missing = list(keys)
+    while missing and time.monotonic() < deadline:
+        live = set()
+        for k in missing:
+            live.update(alive_keys(session, k, timeout_s=0.5))
+        missing = [k for k in missing if k not in live]
+        if missing:
+            time.sleep(0.1)
+    return missing
+
+
+def _bytes(z: zenoh.ZBytes | None) -> bytes | None:
+    return None if z is None else z.to_bytes()
