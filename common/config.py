@@ -67,6 +67,12 @@ def load_params(
         raise ConfigError(f"bad parameters for {model.__name__}: {e}") from e
 
 
+def service_params(model: type[M], service: str, args: argparse.Namespace) -> M:
+    """A service's parameters: ``--params`` or else ``config/<service>.toml`` if present, then ``--set``."""
+    path = args.params or (CONFIG_DIR / f"{service}.toml")
+    return load_params(model, path if Path(path).exists() or args.params else None, args.overrides)
+
+
 def add_param_flags(parser: argparse.ArgumentParser) -> None:
     """Add the common ``--params FILE`` and repeatable ``--set name=value`` flags."""
     parser.add_argument("--params", metavar="PARAMS.toml", help="parameter file (TOML)")

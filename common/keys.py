@@ -68,6 +68,10 @@ class Keys:
     def alive(self, service: str) -> str:
         return f"{self.prefix}/alive/{service}"
 
+    def recording(self, service: str) -> str:
+        """Held while ``service`` has the current episode's recording part open."""
+        return f"{self.prefix}/recording/{service}"
+
     @property
     def alive_all(self) -> str:
         return f"{self.prefix}/alive/*"

@@ -1,10 +1,23 @@
-"""Rerun recordings: one per episode, every entity path under the service that logs it."""
+"""Rerun recordings: one per episode, every entity path under the service that logs it.
+
+Each service writes its own part, ``runs/<id>/parts/<service>.rrd``, into the episode's recording
+(same recording id); the executive merges the parts into ``runs/<id>/episode.rrd``. Services
+learn when an episode begins and ends from the executive's events.
+"""
 
 from __future__ import annotations
 
+import subprocess
+import threading
+import time
 from pathlib import Path
+from typing import Any
 
 import rerun as rr
+
+APP_ID = "zgrasp"
+EPISODE_TIMELINE = "episode_time"
+PARTS_DIR = "parts"
 
 
 def open_recording(app_id: str, recording_id: str, path: str | Path) -> rr.RecordingStream:
@@ -17,3 +30,81 @@ def open_recording(app_id: str, recording_id: str, path: str | Path) -> rr.Recor
     rec = rr.RecordingStream(app_id, recording_id=recording_id)
     rec.set_sinks(rr.FileSink(str(path)))
     return rec
+
+
+def close_recording(rec: rr.RecordingStream) -> None:
+    """Flush everything to the sink and detach it, so the file is complete on disk."""
+    rec.flush(timeout_sec=10.0)
+    rec.disconnect()
+
+
+def part_path(episode_dir: str | Path, service: str) -> Path:
+    return Path(episode_dir) / PARTS_DIR / f"{service}.rrd"
+
+
+def merge_parts(episode_dir: str | Path, out_name: str = "episode.rrd") -> Path:
+    """Merge every finished part of an episode into one ``.rrd`` with the bundled ``rerun`` CLI."""
+    episode_dir = Path(episode_dir)
+    parts = sorted((episode_dir / PARTS_DIR).glob("*.rrd"))
+    out = episode_dir / out_name
+    if not parts:
+        raise FileNotFoundError(f"no recording parts under {episode_dir / PARTS_DIR}")
+    subprocess.run(["rerun", "rrd", "merge", *map(str, parts), "-o", str(out)], check=True, capture_output=True)
+    return out
+
+
+class EpisodeRecorder:
+    """A service's handle on the current episode's recording; logging is a no-op between episodes.
+
+    ``begin``/``end`` are driven by the executive's events (see ``follow_episodes``); each log call
+    stamps the shared ``episode_time`` timeline (seconds since the episode began, wall clock).
+    """
+
+    def __init__(self, service: str):
+        self.service = service
+        self._lock = threading.Lock()
+        self._rec: rr.RecordingStream | None = None
+        self._start_wall_s = 0.0
+        self.episode_id = ""
+
+    @property
+    def active(self) -> bool:
+        return self._rec is not None
+
+    def begin(self, episode_id: str, recording_id: str, episode_dir: str, start_wall_s: float) -> None:
+        with self._lock:
+            self._close_locked()
+            self._rec = open_recording(APP_ID, recording_id, part_path(episode_dir, self.service + ".partial"))
+            self._final_path = part_path(episode_dir, self.service)
+            self._start_wall_s = start_wall_s or time.time()
+            self.episode_id = episode_id
+
+    def end(self) -> None:
+        with self._lock:
+            self._close_locked()
+
+    def _close_locked(self) -> None:
+        if self._rec is None:
+            return
+        close_recording(self._rec)
+        partial = part_path(self._final_path.parent.parent, self.service + ".partial")
+        partial.replace(self._final_path)  # the executive merges only finished parts
+        self._rec = None
+        self.episode_id = ""
+
+    def log(self, path: str, entity: Any, static: bool = False) -> None:
+        """Log ``entity`` at ``/<service>/<path>`` (or an absolute ``/world/...`` path) if recording."""
+        with self._lock:
+            if self._rec is None:
+                return
+            full = path if path.startswith("/") else f"/{self.service}/{path}"
+            self._rec.set_time(EPISODE_TIMELINE, duration=max(0.0, time.time() - self._start_wall_s))
+            self._rec.log(full, entity, static=static)
+
+    def with_stream(self, fn) -> None:
+        """Call ``fn(rec)`` with the live stream (time already set) for multi-entity logging."""
+        with self._lock:
+            if self._rec is None:
+                return
+            self._rec.set_time(EPISODE_TIMELINE, duration=max(0.0, time.time() - self._start_wall_s))
+            fn(self._rec)

@@ -38,7 +38,8 @@ def router_endpoint() -> str:
     return os.environ.get(ROUTER_ENV, DEFAULT_ROUTER)
 
 
-def session_config(mode: str = "client", connect: list[str] | None = None, listen: list[str] | None = None) -> zenoh.Config:
+def session_config(mode: str = "client", connect: list[str] | None = None, listen: list[str] | None = None,
+                   wait_for_router: bool = True) -> zenoh.Config:
     """A Zenoh config with multicast scouting off and explicit endpoints."""
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))
@@ -46,14 +47,21 @@ def session_config(mode: str = "client", connect: list[str] | None = None, liste
     conf.insert_json5("scouting/gossip/enabled", "false" if mode == "client" else "true")
     conf.insert_json5("listen/endpoints", json.dumps(listen or []))
     conf.insert_json5("connect/endpoints", json.dumps(connect or []))
-    if mode == "client":
+    if mode == "client" and wait_for_router:
         conf.insert_json5("connect/timeout_ms", "-1")  # wait for the router instead of failing at once
     return conf
 
 
-def open_session(router: str | None = None) -> zenoh.Session:
-    """A client session connected to the router (``$ZGRASP_ROUTER`` or loopback 7447)."""
-    return zenoh.open(session_config("client", connect=[router or router_endpoint()]))
+def open_session(router: str | None = None, wait_for_router: bool = True) -> zenoh.Session:
+    """A client session connected to the router (``$ZGRASP_ROUTER`` or loopback 7447).
+
+    With ``wait_for_router=False`` it raises :class:`RemoteError` at once when no router answers.
+    """
+    endpoint = router or router_endpoint()
+    try:
+        return zenoh.open(session_config("client", connect=[endpoint], wait_for_router=wait_for_router))
+    except zenoh.ZError as e:
+        raise RemoteError("no_router", f"no Zenoh router at {endpoint}: {e}") from e
 
 
 def open_router(listen: str | None = None) -> zenoh.Session:
@@ -122,22 +130,30 @@ def serve(
     session: zenoh.Session,
     key: str,
     request_model: type[M],
-    handler: Callable[[M], Message],
+    handler: Callable[..., Message],
     name: str = "",
+    with_parameters: bool = False,
 ) -> zenoh.Queryable:
     """Answer queries on ``key``: decode, call ``handler``, reply; any failure gets an error reply.
 
-    A malformed request or an exception in the handler never takes the service down.
+    With ``with_parameters`` the handler also gets the selector's parameters as a dict
+    (``key?view_index=1;planner=centroid``). A malformed request or an exception in the handler
+    never takes the service down.
     """
 
     def on_query(query: zenoh.Query) -> None:
+        # Handle off Zenoh's receive thread: a long handler (an episode, a trajectory) must not
+        # hold up delivery of other messages on this session.
+        threading.Thread(target=answer, args=(query,), name=f"serve:{name or key}", daemon=True).start()
+
+    def answer(query: zenoh.Query) -> None:
         try:
             request = decode(_bytes(query.payload), _bytes(query.attachment), request_model)
         except MessageError as e:
             query.reply_err(encode_error(ErrorReply(code="bad_request", message=str(e))))
             return
         try:
-            reply = handler(request)
+            reply = handler(request, _parameters(query)) if with_parameters else handler(request)
         except RemoteError as e:
             reply = ErrorReply(code=e.code, message=e.message)
         except Exception as e:  # the reply names the problem; the service keeps serving
@@ -158,6 +174,7 @@ def request(
     msg: Message,
     reply_models: type[R] | tuple[type[Message], ...],
     timeout_s: float = 10.0,
+    parameters: dict[str, str] | None = None,
 ) -> Message:
     """Query ``key`` with ``msg`` and decode the first reply as one of ``reply_models``.
 
@@ -165,8 +182,9 @@ def request(
     """
     models = reply_models if isinstance(reply_models, tuple) else (reply_models,)
     payload, attachment = encode(msg)
+    selector = key + ("?" + ";".join(f"{k}={v}" for k, v in parameters.items()) if parameters else "")
     replies = session.get(
-        key, payload=payload, attachment=attachment, timeout=timeout_s,
+        selector, payload=payload, attachment=attachment, timeout=timeout_s,
         congestion_control=zenoh.CongestionControl.BLOCK,
     )
     for reply in replies:
@@ -175,6 +193,11 @@ def request(
             raise RemoteError(err.code, err.message)
         return _decode_any(reply.ok, models)
     raise RemoteError("no_reply", f"no reply on {key} within {timeout_s:.1f} s (is the service running?)")
+
+
+def _parameters(query: zenoh.Query) -> dict[str, str]:
+    text = str(query.parameters or "")
+    return dict(p.split("=", 1) if "=" in p else (p, "") for p in text.split(";") if p)
 
 
 def _decode_any(sample: zenoh.Sample, models: tuple[type[Message], ...]) -> Message:
@@ -208,6 +231,17 @@ def wait_alive(session: zenoh.Session, keys: list[str], timeout_s: float) -> lis
         if missing:
             time.sleep(0.1)
     return missing
+
+
+def wait_gone(session: zenoh.Session, keys: list[str], timeout_s: float) -> list[str]:
+    """Wait until no key in ``keys`` is alive; return those still alive after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    present = list(keys)
+    while present and time.monotonic() < deadline:
+        present = [k for k in present if alive_keys(session, k, timeout_s=0.5)]
+        if present:
+            time.sleep(0.1)
+    return present
 
 
 def _bytes(z: zenoh.ZBytes | None) -> bytes | None:

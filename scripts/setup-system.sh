@@ -5,7 +5,7 @@
 set -euo pipefail
 
 STAMP_DIR="${ZGRASP_STATE_DIR:-$HOME/.cache/zgrasp}"
-STAMP="$STAMP_DIR/system-setup.v1"
+STAMP="$STAMP_DIR/system-setup.v2"
 [ -f "$STAMP" ] && exit 0
 
 if [ "$(id -u)" -ne 0 ]; then
@@ -45,7 +45,7 @@ if [ "$codename" = "bookworm" ] && [ ! -f "$backports_list" ]; then
 fi
 
 $SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends libusb-1.0-0 libvulkan1 libegl1 libgl1 >/dev/null
+$SUDO apt-get install -y -qq --no-install-recommends libusb-1.0-0 libvulkan1 libegl1 libgl1 docker-compose >/dev/null
 if [ -f "$backports_list" ]; then
   $SUDO apt-get install -y -qq --no-install-recommends -t bookworm-backports mesa-vulkan-drivers >/dev/null
 else

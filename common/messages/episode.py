@@ -29,6 +29,9 @@ class EpisodeEvent(Message):
     phase: str
     detail: str = ""
     t_s: float = 0.0
+    recording_id: str = ""
+    episode_dir: str = ""
+    start_wall_s: float = 0.0
 
 
 class EpisodeResult(Message):

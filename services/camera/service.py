@@ -1,0 +1,87 @@
+"""Camera service: capture a depth frame, turn it into a cloud, stamp it with T_world_sensor, publish.
+
+``T_world_sensor`` comes from the arm's joint states through forward kinematics and the hand-eye
+transform (``config/robot.toml``), never from the sim's ground truth.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import logging
+import threading
+
+import numpy as np
+import rerun as rr
+
+from common.config import add_param_flags, service_params
+from common.keys import Keys
+from common.messages import FrameRequest, JointState, PointCloud
+from common.robot_model import RobotModel, load_robot_model
+from common.service_runtime import ServiceRuntime, add_runtime_flags
+from common.transport import Latest, RemoteError, publisher, serve
+from services.camera.backends import CameraBackend, ReplayCamera, SimCamera
+from services.camera.params import CameraParams
+
+log = logging.getLogger("zgrasp.camera")
+
+
+class CameraService:
+    def __init__(self, rt: ServiceRuntime, params: CameraParams, backend: CameraBackend, robot: RobotModel):
+        self.rt, self.params, self.backend, self.robot = rt, params, backend, robot
+        self._joints = Latest(rt.session, rt.keys.arm_joint_states, JointState)
+        self._publish = publisher(rt.session, rt.keys.camera_cloud, bulky=True)
+        self._seq = itertools.count(1)
+        self._lock = threading.Lock()
+        self._queryable = serve(rt.session, rt.keys.camera_capture, FrameRequest, self.capture, "camera")
+
+    def sensor_pose(self) -> np.ndarray:
+        state = self._joints.value or self._joints.wait(self.params.joint_state_timeout_s)
+        if state is None:
+            raise RemoteError("no_joint_states", "no joint states from the arm: cannot stamp T_world_sensor")
+        return self.robot.sensor_pose(state.positions)
+
+    def capture(self, req: FrameRequest) -> PointCloud:
+        """Capture, publish the full cloud on ``…/camera/cloud``, reply with its header (no points)."""
+        with self._lock:
+            seq = next(self._seq)
+            points, stamp = self.backend.capture(seq)
+            T = self.sensor_pose()
+            cloud = PointCloud(points=points, T_world_sensor=T.tolist(), stamp=stamp, seq=seq)
+            self._publish(cloud)
+            self._log(cloud, T)
+            return PointCloud(points=np.zeros((0, 3), np.float32), T_world_sensor=T.tolist(), stamp=stamp, seq=seq)
+
+    def _log(self, cloud: PointCloud, T: np.ndarray) -> None:
+        if not self.rt.recorder.active:
+            return
+        pts = cloud.points.reshape(-1, 3)
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        step = max(1, len(pts) // self.params.log_max_points)
+
+        def write(rec: rr.RecordingStream) -> None:
+            rec.log("/camera/sensor", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
+            rec.log("/camera/sensor/cloud", rr.Points3D(pts[::step], radii=0.001))
+            rec.log("/camera/seq", rr.Scalars(float(cloud.seq)))
+
+        self.rt.recorder.with_stream(write)
+
+
+def make_backend(rt: ServiceRuntime, params: CameraParams) -> CameraBackend:
+    if params.backend == "sim":
+        return SimCamera(rt.session, rt.keys, params.frame_timeout_s)
+    if params.backend == "replay":
+        return ReplayCamera(params.replay_path)
+    raise ValueError(f"unknown camera backend {params.backend!r} (sim | replay)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="grasp serve camera", description=__doc__)
+    add_runtime_flags(parser)
+    add_param_flags(parser)
+    args = parser.parse_args(argv)
+    params = service_params(CameraParams, "camera", args)
+    with ServiceRuntime("camera", args) as rt:
+        CameraService(rt, params, make_backend(rt, params), load_robot_model())
+        rt.run_forever()
+    return 0

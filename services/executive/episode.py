@@ -1,0 +1,207 @@
+"""One grasp episode as a state machine: reset, survey, look, plan, (next view, look, plan),
+pre-grasp, approach, close, lift, hold and verdict. A failed episode still writes its result."""
+
+from __future__ import annotations
+
+import subprocess
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import zenoh
+
+from common.geometry import look_at, make_transform
+from common.keys import Keys
+from common.messages import (
+    EpisodeEvent, EpisodeRequest, EpisodeResult, FrameRequest, GraspPlan, GripperCommand, GripperResult,
+    MoveRequest, MoveResult, NextView, NoGrasp, PointCloud, SceneInfo, SceneReset, Verdict, VerdictRequest,
+)
+from common.recording import EpisodeRecorder, merge_parts
+from common.transport import RemoteError, publisher, request, wait_alive, wait_gone
+from services.executive.blueprint import episode_blueprint
+from services.executive.params import ExecutiveParams
+from services.executive.results import new_episode_id, write_result
+
+FLIP_ABOUT_APPROACH = make_transform(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
+
+
+class EpisodeFailed(Exception):
+    def __init__(self, phase: str, reason: str):
+        super().__init__(f"{phase}: {reason}")
+        self.phase, self.reason = phase, reason
+
+
+@dataclass
+class EpisodeContext:
+    session: zenoh.Session
+    keys: Keys
+    params: ExecutiveParams
+    recorder: EpisodeRecorder
+
+    def __post_init__(self):
+        self.publish_event = publisher(self.session, self.keys.executive_events)
+
+
+@dataclass
+class Episode:
+    ctx: EpisodeContext
+    req: EpisodeRequest
+    episode_id: str = ""
+    phase_times_s: dict[str, float] = field(default_factory=dict)
+    views_used: int = 0
+    plan: GraspPlan | None = None
+
+    def __post_init__(self):
+        self.episode_id = self.req.episode_id or new_episode_id(self.req.object, self.req.seed)
+        self.runs_dir = Path(self.req.runs_dir or self.ctx.params.runs_dir)
+        self.episode_dir = self.runs_dir / self.episode_id
+        self.start_wall_s = time.time()
+        self.verdict: Verdict | None = None
+
+    # -- the episode ---------------------------------------------------------------------------
+    def run(self) -> EpisodeResult:
+        failure = EpisodeFailed("", "")
+        self._begin_recording()
+        try:
+            self._preflight()
+            self._phases()
+        except EpisodeFailed as e:
+            failure = e
+        except RemoteError as e:
+            failure = EpisodeFailed(getattr(self, "_phase", "unknown"), f"{e.code}: {e.message}")
+        success = failure.phase == "" and self.verdict is not None and self.verdict.held
+        if failure.phase == "" and not success:
+            failure = EpisodeFailed("verdict", self.verdict.reason if self.verdict else "no verdict")
+        self._event("done", "success" if success else f"failed in {failure.phase}: {failure.reason}")
+        self.ctx.recorder.log("verdict", rr.TextLog(("HELD" if success else "NOT HELD") + f" {failure.reason}".rstrip()))
+        recording = self._end_recording()
+        result = EpisodeResult(
+            episode_id=self.episode_id, object=self.req.object, seed=self.req.seed, planner=self.req.planner,
+            success=success, views_used=self.views_used, failure_reason=failure.reason, failure_phase=failure.phase,
+            phase_times_s=self.phase_times_s, plan=self.plan.header_fields() if self.plan else {},
+            verdict=self.verdict.header_fields() if self.verdict else {}, recording=recording,
+            wall_time_s=time.time() - self.start_wall_s,
+        )
+        write_result(self.runs_dir, result)
+        return result
+
+    def _phases(self) -> None:
+        p = self.ctx.params
+        self._timed("reset", self._reset)
+        self._timed("open", lambda: self._gripper(GripperCommand(action="open")))
+        survey = look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
+        self._timed("survey", lambda: self._move(survey, "sensor", "free", p.free_speed_scale))
+        self.plan = self._look_and_plan()
+        T_grasp = np.asarray(self.plan.T_world_tcp)
+        self._timed("open", lambda: self._gripper(GripperCommand(action="open", width_m=self.plan.opening)))
+        T_grasp = self._timed("pregrasp", lambda: self._move_to_pregrasp(T_grasp))
+        self._timed("approach", lambda: self._move(T_grasp, "tcp", "linear", p.approach_speed_scale, contact=True))
+        closed = self._timed("close", lambda: self._gripper(GripperCommand(action="close", force_n=p.close_force_n)))
+        if not closed.object_detected:
+            self._event("close", "gripper closed on nothing")
+        lift = make_transform(np.eye(3), np.array([0.0, 0.0, p.lift_m])) @ T_grasp
+        self._timed("lift", lambda: self._move(lift, "tcp", "linear", p.approach_speed_scale, contact=True))
+        self.verdict = self._timed("verdict", self._judge)
+
+    # -- phases --------------------------------------------------------------------------------
+    def _preflight(self) -> None:
+        self._phase = "preflight"
+        keys = [self.ctx.keys.alive(s) for s in self.ctx.params.required_services]
+        missing = wait_alive(self.ctx.session, keys, self.ctx.params.service_wait_s)
+        if missing:
+            names = ", ".join(k.rsplit("/", 1)[-1] for k in missing)
+            raise EpisodeFailed("preflight", f"required services not running: {names} (start them with `grasp up`)")
+
+    def _reset(self) -> SceneInfo:
+        info = request(self.ctx.session, self.ctx.keys.sim("reset"), SceneReset(object=self.req.object, seed=self.req.seed),
+                       SceneInfo, timeout_s=self.ctx.params.reset_timeout_s)
+        self.ctx.recorder.log("scene", rr.TextLog(f"object {info.object} seed {info.seed}"))
+        return info
+
+    def _look_and_plan(self) -> GraspPlan:
+        p = self.ctx.params
+        max_views = min(self.req.max_views, p.max_views) if self.req.max_views else p.max_views
+        for view in range(max_views):
+            self.views_used = view + 1
+            header = self._timed("look", lambda: request(self.ctx.session, self.ctx.keys.camera_capture, FrameRequest(seq=view),
+                                                         PointCloud, timeout_s=p.capture_timeout_s))
+            reply = self._timed("plan", lambda: self._plan(header.seq, view, max_views))
+            if isinstance(reply, GraspPlan):
+                return reply
+            if isinstance(reply, NoGrasp) or view + 1 == max_views:
+                raise EpisodeFailed("plan", reply.reason)
+            self._event("next_view", f"beta={reply.beta:.3f} rad: {reply.reason}")
+            self._timed("next_view", lambda: self._move(np.asarray(reply.T_world_sensor), "sensor", "free", p.free_speed_scale))
+        raise EpisodeFailed("plan", "no views")
+
+    def _plan(self, seq: int, view: int, max_views: int):
+        return request(self.ctx.session, self.ctx.keys.planner_plan, PointCloud(points=np.zeros((0, 3), np.float32), seq=seq),
+                       (GraspPlan, NextView, NoGrasp), timeout_s=self.ctx.params.plan_timeout_s,
+                       parameters={"view_index": view, "max_views": max_views, "planner": self.req.planner})
+
+    def _move_to_pregrasp(self, T_grasp: np.ndarray) -> np.ndarray:
+        """Go to the pre-grasp pose; a parallel-jaw grasp may also be taken turned 180 deg about its approach."""
+        back = make_transform(np.eye(3), np.array([0.0, 0.0, -self.ctx.params.pregrasp_offset_m]))
+        reasons = []
+        for candidate in (T_grasp, T_grasp @ FLIP_ABOUT_APPROACH):
+            result = self._move(candidate @ back, "tcp", "free", self.ctx.params.free_speed_scale, raise_on_fail=False)
+            if result.ok:
+                return candidate
+            reasons.append(f"{result.code}: {result.reason}")
+        raise EpisodeFailed("pregrasp", "; ".join(reasons))
+
+    def _judge(self) -> Verdict:
+        p = self.ctx.params
+        return request(self.ctx.session, self.ctx.keys.sim("verdict"), VerdictRequest(hold_s=p.hold_s, min_lift_m=p.min_lift_m),
+                       Verdict, timeout_s=p.move_timeout_s)
+
+    # -- service calls -------------------------------------------------------------------------
+    def _move(self, T: np.ndarray, frame: str, motion: str, speed: float, contact: bool = False,
+              raise_on_fail: bool = True) -> MoveResult:
+        msg = MoveRequest(target=T.tolist(), frame=frame, motion=motion, speed_scale=speed, allow_contact=contact)
+        result = request(self.ctx.session, self.ctx.keys.arm_move, msg, MoveResult, timeout_s=self.ctx.params.move_timeout_s)
+        if raise_on_fail and not result.ok:
+            raise EpisodeFailed(self._phase, f"{result.code}: {result.reason}")
+        return result
+
+    def _gripper(self, cmd: GripperCommand) -> GripperResult:
+        result = request(self.ctx.session, self.ctx.keys.gripper_command, cmd, GripperResult, timeout_s=self.ctx.params.move_timeout_s)
+        if not result.ok:
+            raise EpisodeFailed(self._phase, result.reason)
+        return result
+
+    # -- bookkeeping ---------------------------------------------------------------------------
+    def _timed(self, phase: str, fn):
+        self._phase = phase
+        self._event(phase, "start")
+        t0 = time.perf_counter()
+        try:
+            return fn()
+        finally:
+            self.phase_times_s[phase] = self.phase_times_s.get(phase, 0.0) + time.perf_counter() - t0
+
+    def _event(self, phase: str, detail: str) -> None:
+        self.ctx.publish_event(EpisodeEvent(episode_id=self.episode_id, phase=phase, detail=detail,
+                                            t_s=time.time() - self.start_wall_s))
+        self.ctx.recorder.log("events", rr.TextLog(f"{phase}: {detail}"))
+
+    def _begin_recording(self) -> None:
+        self.episode_dir.mkdir(parents=True, exist_ok=True)
+        self.ctx.publish_event(EpisodeEvent(
+            episode_id=self.episode_id, phase="begin", recording_id=str(uuid.uuid4()),
+            episode_dir=str(self.episode_dir.resolve()), start_wall_s=self.start_wall_s))
+        keys = [self.ctx.keys.recording(s) for s in self.ctx.params.recorded_services]
+        wait_alive(self.ctx.session, keys, self.ctx.params.recording_wait_s)
+        self.ctx.recorder.with_stream(lambda rec: rec.send_blueprint(episode_blueprint()))
+
+    def _end_recording(self) -> str:
+        self.ctx.publish_event(EpisodeEvent(episode_id=self.episode_id, phase="end", t_s=time.time() - self.start_wall_s))
+        keys = [self.ctx.keys.recording(s) for s in self.ctx.params.recorded_services]
+        wait_gone(self.ctx.session, keys, self.ctx.params.recording_wait_s)
+        try:
+            return str(merge_parts(self.episode_dir))
+        except (OSError, subprocess.CalledProcessError) as e:
+            return f"(no recording: {e})"

@@ -1,0 +1,32 @@
+"""Executive parameters: the episode's geometry, limits and timeouts."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class ExecutiveParams(BaseModel):
+    """One grasp episode: where to look first, how to approach, lift and judge."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    max_views: int = Field(2, ge=1, le=5, description="planner views per episode (the paper: at most two)")
+    survey_eye_m: list[float] = Field([0.22, 0.0, 0.58], description="first view: sensor position in the world (m)")
+    survey_target_m: list[float] = Field([0.50, 0.0, 0.0], description="first view: point the sensor looks at (m)")
+    survey_up_hint: list[float] = Field([0.0, 0.0, 1.0], description="world direction shown up in the image")
+    pregrasp_offset_m: float = Field(0.10, gt=0, description="pre-grasp pose: this far back along the approach axis")
+    lift_m: float = Field(0.15, gt=0, description="lift height after closing")
+    hold_s: float = Field(2.0, gt=0, description="hold time for the physics verdict")
+    min_lift_m: float = Field(0.10, gt=0, description="the object must rise at least this much to count as held")
+    close_force_n: float = Field(40.0, gt=0)
+    approach_speed_scale: float = Field(0.3, gt=0, le=1)
+    free_speed_scale: float = Field(1.0, gt=0, le=1)
+    runs_dir: str = Field("runs", description="where episodes write result.json, episode.rrd and index.jsonl")
+    required_services: list[str] = Field(["sim", "camera", "planner", "arm", "gripper"])
+    recorded_services: list[str] = Field(["camera", "planner", "arm", "gripper", "executive"])
+    service_wait_s: float = Field(3.0, gt=0, description="how long to wait for required services at start")
+    move_timeout_s: float = Field(60.0, gt=0)
+    plan_timeout_s: float = Field(30.0, gt=0)
+    capture_timeout_s: float = Field(30.0, gt=0)
+    reset_timeout_s: float = Field(120.0, gt=0)
+    recording_wait_s: float = Field(10.0, gt=0, description="how long to wait for services to open/close their parts")

@@ -1,0 +1,57 @@
+"""Gripper service: open / close with width and force; object detection from the final width."""
+
+from __future__ import annotations
+
+import argparse
+import threading
+
+import rerun as rr
+
+from common.config import add_param_flags, service_params
+from common.gripper import GripperSpec, load_gripper_spec
+from common.messages import GripperCommand, GripperResult, GripperState
+from common.service_runtime import ServiceRuntime, add_runtime_flags
+from common.transport import publisher, serve
+from services.gripper.backends import GripperBackend, SimGripper
+from services.gripper.params import GripperParams
+
+
+class GripperService:
+    def __init__(self, rt: ServiceRuntime, params: GripperParams, spec: GripperSpec, backend: GripperBackend):
+        self.rt, self.params, self.spec, self.backend = rt, params, spec, backend
+        self._publish = publisher(rt.session, rt.keys.gripper_state)
+        self._lock = threading.Lock()
+        self._queryable = serve(rt.session, rt.keys.gripper_command, GripperCommand, self.command, "gripper")
+
+    def command(self, cmd: GripperCommand) -> GripperResult:
+        with self._lock:
+            if cmd.action == "open":
+                width = min(cmd.width_m if cmd.width_m is not None else self.spec.max_opening_m, self.spec.max_opening_m)
+                state = self.backend.drive(width, cmd.force_n or self.params.open_force_n, self.params.settle_s)
+                detected = False
+            else:
+                force = min(cmd.force_n or self.params.default_force_n, self.spec.max_force_n)
+                target = cmd.width_m or 0.0
+                state = self.backend.drive(target, force, self.params.settle_s)
+                detected = state.width_m > max(target, self.params.min_object_width_m)
+            state = GripperState(width_m=state.width_m, force_n=state.force_n, object_detected=detected,
+                                 stamp=state.stamp, seq=state.seq)
+            self._publish(state)
+            self.rt.recorder.log("width_m", rr.Scalars(state.width_m))
+            self.rt.recorder.log("object_detected", rr.Scalars(float(detected)))
+            return GripperResult(ok=True, width_m=state.width_m, object_detected=detected,
+                                 reason="" if detected or cmd.action == "open" else "closed on nothing")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="grasp serve gripper", description=__doc__)
+    add_runtime_flags(parser)
+    add_param_flags(parser)
+    args = parser.parse_args(argv)
+    params = service_params(GripperParams, "gripper", args)
+    if params.backend != "sim":
+        raise SystemExit(f"unknown gripper backend {params.backend!r} (sim)")
+    with ServiceRuntime("gripper", args) as rt:
+        GripperService(rt, params, load_gripper_spec(), SimGripper(rt.session, rt.keys, params.command_timeout_s))
+        rt.run_forever()
+    return 0

@@ -1,0 +1,91 @@
+"""The wire format: round trips, and every malformed input refused with one clear line."""
+
+import json
+
+import numpy as np
+import pytest
+
+from common.messages import (
+    DepthFrame, EpisodeResult, GraspPlan, JointState, MessageError, MoveRequest, PointCloud, decode, encode,
+)
+
+
+def cloud(shape=(48, 64, 3)) -> PointCloud:
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=shape).astype(np.float32)
+    if pts.size:
+        pts.reshape(-1, 3)[0] = np.nan
+    T = np.eye(4)
+    T[:3, 3] = [0.1, 0.2, 0.3]
+    return PointCloud(points=pts, T_world_sensor=T.tolist(), stamp=12.5, seq=7)
+
+
+def test_point_cloud_round_trip_keeps_bytes_pose_stamp_seq():
+    msg = cloud()
+    back = decode(*encode(msg), PointCloud)
+    assert back.points.tobytes() == msg.points.tobytes()
+    assert back.points.shape == msg.points.shape and back.points.dtype == np.float32
+    assert back.T_world_sensor == msg.T_world_sensor
+    assert (back.stamp, back.seq) == (12.5, 7)
+
+
+def test_unorganised_and_empty_clouds_round_trip():
+    for shape in [(100, 3), (0, 3)]:
+        back = decode(*encode(cloud(shape)), PointCloud)
+        assert back.points.shape == shape
+
+
+def test_json_only_message_round_trips():
+    T = np.eye(4).tolist()
+    msg = GraspPlan(T_world_tcp=T, width=0.05, opening=0.06, xoy_angle=0.01, xoz_diff=0.001, timing_ms={"total": 3.0})
+    assert decode(*encode(msg), GraspPlan) == msg
+
+
+@pytest.mark.parametrize("mutate, needle", [
+    (lambda p, a: (p[:-8], a), "past the end"),
+    (lambda p, a: (p, b""), "missing header"),
+    (lambda p, a: (p, b"{not json"), "not JSON"),
+    (lambda p, a: (p, a.replace(b"zgrasp/PointCloud", b"zgrasp/Other")), "expected schema"),
+    (lambda p, a: (p, a.replace(b'"version":1', b'"version":9')), "version"),
+    (lambda p, a: (p, a.replace(b'"float32"', b'"object"')), "not allowed"),
+    (lambda p, a: (p, a.replace(b'"shape":[48,64,3]', b'"shape":[48,64,4]')), "bytes"),
+])
+def test_malformed_point_cloud_is_refused(mutate, needle):
+    payload, attachment = encode(cloud())
+    with pytest.raises(MessageError, match=needle):
+        decode(*mutate(payload, attachment), PointCloud)
+
+
+def test_wrong_dtype_and_non_rigid_pose_are_refused():
+    payload, attachment = encode(cloud())
+    header = json.loads(attachment)
+    scaled = np.eye(4)
+    scaled[:3, :3] *= 2
+    header["fields"]["T_world_sensor"] = scaled.tolist()
+    with pytest.raises(MessageError, match="orthonormal"):
+        decode(payload, json.dumps(header).encode(), PointCloud)
+    with pytest.raises(ValueError, match="float32"):
+        PointCloud(points=np.zeros((4, 3), np.float64))
+    with pytest.raises(ValueError, match="end in shape"):
+        PointCloud(points=np.zeros((4, 2), np.float32))
+
+
+def test_unknown_fields_and_bad_literals_are_refused():
+    msg = MoveRequest(target=np.eye(4).tolist())
+    payload, attachment = encode(msg)
+    header = json.loads(attachment)
+    header["fields"]["frame"] = "elbow"
+    with pytest.raises(MessageError, match="frame"):
+        decode(payload, json.dumps(header).encode(), MoveRequest)
+    header["fields"]["frame"], header["fields"]["bogus"] = "tcp", 1
+    with pytest.raises(MessageError, match="bogus"):
+        decode(payload, json.dumps(header).encode(), MoveRequest)
+
+
+def test_other_messages_round_trip():
+    js = JointState(names=list("abcdef"), positions=np.arange(6.0), velocities=np.zeros(6), stamp=1.0)
+    assert np.array_equal(decode(*encode(js), JointState).positions, js.positions)
+    df = DepthFrame(depth=np.ones((3, 4), np.float32), fx=500, fy=500, cx=2, cy=1.5, stamp=0, seq=1)
+    assert decode(*encode(df), DepthFrame).depth.shape == (3, 4)
+    er = EpisodeResult(episode_id="e", object="box", seed=1, success=False, failure_reason="x")
+    assert decode(*encode(er), EpisodeResult) == er

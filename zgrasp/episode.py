@@ -1,0 +1,71 @@
+"""``grasp run``: one grasp episode against a running stack, or against one it starts for itself."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from common.keys import Keys
+from common.messages import EpisodeRequest, EpisodeResult
+from common.transport import RemoteError, open_session, request, router_endpoint
+from zgrasp.stack import Stack
+from zgrasp.status import live_services
+
+EPISODE_TIMEOUT_S = 600.0
+
+
+def run_episode(req: EpisodeRequest, robot: str, router: str | None = None, timeout_s: float = EPISODE_TIMEOUT_S) -> EpisodeResult:
+    """Ask the executive of ``robot`` to run one episode and wait for its result."""
+    session = open_session(router, wait_for_router=False)
+    try:
+        return request(session, Keys(robot).executive_run, req, EpisodeResult, timeout_s=timeout_s)
+    finally:
+        session.close()
+
+
+def describe(result: EpisodeResult) -> str:
+    verdict = "SUCCESS" if result.success else f"FAILED in {result.failure_phase}: {result.failure_reason}"
+    return (f"episode {result.episode_id}: {verdict}\n"
+            f"  object {result.object} seed {result.seed}, views used {result.views_used}, "
+            f"wall time {result.wall_time_s:.1f} s\n  recording: {result.recording}\n"
+            f"  replay it:  grasp replay {result.episode_id}")
+
+
+def add_episode_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--object", default="water_bottle", help="library object name")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the object's random pose")
+    parser.add_argument("--max-views", type=int, default=2)
+    parser.add_argument("--planner", default="force_balance")
+    parser.add_argument("--robot", default="sim0")
+    parser.add_argument("--router", default=None)
+    parser.add_argument("--runs-dir", default="runs")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def run_with_stack(args: argparse.Namespace) -> EpisodeResult:
+    """Use the running stack if there is one, else start one for this episode."""
+    req = EpisodeRequest(object=args.object, seed=args.seed, max_views=args.max_views, planner=args.planner,
+                         runs_dir=str(Path(args.runs_dir).resolve()))
+    router = args.router or router_endpoint()
+    if "executive" in live_services(router).get(args.robot, []):
+        return run_episode(req, args.robot, router)
+    print(f"no running stack for {args.robot} on {router}: starting one (first start renders a new scene: ~10-30 s)",
+          file=sys.stderr, flush=True)
+    with Stack(robot=args.robot, router=router, log_dir=Path(args.runs_dir) / "logs"):
+        return run_episode(req, args.robot, router)
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="grasp run", description=__doc__)
+    add_episode_flags(parser)
+    args = parser.parse_args(argv)
+    Path(args.runs_dir).mkdir(parents=True, exist_ok=True)
+    try:
+        result = run_with_stack(args)
+    except (RemoteError, RuntimeError, TimeoutError) as e:
+        print(f"grasp run: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps(result.header_fields(), indent=2) if args.json else describe(result))
+    return 0 if result.success else 1

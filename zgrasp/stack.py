@@ -1,0 +1,121 @@
+"""A whole zgrasp stack as local processes: the Zenoh router plus every service, one config.
+
+Used by ``grasp up``, ``grasp run`` (when no stack is running), ``grasp demo``, the tests and the
+benchmark's workers. Each child's output is prefixed with its name.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+from common.keys import SERVICES, Keys
+from common.transport import ROUTER_ENV, open_session, wait_alive
+
+START_ORDER = ("sim", "arm", "gripper", "camera", "planner", "executive")
+
+
+def service_command(name: str, robot: str, router: str) -> list[str]:
+    """The command that starts one process (the same one docker-compose.yml runs)."""
+    if name == "router":
+        return [sys.executable, "-m", "zgrasp.cli", "serve", "router", "--listen", router]
+    return [sys.executable, "-m", "zgrasp.cli", "serve", name, "--robot", robot, "--router", router]
+
+
+@dataclass
+class Stack:
+    robot: str = "sim0"
+    router: str = "tcp/127.0.0.1:7447"
+    start_router: bool = True
+    services: tuple[str, ...] = START_ORDER
+    log: TextIO | None = None
+    log_dir: Path | None = None
+    extra_env: dict[str, str] = field(default_factory=dict)
+    processes: dict[str, subprocess.Popen] = field(default_factory=dict)
+
+    def start(self, ready_timeout_s: float = 180.0) -> "Stack":
+        """Start the router and the services; return once every service holds its liveliness token."""
+        if self.start_router:
+            self._spawn("router")
+            time.sleep(0.3)
+        for name in self.services:
+            self._spawn(name)
+        self._wait_ready(ready_timeout_s)
+        return self
+
+    def _spawn(self, name: str) -> None:
+        env = {**os.environ, ROUTER_ENV: self.router, "PYTHONUNBUFFERED": "1", **self.extra_env}
+        proc = subprocess.Popen(service_command(name, self.robot, self.router), env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        self.processes[name] = proc
+        threading.Thread(target=self._pump, args=(name, proc), daemon=True).start()
+
+    def _pump(self, name: str, proc: subprocess.Popen) -> None:
+        sink = open(self.log_dir / f"{self.robot}-{name}.log", "a") if self.log_dir else None
+        prefix = f"[{self.robot}/{name}] "
+        for line in proc.stdout:
+            if self.log is not None:
+                self.log.write(prefix + line)
+                self.log.flush()
+            if sink:
+                sink.write(line)
+                sink.flush()
+        if sink:
+            sink.close()
+
+    def _wait_ready(self, timeout_s: float) -> None:
+        keys = Keys(self.robot)
+        session = open_session(self.router)
+        try:
+            deadline = time.monotonic() + timeout_s
+            missing = [keys.alive(s) for s in self.services]
+            while missing and time.monotonic() < deadline:
+                dead = self.dead()
+                if dead:
+                    self.stop()
+                    raise RuntimeError(f"service(s) exited during start-up: {', '.join(dead)}")
+                missing = wait_alive(session, missing, timeout_s=1.0)
+            if missing:
+                self.stop()
+                raise TimeoutError(f"services not ready after {timeout_s:.0f} s: {', '.join(m.rsplit('/', 1)[-1] for m in missing)}")
+        finally:
+            session.close()
+
+    def dead(self) -> list[str]:
+        """Names of processes that have exited."""
+        return [n for n, p in self.processes.items() if p.poll() is not None]
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        """SIGTERM every process (services first, router last), then SIGKILL what remains."""
+        order = [n for n in reversed(list(self.processes)) if n != "router"] + (["router"] if "router" in self.processes else [])
+        for name in order:
+            proc = self.processes[name]
+            if proc.poll() is None:
+                try:
+                    os.killpg(proc.pid, signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + timeout_s
+        for name in order:
+            proc = self.processes[name]
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+    def __enter__(self) -> "Stack":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+assert set(START_ORDER) == set(SERVICES)
