@@ -148,6 +148,12 @@ def serve(
 
     def answer(query: zenoh.Query) -> None:
         try:
+            _answer(query)
+        finally:
+            query.drop()  # the final reply now, not when the garbage collector gets to it
+
+    def _answer(query: zenoh.Query) -> None:
+        try:
             request = decode(_bytes(query.payload), _bytes(query.attachment), request_model)
         except MessageError as e:
             query.reply_err(encode_error(ErrorReply(code="bad_request", message=str(e))))

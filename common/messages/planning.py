@@ -21,6 +21,7 @@ class GraspPlan(Message):
     xoz_diff: float
     reason: str = ""
     cloud_seq: Seq = 0
+    cloud_crc32: int = 0
     timing_ms: dict[str, float] = Field(default_factory=dict)
 
 
@@ -32,6 +33,7 @@ class NextView(Message):
     beta: float
     reason: str
     cloud_seq: Seq = 0
+    cloud_crc32: int = 0
     timing_ms: dict[str, float] = Field(default_factory=dict)
 
 
@@ -41,6 +43,7 @@ class NoGrasp(Message):
     SCHEMA: ClassVar[str] = "zgrasp/NoGrasp"
     reason: str
     cloud_seq: Seq = 0
+    cloud_crc32: int = 0
     timing_ms: dict[str, float] = Field(default_factory=dict)
 
 

@@ -1,0 +1,106 @@
+"""Planner service: the paper's algorithm behind ``…/planner/plan``, every step logged to Rerun.
+
+A request carries a cloud, or an empty cloud naming the ``seq`` of one the camera published
+(``seq`` 0: the newest). Selector parameters: ``view_index`` (views already used), ``max_views``,
+``planner`` (``force_balance`` or a baseline).
+"""
+
+from __future__ import annotations
+
+import argparse
+import threading
+import zlib
+from collections import OrderedDict
+
+import numpy as np
+
+from common.config import add_param_flags, service_params
+from common.gripper import load_gripper_spec
+from common.messages import GraspPlan, Message, NextView, NoGrasp, PointCloud
+from common.service_runtime import ServiceRuntime, add_runtime_flags
+from common.transport import RemoteError, serve, subscribe
+from services.planner.io import CloudError, validate_points, validate_pose
+from services.planner.params import PlannerParams
+from services.planner.pipeline import PlanResult, plan
+from services.planner.rerun_log import log_plan
+
+KEPT_CLOUDS = 4
+CLOUD_WAIT_S = 10.0
+
+
+class CloudBuffer:
+    """The last few clouds published by the camera, by ``seq``."""
+
+    def __init__(self, rt: ServiceRuntime):
+        self._cond = threading.Condition()
+        self._clouds: OrderedDict[int, PointCloud] = OrderedDict()
+        self._sub = subscribe(rt.session, rt.keys.camera_cloud, PointCloud, self._store)
+
+    def _store(self, cloud: PointCloud) -> None:
+        with self._cond:
+            self._clouds[cloud.seq] = cloud
+            while len(self._clouds) > KEPT_CLOUDS:
+                self._clouds.popitem(last=False)
+            self._cond.notify_all()
+
+    def get(self, seq: int, timeout_s: float) -> PointCloud:
+        def ready() -> bool:
+            return bool(self._clouds) if seq == 0 else seq in self._clouds
+
+        with self._cond:
+            if not self._cond.wait_for(ready, timeout=timeout_s):
+                raise RemoteError("no_cloud", f"no cloud with seq {seq} from the camera within {timeout_s:.0f} s")
+            return self._clouds[seq] if seq else next(reversed(self._clouds.values()))
+
+
+def cloud_crc32(points: np.ndarray) -> int:
+    """Checksum of a cloud's bytes: the reply names exactly which cloud was planned on."""
+    return zlib.crc32(np.ascontiguousarray(points).tobytes())
+
+
+def to_reply(result: PlanResult, cloud: PointCloud) -> Message:
+    """The planner result as a GraspPlan / NextView / NoGrasp message."""
+    common = dict(cloud_seq=cloud.seq, cloud_crc32=cloud_crc32(cloud.points), timing_ms=dict(result.timing_ms))
+    if result.kind == "grasp":
+        g = result.grasp
+        return GraspPlan(T_world_tcp=g.T_world_tcp.tolist(), width=g.width_m, opening=g.opening_m,
+                         xoy_angle=g.xoy_angle_rad, xoz_diff=g.xoz_diff_m, reason=result.reason, **common)
+    if result.kind == "next_view":
+        v = result.next_view
+        return NextView(T_world_sensor=v.T_world_sensor.tolist(), beta=v.beta_rad, reason=v.reason, **common)
+    return NoGrasp(reason=result.reason, **common)
+
+
+class PlannerService:
+    def __init__(self, rt: ServiceRuntime, params: PlannerParams):
+        self.rt, self.params = rt, params
+        self.clouds = CloudBuffer(rt)
+        self._queryable = serve(rt.session, rt.keys.planner_plan, PointCloud, self.plan, "planner", with_parameters=True)
+
+    def plan(self, req: PointCloud, query: dict[str, str]) -> Message:
+        cloud = self.clouds.get(req.seq, CLOUD_WAIT_S) if req.is_empty else req
+        try:
+            points = validate_points(cloud.points, f"cloud {cloud.seq}")
+            T = validate_pose(np.asarray(cloud.T_world_sensor), f"cloud {cloud.seq} T_world_sensor")
+            view_index, max_views = int(query.get("view_index", 0)), int(query.get("max_views", self.params.max_views))
+        except (CloudError, ValueError) as e:
+            raise RemoteError("bad_cloud", str(e)) from e
+        planner = query.get("planner", "force_balance")
+        if planner != "force_balance":
+            raise RemoteError("unknown_planner", f"unknown planner {planner!r} (force_balance)")
+        params = self.params.model_copy(update={"max_views": max_views})
+        result = plan(points, T, params, view_index)
+        self.rt.recorder.with_stream(lambda rec: log_plan(rec, result))
+        return to_reply(result, cloud)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="grasp serve planner", description=__doc__)
+    add_runtime_flags(parser)
+    add_param_flags(parser)
+    args = parser.parse_args(argv)
+    params = service_params(PlannerParams, "planner", args)
+    with ServiceRuntime("planner", args) as rt:
+        PlannerService(rt, params)
+        rt.run_forever()
+    return 0
