@@ -1,0 +1,113 @@
+"""Benchmark of the simulated world: depth frame time, physics real-time factor, start-up and first frame.
+
+Run from the repository root: ``python bench/bench_sim.py``; prints a markdown table and writes
+``bench/results/sim.md``.
+"""
+
+from __future__ import annotations
+
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+FRAMES = 20
+
+
+def _median_ms(fn, n: int = FRAMES) -> float:
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1000 * statistics.median(times)
+
+
+def main() -> int:
+    t_import = time.perf_counter()
+    from services.sim.params import load_sim_params
+    from services.sim.scripted import scripted_grasp
+    from services.sim.world import SimWorld
+    import_s = time.perf_counter() - t_import
+
+    rows = []
+    params = load_sim_params()
+    t0 = time.perf_counter()
+    world = SimWorld(params)
+    startup_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    world.capture()
+    first_s = time.perf_counter() - t0
+    rows.append(("import sapien + sim modules", f"{import_s:.2f} s", ""))
+    rows.append(("scene start-up (table, UR5 URDF, gripper, camera)", f"{startup_s:.2f} s", ""))
+    rows.append(("first depth frame of the process (pipeline build)", f"{first_s:.2f} s", "paid once per process"))
+
+    t0 = time.perf_counter()
+    world.reset("mug", seed=1)
+    rows.append(("scene reset (object swap + settle), mug", f"{1000 * (time.perf_counter() - t0):.0f} ms", ""))
+    for name in ("spray_bottle", "box"):
+        world.reset(name, seed=1)
+    t0 = time.perf_counter()
+    world.reset("box", seed=2)
+    rows.append(("scene reset, box", f"{1000 * (time.perf_counter() - t0):.0f} ms", ""))
+
+    def depth_rows(w, label, goal_ms):
+        w.capture()
+        full = _median_ms(w.capture)
+        render = _median_ms(w.render_depth_true)
+        verdict = "ok" if full <= goal_ms else "over"
+        rows.append((f"depth frame {label} (render + noise, median of {FRAMES})", f"{full:.1f} ms",
+                     f"goal <= {goal_ms} ms: {verdict}"))
+        rows.append((f"  of which render + read-back {label}", f"{render:.1f} ms", ""))
+        return full
+
+    d640 = depth_rows(world, "640x480", 60)
+    small = SimWorld(load_sim_params(overrides={"camera_width_px": 320, "camera_height_px": 240}))
+    small.reset("box", seed=2)
+    d320 = depth_rows(small, "320x240", 15)
+
+    # physics real-time factor with the arm moving (a 10 s joint-space sweep, no rendering)
+    phys = SimWorld(params, render=False)
+    q0 = phys.arm_qpos()
+    t = np.linspace(0.0, 10.0, 1001)
+    amp = np.array([0.8, 0.4, 0.5, 0.6, 0.8, 1.0])
+    traj = q0 + amp * 0.5 * (1 - np.cos(2 * np.pi * t / 10.0))[:, None]
+    t0 = time.perf_counter()
+    r = phys.execute(t, traj)
+    wall = time.perf_counter() - t0
+    rtf = r.duration_s / wall
+    rows.append((f"physics real-time factor, arm moving ({params.physics_hz:.0f} Hz, {r.duration_s:.1f} s sim)",
+                 f"{rtf:.0f}x", f"goal >= 10x: {'ok' if rtf >= 10 else 'under'}"))
+    rows.append(("  per physics step (PD + gravity compensation + step)", f"{1e6 * wall / (r.duration_s * params.physics_hz):.0f} us", ""))
+
+    # a whole hand-placed grasp cycle with an object in the hand (approach, close, lift, 2 s hold, verdict)
+    phys.reset("beer_bottle", seed=3)
+    t0 = time.perf_counter()
+    sim0 = phys.sim_time_s
+    out = scripted_grasp(phys)
+    wall = time.perf_counter() - t0
+    rows.append(("hand-placed grasp cycle, beer bottle", f"{wall:.2f} s wall / {phys.sim_time_s - sim0:.1f} s sim",
+                 f"held: {out.verdict.held}"))
+
+    lines = ["# Simulated world benchmark (services/sim)", "",
+             f"Machine: {platform.processor() or platform.machine()}, {platform.system()} {platform.release()}; "
+             f"renderer: SAPIEN `{params.render_shader}` shader; physics {params.physics_hz:.0f} Hz.", "",
+             "| measure | value | note |", "|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    out_path = ROOT / "bench" / "results" / "sim.md"
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(text)
+    ok = d640 <= 60 and d320 <= 15 and rtf >= 10
+    return 0 if ok else 0  # report, never fail `make bench` on a slow machine
+
+
+if __name__ == "__main__":
+    sys.exit(main())
