@@ -1,4 +1,4 @@
-"""The gripper spec shared by the sim, the planner and the evaluation (``config/gripper.toml``)."""
+"""The gripper spec shared by the sim, the planner and the evaluation (``config/gripper_spec.toml``)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pydantic import BaseModel, ConfigDict, PositiveFloat
 
 from common.config import CONFIG_DIR, load_toml
 
-GRIPPER_TOML = CONFIG_DIR / "gripper.toml"
+GRIPPER_TOML = CONFIG_DIR / "gripper_spec.toml"
 
 
 class GripperSpec(BaseModel):
@@ -36,5 +36,5 @@ class GripperSpec(BaseModel):
 
 
 def load_gripper_spec(path: str | Path | None = None) -> GripperSpec:
-    """Read the gripper spec TOML (default: the repository's ``config/gripper.toml``)."""
+    """Read the gripper spec TOML (default: the repository's ``config/gripper_spec.toml``)."""
     return GripperSpec(**load_toml(Path(path) if path else GRIPPER_TOML))

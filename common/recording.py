@@ -7,7 +7,9 @@ learn when an episode begins and ends from the executive's events.
 
 from __future__ import annotations
 
+import shutil
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -42,6 +44,12 @@ def part_path(episode_dir: str | Path, service: str) -> Path:
     return Path(episode_dir) / PARTS_DIR / f"{service}.rrd"
 
 
+def rerun_cli() -> str:
+    """The ``rerun`` executable bundled with rerun-sdk (beside this interpreter), else on PATH."""
+    bundled = Path(sys.executable).parent / "rerun"
+    return str(bundled) if bundled.exists() else (shutil.which("rerun") or "rerun")
+
+
 def merge_parts(episode_dir: str | Path, out_name: str = "episode.rrd") -> Path:
     """Merge every finished part of an episode into one ``.rrd`` with the bundled ``rerun`` CLI."""
     episode_dir = Path(episode_dir)
@@ -49,7 +57,7 @@ def merge_parts(episode_dir: str | Path, out_name: str = "episode.rrd") -> Path:
     out = episode_dir / out_name
     if not parts:
         raise FileNotFoundError(f"no recording parts under {episode_dir / PARTS_DIR}")
-    subprocess.run(["rerun", "rrd", "merge", *map(str, parts), "-o", str(out)], check=True, capture_output=True)
+    subprocess.run([rerun_cli(), "rrd", "merge", *map(str, parts), "-o", str(out)], check=True, capture_output=True)
     return out
 
 

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+from common.recording import rerun_cli
 
 
 def find_recording(target: str, runs_dir: str) -> Path:
@@ -35,7 +36,7 @@ def main(argv: list[str]) -> int:
     if args.print_path:
         print(path)
         return 0
-    viewer = shutil.which("rerun") or str(Path(sys.executable).parent / "rerun")
+    viewer = rerun_cli()
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         print(f"grasp replay: no display; open it where there is one: rerun {path}", file=sys.stderr)
     return subprocess.call([viewer, str(path)])

@@ -42,6 +42,8 @@ class Stack:
 
     def start(self, ready_timeout_s: float = 180.0) -> "Stack":
         """Start the router and the services; return once every service holds its liveliness token."""
+        if self.log_dir:
+            Path(self.log_dir).mkdir(parents=True, exist_ok=True)
         if self.start_router:
             self._spawn("router")
             time.sleep(0.3)

@@ -22,6 +22,7 @@ class GraspPlan(Message):
     reason: str = ""
     cloud_seq: Seq = 0
     cloud_crc32: int = 0
+    cloud_stamp: float = 0.0
     timing_ms: dict[str, float] = Field(default_factory=dict)
 
 
@@ -34,6 +35,7 @@ class NextView(Message):
     reason: str
     cloud_seq: Seq = 0
     cloud_crc32: int = 0
+    cloud_stamp: float = 0.0
     timing_ms: dict[str, float] = Field(default_factory=dict)
 
 
@@ -44,6 +46,7 @@ class NoGrasp(Message):
     reason: str
     cloud_seq: Seq = 0
     cloud_crc32: int = 0
+    cloud_stamp: float = 0.0
     timing_ms: dict[str, float] = Field(default_factory=dict)
 
 

@@ -12,7 +12,7 @@ def episode_blueprint() -> rrb.Blueprint:
             rrb.Spatial3DView(name="world: scene, cloud, grasp, arm path", origin="/"),
             rrb.Vertical(
                 rrb.Spatial2DView(name="planner: XOY projection, hull, zone", origin="/planner/xoy"),
-                rrb.TimeSeriesView(name="planner: XOY force-balance search (Fig. 5)", origin="/planner/search"),
+                rrb.TimeSeriesView(name="planner: XOY force-balance search (Fig. 5)", origin="/planner/force_balance"),
                 rrb.TimeSeriesView(name="gripper width (m)", origin="/gripper"),
                 rrb.TextLogView(name="episode events", origin="/executive"),
             ),

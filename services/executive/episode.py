@@ -20,7 +20,7 @@ from common.messages import (
     MoveRequest, MoveResult, NextView, NoGrasp, PointCloud, SceneInfo, SceneReset, Verdict, VerdictRequest,
 )
 from common.recording import EpisodeRecorder, merge_parts
-from common.transport import RemoteError, publisher, request, wait_alive, wait_gone
+from common.transport import RemoteError, alive_keys, publisher, request, wait_alive, wait_gone
 from services.executive.blueprint import episode_blueprint
 from services.executive.params import ExecutiveParams
 from services.executive.results import new_episode_id, write_result
@@ -143,10 +143,15 @@ class Episode:
                        parameters={"view_index": view, "max_views": max_views, "planner": self.req.planner})
 
     def _move_to_pregrasp(self, T_grasp: np.ndarray) -> np.ndarray:
-        """Go to the pre-grasp pose; a parallel-jaw grasp may also be taken turned 180 deg about its approach."""
+        """Go to the pre-grasp pose; a parallel-jaw grasp may also be taken turned 180 deg about its approach.
+
+        The wrist camera sits on the hand's +x side: the twin that keeps it higher (away from the
+        table) goes first.
+        """
         back = make_transform(np.eye(3), np.array([0.0, 0.0, -self.ctx.params.pregrasp_offset_m]))
+        twins = sorted((T_grasp, T_grasp @ FLIP_ABOUT_APPROACH), key=lambda T: -T[2, 0])
         reasons = []
-        for candidate in (T_grasp, T_grasp @ FLIP_ABOUT_APPROACH):
+        for candidate in twins:
             result = self._move(candidate @ back, "tcp", "free", self.ctx.params.free_speed_scale, raise_on_fail=False)
             if result.ok:
                 return candidate
@@ -193,14 +198,14 @@ class Episode:
         self.ctx.publish_event(EpisodeEvent(
             episode_id=self.episode_id, phase="begin", recording_id=str(uuid.uuid4()),
             episode_dir=str(self.episode_dir.resolve()), start_wall_s=self.start_wall_s))
-        keys = [self.ctx.keys.recording(s) for s in self.ctx.params.recorded_services]
-        wait_alive(self.ctx.session, keys, self.ctx.params.recording_wait_s)
+        live = set(alive_keys(self.ctx.session, self.ctx.keys.alive_all))
+        self._recorders = [s for s in self.ctx.params.recorded_services if self.ctx.keys.alive(s) in live]
+        wait_alive(self.ctx.session, [self.ctx.keys.recording(s) for s in self._recorders], self.ctx.params.recording_wait_s)
         self.ctx.recorder.with_stream(lambda rec: rec.send_blueprint(episode_blueprint()))
 
     def _end_recording(self) -> str:
         self.ctx.publish_event(EpisodeEvent(episode_id=self.episode_id, phase="end", t_s=time.time() - self.start_wall_s))
-        keys = [self.ctx.keys.recording(s) for s in self.ctx.params.recorded_services]
-        wait_gone(self.ctx.session, keys, self.ctx.params.recording_wait_s)
+        wait_gone(self.ctx.session, [self.ctx.keys.recording(s) for s in self._recorders], self.ctx.params.recording_wait_s)
         try:
             return str(merge_parts(self.episode_dir))
         except (OSError, subprocess.CalledProcessError) as e:

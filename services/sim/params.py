@@ -94,7 +94,7 @@ class SimParams(BaseModel):
     execute_abort_error_rad: PositiveFloat = 0.15  # protective stop: tracking error beyond this
     joint_state_publish_hz: PositiveFloat = 50.0  # sim-time rate of joint/gripper states during commands
 
-    # --- gripper (parallel jaw per config/gripper.toml) ---------------------------------------
+    # --- gripper (parallel jaw per config/gripper_spec.toml) ---------------------------------------
     # Robotiq-like control: both fingers track one width target that closes at the gripper speed and
     # stops once each finger presses with the commanded force (stiffness * penetration of the target);
     # the unsaturated, equal drives centre the object like the real linkage does.

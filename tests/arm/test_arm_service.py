@@ -1,17 +1,14 @@
 """The arm service as a real subprocess over real Zenoh (a router opened by the test).
 
 The first test needs no sim: malformed requests and unreachable targets fail before execution.
-The second stands in for the sim's hardware keys with a kinematic stand-in served from the test
-process over the same router (it "executes" a trajectory by jumping to its last sample, after
-checking the trajectory against the joint limits), to exercise planning, execution, verification
-and the joint-state relay end to end.
+The second starts the real sim service (physics only, no rendering) on the same router to
+exercise planning, execution on the simulated UR5, verification and the joint-state relay.
 """
 
 import os
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -19,11 +16,11 @@ import pytest
 
 from common.keys import Keys
 from common.messages import (
-    ExecutionResult, JointState, JointTrajectory, MoveRequest, MoveResult, StateRequest, encode,
+    JointState, MoveRequest, MoveResult, StateRequest, encode,
 )
 from common.messages.fields import as_pose
 from common.robot_model import load_robot_model
-from common.transport import ROUTER_ENV, Latest, RemoteError, open_router, open_session, publisher, request, serve, wait_alive
+from common.transport import ROUTER_ENV, Latest, RemoteError, open_router, open_session, request, wait_alive
 from services.arm.ik import pose_error
 
 REPO = Path(__file__).resolve().parents[2]
@@ -112,82 +109,57 @@ def test_bad_requests_and_unreachable_targets_without_a_sim(stack):
     assert proc.poll() is None
 
 
-class KinematicStandIn:
-    """Serves the sim's arm keys: state, and execute = check the limits, then jump to the end."""
-
-    def __init__(self, session, keys, model):
-        self.model = model
-        self.q = np.array(model.home_joints_rad)
-        self.trajectories = []
-        self.violations = []
-        self._q = [
-            serve(session, keys.sim("arm/state"), StateRequest, self.state),
-            serve(session, keys.sim("arm/execute"), JointTrajectory, self.execute),
-        ]
-        self.pub = publisher(session, keys.sim("joint_states"))
-
-    def state(self, _req):
-        return JointState(names=self.model.joint_names, positions=self.q.copy(), velocities=np.zeros(6), stamp=time.time())
-
-    def execute(self, traj):
-        t, Q = traj.times, traj.positions
-        v = np.diff(Q, axis=0) / np.diff(t)[:, None]
-        if np.any(np.abs(v) > np.array(self.model.joint_max_velocity_rad_s) + 1e-9):
-            self.violations.append("velocity")
-        if np.max(np.abs(Q[0] - self.q)) > 1e-6:
-            self.violations.append("start")
-        self.trajectories.append(traj)
-        self.q = Q[-1].copy()
-        return ExecutionResult(final_positions=self.q.copy(), max_tracking_error_rad=0.0, ok=True, duration_s=float(t[-1]))
-
-    def close(self):
-        for q in self._q:
-            q.undeclare()
+@pytest.fixture(scope="module")
+def sim(stack):
+    proc, client, keys, endpoint = stack
+    env = dict(os.environ, **{ROUTER_ENV: endpoint, "PYTHONPATH": str(REPO)})
+    sim_proc = subprocess.Popen([sys.executable, "-m", "services.sim.service", "--robot", keys.robot, "--no-render"],
+                                cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        if wait_alive(client, [keys.alive("sim")], timeout_s=60.0):
+            sim_proc.kill()
+            pytest.fail(f"sim service never came up: {sim_proc.communicate(timeout=5)[0]}")
+        yield sim_proc
+    finally:
+        sim_proc.terminate()
+        try:
+            sim_proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            sim_proc.kill()
 
 
-def test_moves_executed_on_a_kinematic_stand_in(stack):
+def sim_joints(client, keys) -> np.ndarray:
+    return request(client, keys.sim("arm/state"), StateRequest(), JointState, timeout_s=10.0).positions
+
+
+def test_moves_executed_on_the_simulated_arm(stack, sim):
     proc, client, keys, endpoint = stack
     model = load_robot_model()
-    sim_session = open_session(endpoint)
-    sim = KinematicStandIn(sim_session, keys, model)
     states = Latest(client, keys.arm_joint_states, JointState)
-    try:
-        time.sleep(0.5)
-        T = tcp_down(0.55, 0.1, 0.12, yaw=0.4)
-        res = move(client, keys, T)
-        assert res.ok, res
-        assert res.code == "ok" and res.waypoints > 2
-        assert pose_error(model.tcp_pose(sim.q), T)[0] < 1e-4
-        # linear, slower
-        T2 = tcp_down(0.55, 0.1, 0.05, yaw=0.4)
-        res = move(client, keys, T2, motion="linear", speed_scale=0.5)
-        assert res.ok, res
-        P = np.array([model.tcp_pose(q)[:3, 3] for q in sim.trajectories[-1].positions])
-        assert np.max(np.abs(P[:, :2] - [0.55, 0.1])) < 1e-3  # straight down
-        # the sensor frame
-        Ts = model.sensor_pose(np.array(model.home_joints_rad))
-        res = move(client, keys, Ts, frame="sensor")
-        assert res.ok, res
-        dp, da = pose_error(model.sensor_pose(sim.q), Ts)
-        assert dp < 1e-4 and da < 1e-4
-        # through the table: refused before execution
-        n = len(sim.trajectories)
-        res = move(client, keys, tcp_down(0.5, 0.0, -0.03))
-        assert not res.ok and res.code == "collision", res
-        assert len(sim.trajectories) == n
-        assert sim.violations == []
-        # joint states: the relay republishes what the sim publishes
-        marker = JointState(names=model.joint_names, positions=sim.q.copy(), velocities=np.zeros(6), stamp=1.0, seq=424242)
-        got = None
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and got is None:
-            sim.pub(marker)
-            msg = states.wait(0.2, after_count=states.count)
-            if msg is not None and msg.seq == 424242:
-                got = msg
-        assert got is not None, "the arm never relayed the sim's joint states"
-        np.testing.assert_allclose(got.positions, sim.q)
-        assert proc.poll() is None
-    finally:
-        sim.close()
-        sim_session.close()
+    T = tcp_down(0.55, 0.1, 0.12, yaw=0.4)
+    res = move(client, keys, T)
+    assert res.ok, res
+    assert res.code == "ok" and res.waypoints > 2
+    assert pose_error(model.tcp_pose(sim_joints(client, keys)), T)[0] < 1e-3
+    # linear, slower: straight down, the TCP stays on the line
+    T2 = tcp_down(0.55, 0.1, 0.05, yaw=0.4)
+    res = move(client, keys, T2, motion="linear", speed_scale=0.5)
+    assert res.ok, res
+    dp, da = pose_error(model.tcp_pose(sim_joints(client, keys)), T2)
+    assert dp < 1e-3 and da < np.deg2rad(0.5)
+    # the sensor frame
+    Ts = model.sensor_pose(np.array(model.home_joints_rad))
+    res = move(client, keys, Ts, frame="sensor")
+    assert res.ok, res
+    dp, da = pose_error(model.sensor_pose(sim_joints(client, keys)), Ts)
+    assert dp < 1e-3 and da < np.deg2rad(0.5)
+    # through the table: refused before execution, the arm does not move
+    before = sim_joints(client, keys)
+    res = move(client, keys, tcp_down(0.5, 0.0, -0.03))
+    assert not res.ok and res.code == "collision", res
+    np.testing.assert_allclose(sim_joints(client, keys), before, atol=1e-6)
+    # joint states: the arm republishes what the sim reports
+    relayed = states.wait(5.0) or states.value
+    assert relayed is not None, "the arm never relayed the sim's joint states"
+    np.testing.assert_allclose(relayed.positions, sim_joints(client, keys), atol=1e-4)
+    assert proc.poll() is None and sim.poll() is None

@@ -1,0 +1,70 @@
+"""The grasp of the paper's Fig. 2(j) as a TCP pose, width and opening.
+
+TCP frame (DESIGN.md): origin between the pads at the middle of their length, z = approach (from
+the hand toward the object), y = closing, x = y x z. Here z is the object frame's Z (from the
+sensor side into the object), y is perpendicular to the mean direction of the two fitted sides in
+XOY (object X when the sides are parallel to Y), and the origin sits at the rectangle's centre,
+deep enough along z that the pads cover the contact line (Z1 + Z2) / 2 of step G.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from common.geometry import make_transform
+from services.planner.balance import SearchCurve
+from services.planner.frames import ObjectFrame
+from services.planner.params import PlannerParams
+from services.planner.zone import Zone
+
+
+@dataclass(frozen=True)
+class GraspGeometry:
+    """Where the pads close in the object frame: centre (x, y) (m), closing direction, width, opening."""
+
+    centre_xy: np.ndarray
+    closing_xy: np.ndarray     # unit, perpendicular to the sides' mean direction
+    width_m: float             # distance between the fitted sides at the centre, across them
+    max_span_m: float          # widest scan line of the rectangle, across the sides
+    opening_m: float
+
+
+def grasp_geometry(curve: SearchCurve, i: int, zone: Zone, params: PlannerParams) -> GraspGeometry:
+    """Centre, closing direction and width of rectangle ``i``; opening = widest span + clearance, capped."""
+    theta = curve.side_angle(i)
+    closing = np.array([np.cos(theta), -np.sin(theta)])
+    y_c = float(curve.y_centre[i])
+    x_l, x_r = float(curve.x_left(i, y_c)), float(curve.x_right(i, y_c))
+    lines = slice(curve.start[i], curve.start[i] + curve.lines_per_rectangle)
+    span = float(np.max(zone.width[lines])) * np.cos(theta)
+    opening = min(span + 2.0 * params.finger_clearance_m, params.max_opening_m)
+    return GraspGeometry(np.array([0.5 * (x_l + x_r), y_c]), closing, (x_r - x_l) * np.cos(theta), span, opening)
+
+
+def tcp_rotation(frame: ObjectFrame, closing_xy: np.ndarray) -> np.ndarray:
+    """World rotation of the TCP: z = object Z (approach), y = closing direction, x = y x z."""
+    z = frame.rotation[:, 2]
+    y = frame.rotation[:, :2] @ closing_xy
+    return np.column_stack([np.cross(y, z), y, z])
+
+
+def depth_candidates(contact_z: float, params: PlannerParams) -> np.ndarray:
+    """TCP depths (object Z, m) to try, deepest first, all keeping the contact line inside the pads.
+
+    Preferred: the pads' centre ``pad_past_contact_m`` past the contact line; shallowest: the
+    contact line ``pad_contact_margin_m`` inside the pads' far end.
+    """
+    half = 0.5 * params.gripper.pad_length_m
+    deepest = contact_z + min(params.pad_past_contact_m, half - params.pad_contact_margin_m)
+    shallowest = contact_z - half + params.pad_contact_margin_m
+    if deepest <= shallowest:
+        return np.array([contact_z])
+    return np.linspace(deepest, shallowest, params.depth_samples)
+
+
+def tcp_pose(frame: ObjectFrame, geometry: GraspGeometry, depth_z: float) -> np.ndarray:
+    """``T_world_tcp`` for the grasp ``geometry`` with the TCP at object-frame depth ``depth_z``."""
+    origin_object = np.array([geometry.centre_xy[0], geometry.centre_xy[1], depth_z])
+    return make_transform(tcp_rotation(frame, geometry.closing_xy), frame.to_world(origin_object[None])[0])

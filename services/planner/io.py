@@ -1,0 +1,177 @@
+"""Reading and validating planner input: clouds (.npz, .ply, .pcd) and sensor poses (JSON).
+
+Every problem becomes a :class:`CloudError` whose message is one line a person can act on; the CLI
+prints it and exits 2. Units are metres: clouds that look like millimetres are refused.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from common.geometry import rigid_transform_error
+
+# Kinect/Xtion-class sensors measure below ~10 m: a larger median depth means the cloud is in mm.
+MAX_PLAUSIBLE_DEPTH_M = 20.0
+# A wrist camera is within metres of the robot base: a larger translation means the pose is in mm.
+MAX_PLAUSIBLE_TRANSLATION_M = 50.0
+CLOUD_SUFFIXES = (".npz", ".ply", ".pcd")
+
+
+class CloudError(ValueError):
+    """Input the planner cannot use; ``str(error)`` is one line saying why."""
+
+
+@dataclass(frozen=True)
+class CloudInput:
+    """A validated cloud: ``points`` float32 (H, W, 3) or (N, 3) in the sensor frame (m) and its pose."""
+
+    points: np.ndarray
+    T_world_sensor: np.ndarray
+    source: str
+
+
+def validate_points(points: object, source: str = "cloud") -> np.ndarray:
+    """``points`` as float32 (H, W, 3) or (N, 3) metres with at least one finite point in front."""
+    array = np.asarray(points)
+    if array.dtype.kind != "f":
+        raise CloudError(f"{source}: points dtype is {array.dtype}, expected float32 metres")
+    if not ((array.ndim == 2 and array.shape[1] == 3) or (array.ndim == 3 and array.shape[2] == 3)):
+        raise CloudError(f"{source}: points shape is {array.shape}, expected (H, W, 3) or (N, 3)")
+    if array.size == 0:
+        raise CloudError(f"{source}: the cloud is empty")
+    flat = array.reshape(-1, 3)
+    finite = np.isfinite(flat).all(axis=1)
+    if not finite.any():
+        raise CloudError(f"{source}: the cloud has no finite point (all NaN or infinite)")
+    depth = flat[finite, 2]
+    if not (depth > 0).any():
+        raise CloudError(f"{source}: no point has z > 0; points must be in the sensor optical frame (z forward)")
+    median = float(np.median(np.abs(depth)))
+    if median > MAX_PLAUSIBLE_DEPTH_M:
+        raise CloudError(f"{source}: median depth is {median:.0f}, which looks like millimetres; points must be in metres")
+    return array.astype(np.float32, copy=False)
+
+
+def validate_pose(pose: object, source: str = "pose") -> np.ndarray:
+    """``pose`` as a rigid 4x4 float64 transform in metres."""
+    try:
+        T = np.asarray(pose, dtype=float)
+    except (TypeError, ValueError):
+        raise CloudError(f"{source}: T_world_sensor is not a numeric 4x4 matrix") from None
+    why = rigid_transform_error(T)
+    if why is not None:
+        raise CloudError(f"{source}: T_world_sensor is not a rigid transform: {why}")
+    distance = float(np.linalg.norm(T[:3, 3]))
+    if distance > MAX_PLAUSIBLE_TRANSLATION_M:
+        raise CloudError(f"{source}: T_world_sensor translation is {distance:.0f}, which looks like millimetres; "
+                         "use metres")
+    return T
+
+
+def read_pose_json(path: str | Path) -> np.ndarray:
+    """A 4x4 pose from JSON: a nested list, or an object with a ``T_world_sensor`` entry."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise CloudError(f"{path}: sensor pose file not found") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise CloudError(f"{path}: sensor pose is not readable JSON ({e.__class__.__name__})") from None
+    if isinstance(data, dict):
+        if "T_world_sensor" not in data:
+            raise CloudError(f"{path}: sensor pose JSON has no T_world_sensor entry")
+        data = data["T_world_sensor"]
+    return validate_pose(data, str(path))
+
+
+def read_npz(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """``points`` and (if present) ``T_world_sensor`` from an .npz file."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if "points" not in data.files:
+                raise CloudError(f"{path}: no 'points' array (found: {', '.join(data.files) or 'nothing'})")
+            points = data["points"]
+            pose = data["T_world_sensor"] if "T_world_sensor" in data.files else None
+    except CloudError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise CloudError(f"{path}: not a readable .npz file ({e.__class__.__name__})") from None
+    return points, pose
+
+
+@contextmanager
+def _quiet_native_output() -> Iterator[None]:
+    """Silence C-level stdout/stderr (open3d prints read warnings there), restoring them after."""
+    saved = [os.dup(1), os.dup(2)]
+    with open(os.devnull, "w") as null:
+        os.dup2(null.fileno(), 1)
+        os.dup2(null.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+
+
+def pcd_organization(path: Path) -> tuple[int, int] | None:
+    """(height, width) from a PCD header when the cloud is organized (HEIGHT > 1), else None."""
+    fields: dict[str, str] = {}
+    with open(path, "rb") as f:
+        for _ in range(20):
+            line = f.readline().decode("ascii", "replace").split()
+            if line:
+                fields[line[0].upper()] = line[1] if len(line) > 1 else ""
+            if line and line[0].upper() == "DATA":
+                break
+    try:
+        height, width = int(fields.get("HEIGHT", "1")), int(fields.get("WIDTH", "0"))
+    except ValueError:
+        return None
+    return (height, width) if height > 1 else None
+
+
+def read_ply_pcd(path: Path) -> np.ndarray:
+    """Points of a .ply or .pcd file (organized PCDs come back as (H, W, 3)), NaNs kept."""
+    import open3d as o3d  # heavy import, only for these formats
+
+    with _quiet_native_output():
+        cloud = o3d.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
+    points = np.asarray(cloud.points)
+    if len(points) == 0:
+        raise CloudError(f"{path}: no points could be read (unreadable or empty {path.suffix} file)")
+    if path.suffix.lower() == ".pcd":
+        shape = pcd_organization(path)
+        if shape and shape[0] * shape[1] == len(points):
+            points = points.reshape(shape[0], shape[1], 3)
+    return points.astype(np.float32)
+
+
+def load_cloud(path: str | Path, sensor_pose: str | Path | None = None) -> CloudInput:
+    """Read and validate a cloud file and its pose (``--sensor-pose`` wins over one in the file)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in CLOUD_SUFFIXES:
+        raise CloudError(f"{path}: unknown cloud format {suffix or '(none)'}; expected {', '.join(CLOUD_SUFFIXES)}")
+    if not path.is_file():
+        raise CloudError(f"{path}: cloud file not found")
+    if suffix == ".npz":
+        points, pose = read_npz(path)
+    else:
+        points, pose = read_ply_pcd(path), None
+    points = validate_points(points, str(path))
+    if sensor_pose is not None:
+        T = read_pose_json(sensor_pose)
+    elif pose is not None:
+        T = validate_pose(pose, str(path))
+    else:
+        raise CloudError(f"{path}: no sensor pose; pass --sensor-pose POSE.json (a 4x4 list)")
+    return CloudInput(points, T, str(path))

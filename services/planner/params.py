@@ -1,0 +1,143 @@
+"""Planner parameters: one pydantic model, units in every name, the paper's meaning in each description.
+
+Defaults are for the DESIGN.md gripper (``config/gripper_spec.toml``, read through
+:func:`common.gripper.load_gripper_spec`) and a Kinect/Xtion-class depth sensor.
+Load with :func:`common.config.load_params` (TOML file, then ``--set name=value`` overrides).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
+
+from common.gripper import GripperSpec, load_gripper_spec
+
+
+class PlannerParams(BaseModel):
+    """Every tunable number of the planner (steps A-H of the paper). Metres, radians, counts."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    # --- the hand (the paper's grasping range and hand width come from the one gripper spec) ---
+    gripper: GripperSpec = Field(default_factory=load_gripper_spec, description="Gripper geometry (DESIGN.md TCP frame).")
+    grasp_range_m: PositiveFloat | None = Field(
+        None, description="Paper's grasping range (steps E, H): the largest graspable width. None: the gripper's max opening.")
+    hand_width_m: PositiveFloat | None = Field(
+        None, description="Paper's w_hand (step F): rectangle length along Y. None: the gripper's pad width.")
+    finger_clearance_m: NonNegativeFloat = Field(
+        0.006, description="Opening beyond the object width on each side: opening = width + 2 x this, capped at the range.")
+    min_finger_clearance_m: NonNegativeFloat = Field(
+        0.002, description="Step E: a scan line is graspable when its width <= range - 2 x this (the pads must pass the edges).")
+
+    # --- A. acquisition: sensor model and filters ---
+    sensor_min_range_m: PositiveFloat = Field(
+        0.25, description="Step A distance filter and step H's R: nearest valid depth of the sensor (z, optical frame).")
+    sensor_max_range_m: PositiveFloat = Field(
+        1.5, description="Step A distance filter: points deeper than this are 'far from the 3D sensor' and dropped.")
+    depth_noise_at_1m_m: NonNegativeFloat = Field(
+        0.006, description="Kinect-class depth noise model sigma(z) = this x z^2 (m at z = 1 m); sets the table margin.")
+    voxel_size_m: PositiveFloat = Field(0.003, description="Step A down sampling: voxel edge; one centroid per voxel.")
+    ransac_sample_points: PositiveInt = Field(
+        4000, description="Step A: points (evenly strided) the table RANSAC scores hypotheses on; the plane then classifies all.")
+    ransac_max_iterations: PositiveInt = Field(400, description="Step A/H RANSAC: hypothesis budget (early stop usually far sooner).")
+    ransac_batch: PositiveInt = Field(32, description="RANSAC hypotheses scored per vectorised batch.")
+    ransac_confidence: float = Field(0.999, gt=0, lt=1, description="RANSAC early stop: probability of an all-inlier sample.")
+    ransac_seed: int = Field(0, description="Seed of every RANSAC, so plans repeat exactly.")
+    table_inlier_threshold_m: PositiveFloat = Field(0.006, description="Step A RANSAC: distance to the plane counted as table.")
+    table_max_tilt_rad: PositiveFloat = Field(
+        0.35, description="Step A: the table normal is within this of world +z (the world is z up; the height is detected).")
+    table_min_fraction: float = Field(
+        0.05, gt=0, le=1, description="Step A: least share of valid points on the plane for it to count as the table.")
+    object_min_height_m: PositiveFloat = Field(
+        0.010, description="Step A: points nearer the table plane than this (or 3 sigma of depth noise) are table.")
+    object_max_height_m: PositiveFloat = Field(0.50, description="Step A: points higher above the table than this are ignored.")
+    cluster_gap_m: PositiveFloat = Field(
+        0.012, description="Step A: points closer than this join one cluster; clusters apart by 2x this never do.")
+    voxel_min_neighbours: int = Field(
+        2, ge=0, le=26, description="Step A: voxels with fewer occupied neighbours (of 26) are stray points, dropped.")
+    cluster_min_points: PositiveInt = Field(30, description="Step A: least voxels for a cluster to be an object.")
+    obstacle_min_points: PositiveInt = Field(3, description="Collision: least voxels for a cluster to count as an obstacle.")
+
+    # --- C. object frame ---
+    degenerate_axis_rad: PositiveFloat = Field(
+        0.8, description="Step C: when the principal axis is within this of the sensor direction, eq. (1) is (near) "
+                         "degenerate: X = OcPs x OcPp shrinks and XOY no longer shows what the sensor saw; Y is then the "
+                         "principal axis of the cloud across the view ray (so Z is the view direction).")
+    axis_min_elongation: PositiveFloat = Field(
+        2.0, description="Step C: the principal axis is used when its variance is at least this many times the "
+                         "second one; a squat cloud has no reliable axis and Y is the table normal instead.")
+    axis_up_min_cos: float = Field(
+        0.5, ge=0, le=1, description="Step C sign of Y: up (world +z) when |Y.z| >= this, else toward the image's right.")
+
+    # --- D. contour ---
+    hull_cell_m: PositiveFloat = Field(
+        0.003, description="Step D: XOY grid cell; one point per cell makes the hull independent of point density.")
+    hull_alpha_m: PositiveFloat = Field(
+        0.009, description="Step D concave hull: Delaunay triangles with circumradius above this are dropped (alpha shape).")
+    hull_max_points: PositiveInt = Field(
+        30000, description="Step D: at most this many raw object points (evenly strided) are projected for the hull.")
+    hull_band_cells: PositiveInt = Field(
+        2, description="Step D: cells within this many of an empty cell feed Delaunay (deeper cells cannot shape the hull).")
+
+    # --- E. graspable zone ---
+    scan_step_m: PositiveFloat = Field(0.002, description="Paper's delta y, eq. (2): spacing of the scan lines y = ymin + n dy.")
+
+    # --- F. force balance on XOY ---
+    xoy_angle_tie_rad: NonNegativeFloat = Field(
+        0.0005, description="Step F: rectangles within this of the best delta count as equally balanced; nearest Oc wins.")
+    max_grasp_candidates: PositiveInt = Field(
+        40, description="Steps F-G: rectangles tried in order of delta before the view is given up.")
+
+    # --- G. force balance on XOZ ---
+    xoz_diff_max_m: PositiveFloat = Field(0.010, description="Paper's Zdif_max: accept when |Z1 - Z2| is below this.")
+    xoz_boundary_band_m: PositiveFloat = Field(
+        0.004, description="Step G: object points within this of a fitted side line are that side's boundary points.")
+
+    # --- grasp pose and collision ---
+    pad_past_contact_m: float = Field(
+        0.014, description="TCP depth: the pads' centre goes up to this far past the contact line (Z1+Z2)/2 along the approach.")
+    pad_contact_margin_m: NonNegativeFloat = Field(
+        0.006, description="TCP depth: the contact line stays at least this far inside the pad at either end.")
+    depth_samples: PositiveInt = Field(8, description="TCP depths tried, deepest first, when the preferred one collides.")
+    table_clearance_m: NonNegativeFloat = Field(0.004, description="Collision: every gripper box stays this far above the table.")
+    occlusion_depth_m: NonNegativeFloat = Field(
+        0.04, description="Collision: the unseen space this far behind each observed point, along its sensor ray, "
+                          "counts as occupied (the hand must not reach into what the sensor could not see).")
+    occlusion_samples: int = Field(4, ge=0, description="Collision: points sampled along each ray over that depth.")
+    point_clearance_m: NonNegativeFloat = Field(0.002, description="Collision: gripper boxes grown by this against observed points.")
+    approach_distance_m: NonNegativeFloat = Field(0.10, description="Collision: the straight approach along TCP z checked too.")
+
+    # --- H. next view ---
+    max_views: PositiveInt = Field(2, description="Paper: at most two point clouds; on the last view a failure is no_grasp.")
+    main_plane_threshold_m: PositiveFloat = Field(0.004, description="Step H RANSAC: distance to the main plane of the object.")
+    main_plane_max_tilt_rad: PositiveFloat = Field(
+        0.8, description="Step H: the main plane's normal is within this of the XOZ plane, so it projects to a line.")
+    main_plane_min_points: PositiveInt = Field(20, description="Step H: least inliers of the main plane.")
+    next_view_min_height_m: NonNegativeFloat = Field(
+        0.05, description="Step H: the next sensor position stays this far above the table (else the other way round).")
+
+    @model_validator(mode="after")
+    def _fill_from_gripper(self) -> "PlannerParams":
+        if self.grasp_range_m is None:
+            object.__setattr__(self, "grasp_range_m", self.gripper.max_opening_m)
+        if self.hand_width_m is None:
+            object.__setattr__(self, "hand_width_m", self.gripper.pad_width_m)
+        if self.sensor_max_range_m <= self.sensor_min_range_m:
+            raise ValueError("sensor_max_range_m must exceed sensor_min_range_m")
+        return self
+
+    @classmethod
+    def from_gripper(cls, spec: GripperSpec, **overrides: Any) -> "PlannerParams":
+        """Parameters for ``spec``: grasping range = max opening, hand width = pad width."""
+        return cls(gripper=spec, **overrides)
+
+    @property
+    def max_graspable_width_m(self) -> float:
+        """Step E's test: widest scan line the open pads can still pass (range less the minimum clearance)."""
+        return float(self.grasp_range_m) - 2.0 * self.min_finger_clearance_m
+
+    @property
+    def max_opening_m(self) -> float:
+        """The widest the fingers may open: the range, and never more than the gripper can."""
+        return min(float(self.grasp_range_m), self.gripper.max_opening_m)

@@ -1,0 +1,287 @@
+"""The paper's algorithm end to end: ``plan(points, T_world_sensor, params) -> PlanResult``.
+
+Steps A-H run in order, each timed; every intermediate is kept (by reference, not copied) in a
+:class:`PlanTrace` for the service and the Rerun log. The result is a grasp, a next view (steps
+D-G found nothing on the first view, step H says where to look), or no grasp with the step that
+failed. Pure numpy: no I/O here.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any, Iterator
+
+import numpy as np
+
+from common.geometry import invert_transform
+from services.planner.acquire import Acquisition, acquire
+from services.planner.balance import (
+    SearchCurve, XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles,
+)
+from services.planner.collision import CollisionReport, hand_collisions, hand_reach_m, near_points, occlusion_shadow
+from services.planner.contour import Contour, concave_hull, project_xoy
+from services.planner.frames import ObjectFrame, object_frame, to_world
+from services.planner.grasp_pose import GraspGeometry, depth_candidates, grasp_geometry, tcp_pose
+from services.planner.next_view import NextView, plan_next_view
+from services.planner.params import PlannerParams
+from services.planner.plane import Plane
+from services.planner.zone import Zone, graspable_zone
+
+STEPS = ("acquire", "world_transform", "object_frame", "contour", "graspable_zone",
+         "force_balance_xoy", "force_balance_xoz", "grasp_pose", "next_view")
+
+
+class Stopwatch:
+    """Wall time per named step (ms), accumulated over repeated entries."""
+
+    def __init__(self) -> None:
+        self.ms: dict[str, float] = defaultdict(float)
+        self._start = time.perf_counter()
+
+    @contextmanager
+    def __call__(self, step: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.ms[step] += (time.perf_counter() - t0) * 1e3
+
+    def report(self) -> dict[str, float]:
+        """Per-step times and the total since construction (ms)."""
+        out = {step: round(self.ms[step], 4) for step in STEPS if step in self.ms}
+        out["total"] = round((time.perf_counter() - self._start) * 1e3, 4)
+        return out
+
+
+@dataclass
+class Candidate:
+    """One rectangle tried as the grasp: its balance and what stopped it (or "chosen")."""
+
+    rectangle: int
+    delta_rad: float
+    xoz_diff_m: float
+    outcome: str
+    depth_z_m: float | None = None
+
+
+@dataclass
+class Grasp:
+    """The chosen grasp (DESIGN.md TCP frame) and the paper's two balance values."""
+
+    T_world_tcp: np.ndarray
+    width_m: float
+    opening_m: float
+    xoy_angle_rad: float
+    xoz_diff_m: float
+    rectangle: int
+    geometry: GraspGeometry
+    collision: CollisionReport
+    depth_z_m: float           # TCP depth along the object's Z (m)
+
+
+@dataclass
+class PlanTrace:
+    """Every intermediate of one plan, for logging (arrays are references into the computation)."""
+
+    T_world_sensor: np.ndarray
+    view_index: int
+    params: PlannerParams
+    acquisition: Acquisition | None = None
+    table_world: Plane | None = None
+    object_world: np.ndarray | None = None       # (N, 3) object voxels, world frame
+    frame: ObjectFrame | None = None
+    object_points: np.ndarray | None = None      # (N, 3) object voxels, object frame
+    contour_points: np.ndarray | None = None     # (P, 2) raw object points on XOY (the hull's input)
+    contour: Contour | None = None
+    zone: Zone | None = None
+    curve: SearchCurve | None = None
+    ranking: np.ndarray | None = None
+    candidates: list[Candidate] = field(default_factory=list)
+    best_rectangle: int | None = None
+    xoz: XozBalance | None = None
+    next_view: NextView | None = None
+
+    @property
+    def projection(self) -> np.ndarray | None:
+        """Fig. 2(e): the object on XOY (a view of ``object_points``)."""
+        return None if self.object_points is None else project_xoy(self.object_points)
+
+
+@dataclass
+class PlanResult:
+    """``kind`` is "grasp", "next_view" or "no_grasp"; ``failed_step`` names the step that gave up."""
+
+    kind: str
+    reason: str
+    grasp: Grasp | None
+    next_view: NextView | None
+    timing_ms: dict[str, float]
+    trace: PlanTrace
+    failed_step: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The DESIGN.md JSON contract (absent parts are null)."""
+        grasp = None if self.grasp is None else {
+            "T_world_tcp": self.grasp.T_world_tcp.tolist(),
+            "width": self.grasp.width_m,
+            "opening": self.grasp.opening_m,
+            "xoy_angle": self.grasp.xoy_angle_rad,
+            "xoz_diff": self.grasp.xoz_diff_m,
+        }
+        view = None if self.next_view is None else {
+            "T_world_sensor": self.next_view.T_world_sensor.tolist(),
+            "beta": self.next_view.beta_rad,
+            "reason": self.next_view.reason,
+        }
+        return {"kind": self.kind, "grasp": grasp, "next_view": view, "reason": self.reason,
+                "timing_ms": dict(self.timing_ms)}
+
+
+def plane_to_world(plane: Plane, T_world_sensor: np.ndarray) -> Plane:
+    """A sensor-frame plane in the world: n_w = R n_s, offset_w = offset_s - n_w . t."""
+    normal = T_world_sensor[:3, :3] @ plane.normal
+    return Plane(normal, float(plane.offset - normal @ T_world_sensor[:3, 3]), plane.inliers)
+
+
+class _Planner:
+    """One run of the algorithm: holds the trace and the clock so each step stays a short method."""
+
+    def __init__(self, points: np.ndarray, T_world_sensor: np.ndarray, params: PlannerParams, view_index: int):
+        self.points, self.params = points, params
+        self.T = np.asarray(T_world_sensor, dtype=float)
+        self.clock = Stopwatch()
+        self.trace = PlanTrace(self.T, view_index, params)
+
+    def result(self, kind: str, reason: str, grasp: Grasp | None = None, view: NextView | None = None,
+               failed: str | None = None) -> PlanResult:
+        return PlanResult(kind, reason, grasp, view, self.clock.report(), self.trace, failed)
+
+    def run(self) -> PlanResult:
+        p, t = self.params, self.trace
+        with self.clock("acquire"):
+            t.acquisition = acq = acquire(self.points, self.T, p)
+        if acq.table_sensor is None:
+            return self.result("no_grasp", f"A: no table plane among {acq.valid_points} valid points", failed="A")
+        if acq.object_label < 0:
+            return self.result("no_grasp", f"A: no object of >= {p.cluster_min_points} voxels above the table",
+                               failed="A")
+        with self.clock("world_transform"):
+            t.object_world = to_world(acq.object_voxels, self.T)
+            t.table_world = plane_to_world(acq.table_sensor, self.T)
+        with self.clock("object_frame"):
+            t.frame = object_frame(t.object_world, self.T, p, up=t.table_world.normal)
+            t.object_points = t.frame.to_object(t.object_world)
+        with self.clock("contour"):
+            t.contour_points = self.raw_object_xoy()
+            t.contour = concave_hull(t.contour_points, p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
+        with self.clock("graspable_zone"):
+            t.zone = graspable_zone(t.contour.segments, p.scan_step_m, p.max_graspable_width_m)
+        if not t.zone.graspable.any():
+            widest = np.nanmin(t.zone.width) if np.isfinite(t.zone.width).any() else np.nan
+            return self.exception("E", f"E: no graspable zone (narrowest scan line {widest * 1000:.1f} mm "
+                                       f"> {p.max_graspable_width_m * 1000:.1f} mm)")
+        with self.clock("force_balance_xoy"):
+            t.curve = force_balance_xoy(t.zone, float(p.hand_width_m), p.scan_step_m)
+            t.ranking = rank_rectangles(t.curve, p.xoy_angle_tie_rad, p.max_grasp_candidates)
+        if len(t.curve) == 0:
+            return self.exception("F", f"F: graspable zone narrower than the hand width "
+                                       f"{float(p.hand_width_m) * 1000:.0f} mm")
+        grasp = self.choose_grasp()
+        if grasp is not None:
+            return self.result("grasp", f"grasp at rectangle {grasp.rectangle} of {len(t.curve)}: "
+                                        f"delta = {grasp.xoy_angle_rad:.4g} rad, |Z1-Z2| = "
+                                        f"{grasp.xoz_diff_m * 1000:.2f} mm, width {grasp.width_m * 1000:.1f} mm",
+                               grasp=grasp)
+        return self.exception(*self.why_no_candidate())
+
+    def raw_object_xoy(self) -> np.ndarray:
+        """Steps B-D for the object's raw points (not voxel centroids, so the contour keeps the true
+        outline): sensor frame straight to XOY of the object frame, one affine map."""
+        index = self.trace.acquisition.object_point_index
+        index = index[::max(1, len(index) // self.params.hull_max_points)]
+        T_object_sensor = invert_transform(self.trace.frame.T_world_object) @ self.T
+        raw = self.points.reshape(-1, 3)[index]
+        return raw @ T_object_sensor[:2, :3].T + T_object_sensor[:2, 3]  # (x, y) rows of the object frame
+
+    def obstacles(self) -> np.ndarray:
+        """Observed points near the object that the hand could touch, and the unseen space just
+        behind them (world frame)."""
+        p, acq, t = self.params, self.trace.acquisition, self.trace
+        points = to_world(acq.obstacle_voxels(p.obstacle_min_points), self.T)
+        extent = float(np.max(np.linalg.norm(t.object_world - t.frame.origin, axis=1)))
+        reach = hand_reach_m(p.gripper, p.max_opening_m, p.approach_distance_m)
+        points = near_points(points, t.frame.origin, extent + reach)
+        shadow = occlusion_shadow(points, self.T[:3, 3], p.occlusion_depth_m, p.occlusion_samples)
+        return np.concatenate([points, shadow])
+
+    def choose_grasp(self) -> Grasp | None:
+        """Steps F-G and the pose: the first ranked rectangle balanced on XOZ with a collision-free hand."""
+        p, t = self.params, self.trace
+        obstacles = self.obstacles()
+        for i in t.ranking:
+            i = int(i)
+            with self.clock("force_balance_xoz"):
+                xoz = force_balance_xoz(t.object_points, t.curve, i, p.scan_step_m, p.xoz_boundary_band_m)
+            delta = float(t.curve.delta[i])
+            if not xoz.diff < p.xoz_diff_max_m:
+                t.candidates.append(Candidate(i, delta, xoz.diff, "G: |Z1-Z2| too large"))
+                continue
+            with self.clock("grasp_pose"):
+                found = self.collision_free_pose(i, xoz, obstacles)
+            if isinstance(found, Grasp):
+                t.candidates.append(Candidate(i, delta, xoz.diff, "chosen", found.depth_z_m))
+                t.best_rectangle, t.xoz = i, xoz
+                return found
+            t.candidates.append(Candidate(i, delta, xoz.diff, f"collision: {found}"))
+        return None
+
+    def collision_free_pose(self, i: int, xoz: XozBalance, obstacles: np.ndarray) -> Grasp | str:
+        """The deepest collision-free TCP pose for rectangle ``i``, or why every depth collides."""
+        p, t = self.params, self.trace
+        geometry = grasp_geometry(t.curve, i, t.zone, p)
+        depths = depth_candidates(xoz.contact_z, p)
+        T_deepest = tcp_pose(t.frame, geometry, float(depths[0]))
+        reports = hand_collisions(T_deepest, depths[0] - depths, obstacles, t.table_world, p.gripper,
+                                  geometry.opening_m, p.approach_distance_m, p.point_clearance_m, p.table_clearance_m)
+        for depth, report in zip(depths, reports):
+            if report.free:
+                return Grasp(tcp_pose(t.frame, geometry, float(depth)), geometry.width_m, geometry.opening_m,
+                             float(t.curve.delta[i]), xoz.diff, i, geometry, report, float(depth))
+        return reports[-1].reason
+
+    def why_no_candidate(self) -> tuple[str, str]:
+        """Step letter and reason when every ranked rectangle failed G or the collision check."""
+        tried = self.trace.candidates
+        failed_xoz = sum(c.outcome.startswith("G") for c in tried)
+        if failed_xoz == len(tried):
+            best = min(c.xoz_diff_m for c in tried)
+            return "G", (f"G: XOZ force balance failed on all {len(tried)} rectangles tried "
+                         f"(least |Z1-Z2| {best * 1000:.1f} mm >= {self.params.xoz_diff_max_m * 1000:.1f} mm)")
+        return "collision", (f"collision: no collision-free grasp among {len(tried)} rectangles "
+                             f"({failed_xoz} failed XOZ; first: "
+                             f"{next(c.outcome for c in tried if c.outcome.startswith('collision'))})")
+
+    def exception(self, step: str, why: str) -> PlanResult:
+        """Step H: a next view on the first view; on the last view, no grasp naming the failed step."""
+        t = self.trace
+        if t.view_index + 1 >= self.params.max_views:
+            return self.result("no_grasp", f"{why} (view {t.view_index + 1} of {self.params.max_views})", failed=step)
+        with self.clock("next_view"):
+            view = plan_next_view(t.object_points, t.frame, self.T, t.table_world, self.params, why)
+        if isinstance(view, str):
+            return self.result("no_grasp", view, failed="H")
+        t.next_view = view
+        return self.result("next_view", view.reason, view=view, failed=step)
+
+
+def plan(points: np.ndarray, T_world_sensor: np.ndarray, params: PlannerParams | None = None,
+         view_index: int = 0) -> PlanResult:
+    """Plan a grasp from one cloud ``points`` ((H, W, 3) or (N, 3), sensor frame, m, NaN = no return).
+
+    ``view_index`` counts the views already used for this object (0 for the first); on the last
+    allowed view (``params.max_views``) a failure gives ``no_grasp`` instead of another next view.
+    """
+    return _Planner(points, T_world_sensor, params or PlannerParams(), view_index).run()
