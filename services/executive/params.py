@@ -23,7 +23,7 @@ class ExecutiveParams(BaseModel):
     free_speed_scale: float = Field(1.0, gt=0, le=1)
     runs_dir: str = Field("runs", description="where episodes write result.json, episode.rrd and index.jsonl")
     required_services: list[str] = Field(["sim", "camera", "planner", "arm", "gripper"])
-    recorded_services: list[str] = Field(["camera", "planner", "arm", "gripper", "executive"])
+    recorded_services: list[str] = Field(["sim", "camera", "planner", "arm", "gripper", "executive"])
     service_wait_s: float = Field(3.0, gt=0, description="how long to wait for required services at start")
     move_timeout_s: float = Field(60.0, gt=0)
     plan_timeout_s: float = Field(30.0, gt=0)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import logging
 import queue
-import signal
 import sys
 import threading
 import time
@@ -24,7 +23,10 @@ from common.messages import (
     JointState, JointTrajectory, Message, SceneInfo, SceneReset, StateRequest, Verdict, VerdictRequest,
 )
 from common.messages.fields import as_array
-from common.transport import RemoteError, declare_alive, open_session, publisher, serve
+from common.recording import EpisodeRecorder
+from common.service_runtime import ServiceRuntime
+from common.transport import RemoteError, publisher, serve
+from services.sim.rerun_log import log_scene, log_truth, log_verdict
 
 log = logging.getLogger("zgrasp.sim.service")
 T = TypeVar("T")
@@ -80,10 +82,13 @@ class WorldWorker:
 class SimService:
     """Declares the sim's keys on ``session`` for robot ``robot`` and serves them from ``worker``."""
 
-    def __init__(self, session, robot: str, worker: WorldWorker):
+    def __init__(self, session, robot: str, worker: WorldWorker, recorder: EpisodeRecorder | None = None,
+                 params=None):
         self.keys = Keys(robot)
         self.session = session
         self.worker = worker
+        self.recorder = recorder or EpisodeRecorder("sim")
+        self.params = params
         k = self.keys.sim
         self.pub_joints = publisher(session, k("joint_states"))
         self.pub_gripper = publisher(session, k("gripper/state"))
@@ -98,7 +103,6 @@ class SimService:
             serve(session, k("ground_truth"), GroundTruthRequest, self._on_ground_truth, "sim/ground_truth"),
             serve(session, k("verdict"), VerdictRequest, self._on_verdict, "sim/verdict"),
         ]
-        self.token = declare_alive(session, self.keys.alive("sim"))
 
     # --- plumbing ------------------------------------------------------------------------------------
     def _attach_observer(self, world) -> None:
@@ -133,7 +137,9 @@ class SimService:
         return self._run(lambda w: w.capture())
 
     def _on_execute(self, req: JointTrajectory) -> ExecutionResult:
-        return self._run(lambda w: w.execute(req.times, req.positions), publish_after=True)
+        result = self._run(lambda w: w.execute(req.times, req.positions), publish_after=True)
+        self._log(lambda rec, truth: log_truth(rec, truth))
+        return result
 
     def _on_arm_state(self, req: StateRequest) -> JointState:
         return self._run(lambda w: w.joint_state())
@@ -146,18 +152,27 @@ class SimService:
 
     def _on_reset(self, req: SceneReset) -> SceneInfo:
         pose = as_array(req.pose) if req.pose is not None else None
-        return self._run(lambda w: w.reset(req.object, req.seed, pose), publish_after=True)
+        info = self._run(lambda w: w.reset(req.object, req.seed, pose), publish_after=True)
+        self._log(lambda rec, truth: log_scene(rec, self.params, truth))
+        return info
 
     def _on_ground_truth(self, req: GroundTruthRequest) -> GroundTruth:
         return self._run(lambda w: w.ground_truth())
 
     def _on_verdict(self, req: VerdictRequest) -> Verdict:
-        return self._run(lambda w: w.verdict(req.hold_s, req.min_lift_m), publish_after=True)
+        verdict = self._run(lambda w: w.verdict(req.hold_s, req.min_lift_m), publish_after=True)
+        self._log(lambda rec, truth: log_verdict(rec, verdict, truth))
+        return verdict
+
+    def _log(self, write: Callable) -> None:
+        """Log with the current ground truth, only while an episode is being recorded."""
+        if self.recorder.active and self.params is not None:
+            truth = self._run(lambda w: w.ground_truth())
+            self.recorder.with_stream(lambda rec: write(rec, truth))
 
     def close(self) -> None:
         for q in self.queryables:
             q.undeclare()
-        self.token.undeclare()
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -172,7 +187,6 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
     from services.sim.params import load_sim_params
 
     try:
@@ -192,23 +206,19 @@ def main(argv: list[str] | None = None) -> int:
                  "off" if args.no_render else "on")
         return world
 
-    worker = WorldWorker(make_world)
-    try:
-        worker.wait_ready()
-    except (RuntimeError, TimeoutError) as e:
-        print(f"grasp serve sim: {e}", file=sys.stderr)
-        return 1
-    session = open_session(args.router)
-    service = SimService(session, args.robot, worker)
-    log.info("serving %s", service.keys.sim("*"))
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    stop.wait()
-    log.info("shutting down")
-    service.close()
-    session.close()
-    worker.stop()
+    with ServiceRuntime("sim", args) as rt:
+        worker = WorldWorker(make_world)
+        try:
+            worker.wait_ready()
+        except (RuntimeError, TimeoutError) as e:
+            print(f"grasp serve sim: {e}", file=sys.stderr)
+            return 1
+        service = SimService(rt.session, args.robot, worker, rt.recorder, params)
+        log.info("serving %s", service.keys.sim("*"))
+        rt.run_forever()  # declares alive/sim: the world is ready
+        log.info("shutting down")
+        service.close()
+        worker.stop()
     return 0
 
 
