@@ -129,6 +129,12 @@ def near_points(points: np.ndarray, centre: np.ndarray, radius_m: float) -> np.n
     return points[np.einsum("ij,ij->i", points - centre, points - centre) <= radius_m * radius_m]
 
 
+def hand_half_extents_m(spec: GripperSpec, opening_m: float) -> tuple[float, float]:
+    """Half extents (m) of the open hand along TCP x (pad width) and TCP y (closing)."""
+    boxes = gripper_boxes(spec, opening_m)
+    return float(np.abs(boxes[:, :, 0]).max()), float(np.abs(boxes[:, :, 1]).max())
+
+
 def hand_reach_m(spec: GripperSpec, opening_m: float, approach_m: float) -> float:
     """Radius around the TCP that contains the hand and its approach (m)."""
     boxes = swept_boxes(gripper_boxes(spec, opening_m), approach_m)

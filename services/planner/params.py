@@ -32,7 +32,8 @@ class PlannerParams(BaseModel):
 
     # --- A. acquisition: sensor model and filters ---
     sensor_min_range_m: PositiveFloat = Field(
-        0.25, description="Step A distance filter and step H's R: nearest valid depth of the sensor (z, optical frame).")
+        0.25, description="Step A distance filter and step H's R: nearest valid depth (z, optical frame) of a wrist "
+                          "RGB-D camera (Kinect-class sensors start nearer 0.5 m, as the paper says: set it so).")
     sensor_max_range_m: PositiveFloat = Field(
         1.5, description="Step A distance filter: points deeper than this are 'far from the 3D sensor' and dropped.")
     depth_noise_at_1m_m: NonNegativeFloat = Field(
@@ -61,7 +62,7 @@ class PlannerParams(BaseModel):
 
     # --- C. object frame ---
     degenerate_axis_rad: PositiveFloat = Field(
-        0.8, description="Step C: when the principal axis is within this of the sensor direction, eq. (1) is (near) "
+        0.65, description="Step C: when the principal axis is within this of the sensor direction, eq. (1) is (near) "
                          "degenerate: X = OcPs x OcPp shrinks and XOY no longer shows what the sensor saw; Y is then the "
                          "principal axis of the cloud across the view ray (so Z is the view direction).")
     axis_min_elongation: PositiveFloat = Field(
@@ -88,6 +89,9 @@ class PlannerParams(BaseModel):
         0.0005, description="Step F: rectangles within this of the best delta count as equally balanced; nearest Oc wins.")
     max_grasp_candidates: PositiveInt = Field(
         40, description="Steps F-G: rectangles tried in order of delta before the view is given up.")
+    candidate_min_spacing_m: NonNegativeFloat = Field(
+        0.004, description="Steps F-G: a rectangle whose centre is this close to one already tried (and failed) is "
+                           "skipped; neighbours that overlap that much fail the same way.")
 
     # --- G. force balance on XOZ ---
     xoz_diff_max_m: PositiveFloat = Field(0.010, description="Paper's Zdif_max: accept when |Z1 - Z2| is below this.")

@@ -21,7 +21,9 @@ from services.planner.acquire import Acquisition, acquire
 from services.planner.balance import (
     SearchCurve, XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles,
 )
-from services.planner.collision import CollisionReport, hand_collisions, hand_reach_m, near_points, occlusion_shadow
+from services.planner.collision import (
+    CollisionReport, hand_collisions, hand_half_extents_m, hand_reach_m, near_points, occlusion_shadow,
+)
 from services.planner.contour import Contour, concave_hull, project_xoy
 from services.planner.frames import ObjectFrame, object_frame, to_world
 from services.planner.grasp_pose import GraspGeometry, depth_candidates, grasp_geometry, tcp_pose
@@ -221,8 +223,14 @@ class _Planner:
         """Steps F-G and the pose: the first ranked rectangle balanced on XOZ with a collision-free hand."""
         p, t = self.params, self.trace
         obstacles = self.obstacles()
+        obstacles_y = t.frame.to_object(obstacles)[:, 1]
+        tried_y: list[float] = []
         for i in t.ranking:
             i = int(i)
+            y_c = float(t.curve.y_centre[i])
+            if any(abs(y_c - y) < p.candidate_min_spacing_m for y in tried_y):
+                continue
+            tried_y.append(y_c)
             with self.clock("force_balance_xoz"):
                 xoz = force_balance_xoz(t.object_points, t.curve, i, p.scan_step_m, p.xoz_boundary_band_m)
             delta = float(t.curve.delta[i])
@@ -230,7 +238,7 @@ class _Planner:
                 t.candidates.append(Candidate(i, delta, xoz.diff, "G: |Z1-Z2| too large"))
                 continue
             with self.clock("grasp_pose"):
-                found = self.collision_free_pose(i, xoz, obstacles)
+                found = self.collision_free_pose(i, xoz, obstacles, obstacles_y)
             if isinstance(found, Grasp):
                 t.candidates.append(Candidate(i, delta, xoz.diff, "chosen", found.depth_z_m))
                 t.best_rectangle, t.xoz = i, xoz
@@ -238,10 +246,16 @@ class _Planner:
             t.candidates.append(Candidate(i, delta, xoz.diff, f"collision: {found}"))
         return None
 
-    def collision_free_pose(self, i: int, xoz: XozBalance, obstacles: np.ndarray) -> Grasp | str:
-        """The deepest collision-free TCP pose for rectangle ``i``, or why every depth collides."""
+    def collision_free_pose(self, i: int, xoz: XozBalance, obstacles: np.ndarray, obstacles_y: np.ndarray
+                            ) -> Grasp | str:
+        """The deepest collision-free TCP pose for rectangle ``i``, or why every depth collides.
+
+        Only obstacles whose object-frame y is within the hand's reach along Y are checked."""
         p, t = self.params, self.trace
         geometry = grasp_geometry(t.curve, i, t.zone, p)
+        half_x, half_y = hand_half_extents_m(p.gripper, geometry.opening_m)
+        reach_y = half_x * abs(geometry.closing_xy[0]) + half_y * abs(geometry.closing_xy[1]) + p.point_clearance_m
+        obstacles = obstacles[np.abs(obstacles_y - geometry.centre_xy[1]) <= reach_y]
         depths = depth_candidates(xoz.contact_z, p)
         T_deepest = tcp_pose(t.frame, geometry, float(depths[0]))
         reports = hand_collisions(T_deepest, depths[0] - depths, obstacles, t.table_world, p.gripper,

@@ -19,11 +19,13 @@ from common.gripper import load_gripper_spec
 from common.messages import GraspPlan, Message, NextView, NoGrasp, PointCloud
 from common.service_runtime import ServiceRuntime, add_runtime_flags
 from common.transport import RemoteError, serve, subscribe
+from services.planner.baselines import BASELINES
 from services.planner.io import CloudError, validate_points, validate_pose
 from services.planner.params import PlannerParams
 from services.planner.pipeline import PlanResult, plan
 from services.planner.rerun_log import log_plan
 
+PLANNERS = {"force_balance": plan, **BASELINES}  # the paper's algorithm and the benchmark's baselines
 KEPT_CLOUDS = 4
 CLOUD_WAIT_S = 10.0
 
@@ -86,10 +88,10 @@ class PlannerService:
         except (CloudError, ValueError) as e:
             raise RemoteError("bad_cloud", str(e)) from e
         planner = query.get("planner", "force_balance")
-        if planner != "force_balance":
-            raise RemoteError("unknown_planner", f"unknown planner {planner!r} (force_balance)")
+        if planner not in PLANNERS:
+            raise RemoteError("unknown_planner", f"unknown planner {planner!r} ({', '.join(PLANNERS)})")
         params = self.params.model_copy(update={"max_views": max_views})
-        result = plan(points, T, params, view_index)
+        result = PLANNERS[planner](points, T, params, view_index)
         self.rt.recorder.with_stream(lambda rec: log_plan(rec, result))
         return to_reply(result, cloud)
 

@@ -1,0 +1,181 @@
+"""Planner benchmark (``make bench``): time per step on 640x480 clouds, and a Table-I-style table.
+
+Clouds are ray-cast by the tests' scene generator (``tests/planner/scenes.py``) with Kinect-like
+noise. Each cloud is planned ``RUNS`` times after one warm-up; per-step p50/p90 are over all
+plans. The floor is one vectorised pass over the same cloud (``np.isfinite`` on every point plus
+the rigid transform of every point to the world), the least any planner must spend on it; the
+ratio is planner p50 / floor p50. The Table-I-style table gives the paper's two balance values
+(XOY angle in rad, |Z1 - Z2| in mm) for our versions of the paper's objects, beside the paper's.
+
+Prints markdown and writes it to ``bench/results/planner.md``.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one thread: steady timings on a shared 2-core machine
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from services.planner.params import PlannerParams  # noqa: E402
+from services.planner.pipeline import STEPS, plan  # noqa: E402
+from tests.planner import scenes as S  # noqa: E402
+
+RUNS = 20
+TABLE = 0.75
+RESULTS = ROOT / "bench" / "results" / "planner.md"
+
+# (name, mesh factory, look-at height above the table) for the timing set
+TIMING_OBJECTS = [
+    ("box 60x50x150", lambda: S.box((0.06, 0.05, 0.15)), 0.075),
+    ("cylinder d70", lambda: S.cylinder(0.035, 0.15), 0.075),
+    ("cup with handle", S.ikea_cup, 0.05),
+    ("spray bottle", S.spray_bottle, 0.12),
+    ("sport water bottle", S.sport_water_bottle, 0.12),
+    ("beer bottle", S.beer_bottle, 0.11),
+    ("mayonnaise jar", S.mayonnaise_jar, 0.07),
+    ("oatmeal crisp box", S.oatmeal_crisp_box, 0.14),
+]
+# the paper's Tables I and II: XOY (rad), XOZ (mm)
+PAPER = {
+    "spray bottle": ("0.108467", "2.185", "Table I"),
+    "Ikea cup": ("0.797198", "0.4709", "Table I"),
+    "sport water bottle": ("0.0446418", "0.01", "Table I"),
+    "oatmeal crisp box": ("0.000365332", "1.56499", "Table I"),
+    "beer bottle": ("0.0176721", "0.36314", "Table II"),
+    "mayonnaise jar": ("0.326855", "0.00208144", "Table II"),
+}
+
+
+def clouds_for_timing(poses_per_object: int = 3):
+    """(label, points, T_world_sensor) for every timing object at a few seeded poses."""
+    rng = np.random.default_rng(0)
+    out = []
+    for name, make, height in TIMING_OBJECTS:
+        for k in range(poses_per_object):
+            yaw, elevation, azimuth = rng.uniform(0, 2 * np.pi), rng.uniform(20, 50), rng.uniform(-40, 40)
+            scene = S.Scene([S.on_table(make(), TABLE, yaw_rad=yaw)], TABLE)
+            points, T = S.render(scene, S.orbit_pose((0, 0, TABLE + height), 0.5, elevation, azimuth), seed=k)
+            out.append((name, points, T))
+    return out
+
+
+def floor_ms(points: np.ndarray, T: np.ndarray, runs: int) -> float:
+    """p50 of one vectorised pass over the cloud: ``np.isfinite`` of every coordinate and the rigid
+    transform of every point (float32, BLAS matrix multiply)."""
+    flat = points.reshape(-1, 3)
+    R, t = T[:3, :3].astype(np.float32), T[:3, 3].astype(np.float32)
+    times = []
+    for _ in range(runs + 1):
+        t0 = time.perf_counter()
+        np.isfinite(flat)
+        flat @ R.T + t
+        times.append((time.perf_counter() - t0) * 1e3)
+    return float(np.median(times[1:]))
+
+
+def time_plans(clouds, params: PlannerParams):
+    """Per-step timings of every run, the kinds planned, and the floor per cloud."""
+    rows, kinds, floors = [], {}, []
+    for name, points, T in clouds:
+        plan(points, T, params)  # warm-up
+        for _ in range(RUNS):
+            result = plan(points, T, params)
+            rows.append(result.timing_ms)
+        kinds.setdefault(name, []).append(result.kind)
+        floors.append(floor_ms(points, T, RUNS))
+    return rows, kinds, floors
+
+
+def pct(values, q) -> float:
+    return float(np.percentile(values, q)) if len(values) else float("nan")
+
+
+def timing_table(rows, floors, n_clouds) -> str:
+    lines = [f"Planning time per step, {n_clouds} clouds of 640x480 x {RUNS} runs (ms; a step a plan skips counts 0):", "",
+             "| step | p50 | p90 |", "|---|---:|---:|"]
+    for step in (*STEPS, "total"):
+        values = [r.get(step, 0.0) for r in rows]
+        lines.append(f"| {step} | {pct(values, 50):.3f} | {pct(values, 90):.3f} |")
+    total = pct([r["total"] for r in rows], 50)
+    floor = float(np.median(floors))
+    lines += [f"| floor: isfinite + transform of every point | {floor:.3f} | {pct(floors, 90):.3f} |", "",
+              f"p50 total / p50 floor = **{total / floor:.1f}x** (goal p50 total <= 25 ms, stretch 10 ms)"]
+    return "\n".join(lines)
+
+
+def per_object_table(rows, kinds) -> str:
+    lines = ["| object | plans | p50 total (ms) | p90 total (ms) | outcome per pose |", "|---|---:|---:|---:|---|"]
+    per_cloud = len(rows) // sum(len(k) for k in kinds.values())
+    i = 0
+    for name, outcome in kinds.items():
+        n = len(outcome) * per_cloud
+        totals = [r["total"] for r in rows[i:i + n]]
+        i += n
+        lines.append(f"| {name} | {n} | {pct(totals, 50):.2f} | {pct(totals, 90):.2f} | {', '.join(outcome)} |")
+    return "\n".join(lines)
+
+
+def paper_object_plan(name: str, params: PlannerParams):
+    """Plan for one of the paper's objects at a seeded pose, taking the second view if asked."""
+    make = S.PAPER_OBJECTS[name]
+    rng = np.random.default_rng(len(name))  # a fixed pose per object
+    yaw = rng.uniform(0, 2 * np.pi) if name in ("spray bottle", "sport water bottle") else np.radians(20)
+    if name == "Ikea cup":
+        yaw = np.radians(90)  # handle away from the camera, as in the paper's Fig. 13
+    scene = S.Scene([S.on_table(make(), TABLE, yaw_rad=yaw)], TABLE)
+    height = 0.5 * (scene.objects[0].bounds[1][2] - TABLE)
+    points, T = S.render(scene, S.orbit_pose((0, 0, TABLE + height), 0.55, 30, 0), seed=1)
+    result, views = plan(points, T, params), 1
+    if result.kind == "next_view":
+        points, T = S.render(scene, result.next_view.T_world_sensor, seed=2)
+        result, views = plan(points, T, params, view_index=1), 2
+    return result, views
+
+
+def table_one(params: PlannerParams) -> str:
+    lines = ["Table-I-style force balance for our versions of the paper's objects (ray-cast, noisy):", "",
+             "| object | views | ours XOY (rad) | ours XOZ (mm) | width (mm) | paper XOY (rad) | paper XOZ (mm) |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
+    for name in S.PAPER_OBJECTS:
+        result, views = paper_object_plan(name, params)
+        xoy, xoz, source = PAPER[name]
+        if result.grasp is None:
+            lines.append(f"| {name} | {views} | - | - | - ({result.kind}: {result.reason[:60]}) | {xoy} | {xoz} |")
+            continue
+        g = result.grasp
+        lines.append(f"| {name} | {views} | {g.xoy_angle_rad:.6f} | {g.xoz_diff_m * 1000:.4f} | {g.width_m * 1000:.1f} "
+                     f"| {xoy} | {xoz} ({source}) |")
+    return "\n".join(lines)
+
+
+def machine() -> str:
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return (f"Machine: {platform.machine()}, {os.cpu_count()} cores (load average {load:.1f} at start), Python "
+            f"{platform.python_version()}, numpy {np.__version__}, OPENBLAS_NUM_THREADS="
+            f"{os.environ.get('OPENBLAS_NUM_THREADS')}. Command: `make bench` "
+            f"(`.venv/bin/python bench/bench_planner.py`).")
+
+
+def main() -> int:
+    params = PlannerParams()
+    clouds = clouds_for_timing()
+    rows, kinds, floors = time_plans(clouds, params)
+    report = "\n\n".join(["# Planner benchmark", machine(), timing_table(rows, floors, len(clouds)),
+                          per_object_table(rows, kinds), table_one(params)]) + "\n"
+    print(report)
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(report)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
