@@ -16,8 +16,9 @@ import zenoh
 from common.geometry import look_at, make_transform
 from common.keys import Keys
 from common.messages import (
-    EpisodeEvent, EpisodeRequest, EpisodeResult, FrameRequest, GraspPlan, GripperCommand, GripperResult,
-    MoveRequest, MoveResult, NextView, NoGrasp, PointCloud, SceneInfo, SceneReset, Verdict, VerdictRequest,
+    EpisodeEvent, EpisodeRequest, EpisodeResult, FrameRequest, GraspPlan, GripperCommand, GripperResult, GroundTruth,
+    GroundTruthRequest, MoveRequest, MoveResult, NextView, NoGrasp, PointCloud, SceneInfo, SceneReset, Verdict,
+    VerdictRequest,
 )
 from common.recording import EpisodeRecorder, merge_parts
 from common.transport import RemoteError, alive_keys, publisher, request, wait_alive, wait_gone
@@ -26,6 +27,7 @@ from services.executive.params import ExecutiveParams
 from services.executive.results import new_episode_id, write_result
 
 FLIP_ABOUT_APPROACH = make_transform(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
+GROUND_TRUTH_TIMEOUT_S = 5.0
 
 
 class EpisodeFailed(Exception):
@@ -53,6 +55,7 @@ class Episode:
     phase_times_s: dict[str, float] = field(default_factory=dict)
     views_used: int = 0
     plan: GraspPlan | None = None
+    ground_truth: dict[str, dict] = field(default_factory=dict)
 
     def __post_init__(self):
         self.episode_id = self.req.episode_id or new_episode_id(self.req.object, self.req.seed)
@@ -83,7 +86,7 @@ class Episode:
             success=success, views_used=self.views_used, failure_reason=failure.reason, failure_phase=failure.phase,
             phase_times_s=self.phase_times_s, plan=self.plan.header_fields() if self.plan else {},
             verdict=self.verdict.header_fields() if self.verdict else {}, recording=recording,
-            wall_time_s=time.time() - self.start_wall_s,
+            wall_time_s=time.time() - self.start_wall_s, ground_truth=self.ground_truth,
         )
         write_result(self.runs_dir, result)
         return result
@@ -91,15 +94,16 @@ class Episode:
     def _phases(self) -> None:
         p = self.ctx.params
         self._timed("reset", self._reset)
+        self._record_ground_truth("reset")
         self._timed("open", lambda: self._gripper(GripperCommand(action="open")))
         survey = look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
         self._timed("survey", lambda: self._move(survey, "sensor", "free", p.free_speed_scale))
         self.plan = self._look_and_plan()
         T_grasp = np.asarray(self.plan.T_world_tcp)
         self._timed("open", lambda: self._gripper(GripperCommand(action="open", width_m=self.plan.opening)))
-        T_grasp = self._timed("pregrasp", lambda: self._move_to_pregrasp(T_grasp))
-        self._timed("approach", lambda: self._move(T_grasp, "tcp", "linear", p.approach_speed_scale, contact=True))
+        T_grasp = self._reach_grasp(T_grasp)
         closed = self._timed("close", lambda: self._gripper(GripperCommand(action="close", force_n=p.close_force_n)))
+        self._record_ground_truth("close")
         if not closed.object_detected:
             self._event("close", "gripper closed on nothing")
         lift = make_transform(np.eye(3), np.array([0.0, 0.0, p.lift_m])) @ T_grasp
@@ -142,26 +146,36 @@ class Episode:
                        (GraspPlan, NextView, NoGrasp), timeout_s=self.ctx.params.plan_timeout_s,
                        parameters={"view_index": view, "max_views": max_views, "planner": self.req.planner})
 
-    def _move_to_pregrasp(self, T_grasp: np.ndarray) -> np.ndarray:
-        """Go to the pre-grasp pose; a parallel-jaw grasp may also be taken turned 180 deg about its approach.
-
-        The wrist camera sits on the hand's +x side: the twin that keeps it higher (away from the
-        table) goes first.
-        """
-        back = make_transform(np.eye(3), np.array([0.0, 0.0, -self.ctx.params.pregrasp_offset_m]))
+    def _reach_grasp(self, T_grasp: np.ndarray) -> np.ndarray:
+        """Pre-grasp, then the straight approach. A parallel-jaw grasp may also be taken turned 180 deg
+        about its approach: the twin that keeps the wrist camera (on the hand's +x side) higher goes
+        first, and the other is tried when a move of the first is refused."""
+        p = self.ctx.params
+        back = make_transform(np.eye(3), np.array([0.0, 0.0, -p.pregrasp_offset_m]))
         twins = sorted((T_grasp, T_grasp @ FLIP_ABOUT_APPROACH), key=lambda T: -T[2, 0])
         reasons = []
         for candidate in twins:
-            result = self._move(candidate @ back, "tcp", "free", self.ctx.params.free_speed_scale, raise_on_fail=False)
-            if result.ok:
+            pre = self._timed("pregrasp", lambda: self._move(candidate @ back, "tcp", "free", p.free_speed_scale, raise_on_fail=False))
+            if not pre.ok:
+                reasons.append(f"pregrasp {pre.code}: {pre.reason}")
+                continue
+            approach = self._timed("approach", lambda: self._move(candidate, "tcp", "linear", p.approach_speed_scale,
+                                                                  contact=True, raise_on_fail=False))
+            if approach.ok:
                 return candidate
-            reasons.append(f"{result.code}: {result.reason}")
-        raise EpisodeFailed("pregrasp", "; ".join(reasons))
+            reasons.append(f"approach {approach.code}: {approach.reason}")
+        raise EpisodeFailed(self._phase, "; ".join(reasons))
 
     def _judge(self) -> Verdict:
         p = self.ctx.params
         return request(self.ctx.session, self.ctx.keys.sim("verdict"), VerdictRequest(hold_s=p.hold_s, min_lift_m=p.min_lift_m),
                        Verdict, timeout_s=p.move_timeout_s)
+
+    def _record_ground_truth(self, label: str) -> None:
+        """Evaluation only: where the object truly is (the sim's ground truth), kept in the result."""
+        truth = request(self.ctx.session, self.ctx.keys.sim("ground_truth"), GroundTruthRequest(), GroundTruth,
+                        timeout_s=self.ctx.params.move_timeout_s)
+        self.ground_truth[label] = truth.header_fields()
 
     # -- service calls -------------------------------------------------------------------------
     def _move(self, T: np.ndarray, frame: str, motion: str, speed: float, contact: bool = False,
