@@ -6,15 +6,21 @@ import rerun.blueprint as rrb
 
 
 def episode_blueprint() -> rrb.Blueprint:
-    """World 3-D view beside the planner's panels, the search curve, gripper width and the event log."""
+    """World view beside the planner's panels (Fig. 2 object frame and XOY, Fig. 5 search), the
+    gripper width and the event log."""
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(name="world: scene, cloud, grasp, arm path", origin="/"),
+            rrb.Spatial3DView(name="world: scene, cloud, grasp, arm path", origin="/",
+                              contents=["+ /**", "- /planner/object_frame/**"]),
             rrb.Vertical(
-                rrb.Spatial2DView(name="planner: XOY projection, hull, zone", origin="/planner/xoy"),
-                rrb.TimeSeriesView(name="planner: XOY force-balance search (Fig. 5)", origin="/planner/force_balance"),
-                rrb.TimeSeriesView(name="gripper width (m)", origin="/gripper"),
-                rrb.TextLogView(name="episode events", origin="/executive"),
+                rrb.Horizontal(
+                    rrb.Spatial3DView(name="planner: object frame (Fig. 2d)", origin="/planner/object_frame"),
+                    rrb.Spatial2DView(name="planner: XOY hull, zone, best region (Fig. 2f-h, 6)", origin="/planner/xoy"),
+                ),
+                rrb.BarChartView(name="planner: XOY force balance δ per rectangle (Fig. 5)", origin="/planner/force_balance/curve"),
+                rrb.TimeSeriesView(name="gripper width (m)", origin="/gripper/width_m"),
+                rrb.TextLogView(name="episode events", origin="/", contents=["+ /executive/**", "+ /sim/verdict"]),
+                row_shares=[3, 2, 1, 2],
             ),
             column_shares=[3, 2],
         ),

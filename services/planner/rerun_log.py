@@ -105,10 +105,12 @@ def log_best_region(rec: rr.RecordingStream, prefix: str, trace: PlanTrace) -> N
 
 
 def log_search_curve(rec: rr.RecordingStream, prefix: str, trace: PlanTrace) -> None:
-    """Fig. 5: delta against the rectangle index, as a time series on the ``rectangle`` timeline."""
+    """Fig. 5: delta (rad) against the rectangle index: a bar chart on the episode's timeline, and a
+    time series on the ``rectangle`` timeline."""
     curve = trace.curve
     if curve is None or len(curve) == 0:
         return
+    rec.log(f"{prefix}/force_balance/curve", rr.BarChart(curve.delta))  # the same curve on the episode timeline
     rec.send_columns(f"{prefix}/force_balance/delta",
                      indexes=[rr.TimeColumn("rectangle", sequence=np.arange(len(curve)))],
                      columns=rr.Scalars.columns(scalars=curve.delta))
