@@ -51,3 +51,4 @@ class EpisodeResult(Message):
     verdict: dict = Field(default_factory=dict)
     recording: str = ""
     wall_time_s: float = 0.0
+    ground_truth: dict = Field(default_factory=dict)  # evaluation only: {"reset"|"close": GroundTruth fields}
