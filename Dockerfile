@@ -1,6 +1,6 @@
 # One image for every zgrasp service (docker-compose.yml picks the command per service).
 FROM python:3.11-slim-bookworm
-ENV DEBIAN_FRONTEND=noninteractive PYTHONUNBUFFERED=1 ZGRASP_STATE_DIR=/var/lib/zgrasp
+ENV DEBIAN_FRONTEND=noninteractive PYTHONUNBUFFERED=1
 WORKDIR /opt/zgrasp
 COPY scripts/setup-system.sh scripts/setup-system.sh
 RUN apt-get update -qq && apt-get install -y -qq --no-install-recommends make && bash scripts/setup-system.sh

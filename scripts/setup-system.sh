@@ -4,9 +4,17 @@
 # descriptorBindingPartiallyBound that SAPIEN 3 needs. Idempotent; safe to run again.
 set -euo pipefail
 
-STAMP_DIR="${ZGRASP_STATE_DIR:-$HOME/.cache/zgrasp}"
-STAMP="$STAMP_DIR/system-setup.v2"
-[ -f "$STAMP" ] && exit 0
+PACKAGES="libusb-1.0-0 libvulkan1 libegl1 libgl1 docker-compose"
+
+# Done already when every package is there and lavapipe is Mesa 25 or newer.
+installed() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
+mesa_major() { dpkg-query -W -f='${Version}' mesa-vulkan-drivers 2>/dev/null | sed 's/^[0-9]*://; s/\..*//'; }
+ready() {
+  command -v dpkg-query >/dev/null 2>&1 || return 1
+  for p in $PACKAGES mesa-vulkan-drivers; do installed "$p" || return 1; done
+  [ "$(mesa_major)" -ge 25 ] 2>/dev/null
+}
+ready && exit 0
 
 if [ "$(id -u)" -ne 0 ]; then
   if command -v sudo >/dev/null 2>&1; then SUDO=sudo; else
@@ -45,13 +53,12 @@ if [ "$codename" = "bookworm" ] && [ ! -f "$backports_list" ]; then
 fi
 
 $SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends libusb-1.0-0 libvulkan1 libegl1 libgl1 docker-compose >/dev/null
+$SUDO apt-get install -y -qq --no-install-recommends $PACKAGES >/dev/null
 if [ -f "$backports_list" ]; then
   $SUDO apt-get install -y -qq --no-install-recommends -t bookworm-backports mesa-vulkan-drivers >/dev/null
 else
   $SUDO apt-get install -y -qq --no-install-recommends mesa-vulkan-drivers >/dev/null
 fi
 
-mkdir -p "$STAMP_DIR"
-touch "$STAMP"
+ready || { echo "setup-system: lavapipe from Mesa >= 25 is not installed; SAPIEN cannot render on the CPU" >&2; exit 1; }
 echo "setup-system: Debian packages ready"

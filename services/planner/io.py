@@ -25,6 +25,9 @@ MAX_PLAUSIBLE_TRANSLATION_M = 50.0
 CLOUD_SUFFIXES = (".npz", ".ply", ".pcd")
 
 
+VALIDATION_STRIDE = 16
+
+
 class CloudError(ValueError):
     """Input the planner cannot use; ``str(error)`` is one line saying why."""
 
@@ -48,10 +51,14 @@ def validate_points(points: object, source: str = "cloud") -> np.ndarray:
     if array.size == 0:
         raise CloudError(f"{source}: the cloud is empty")
     flat = array.reshape(-1, 3)
-    finite = np.isfinite(flat).all(axis=1)
+    sample = flat[::VALIDATION_STRIDE]  # the unit and frame checks need a sample, not every point
+    finite = np.isfinite(sample).all(axis=1)
+    if not finite.any():
+        sample = flat
+        finite = np.isfinite(flat).all(axis=1)
     if not finite.any():
         raise CloudError(f"{source}: the cloud has no finite point (all NaN or infinite)")
-    depth = flat[finite, 2]
+    depth = sample[finite, 2]
     if not (depth > 0).any():
         raise CloudError(f"{source}: no point has z > 0; points must be in the sensor optical frame (z forward)")
     median = float(np.median(np.abs(depth)))
