@@ -6,12 +6,21 @@ from __future__ import annotations
 import argparse
 import logging
 import signal
+import sys
 import threading
+from typing import Callable, TypeVar
+
+from pydantic import BaseModel
+
+from common.config import ConfigError, add_param_flags, service_params
 
 from common.keys import DEFAULT_ROBOT, Keys
 from common.messages import EpisodeEvent
 from common.recording import EpisodeRecorder
 from common.transport import declare_alive, open_session, subscribe
+
+
+P = TypeVar("P", bound=BaseModel)
 
 
 def add_runtime_flags(parser: argparse.ArgumentParser) -> None:
@@ -71,3 +80,30 @@ class ServiceRuntime:
         if self._token is not None:
             self._token.undeclare()
         self.session.close()
+
+
+def run_service(name: str, description: str, params_model: type[P],
+                build: Callable[["ServiceRuntime", P], object], argv: list[str] | None = None) -> int:
+    """The ``main`` of a service: flags, parameters (``config/<name>.toml``, ``--params``, ``--set``),
+    the runtime, ``build(rt, params)`` to declare its keys, then serve until SIGINT/SIGTERM.
+
+    ``build`` may return an object with a ``close()``, called on the way out.
+    """
+    parser = argparse.ArgumentParser(prog=f"grasp serve {name}", description=description)
+    add_runtime_flags(parser)
+    add_param_flags(parser)
+    args = parser.parse_args(argv)
+    try:
+        params = service_params(params_model, name, args)
+    except ConfigError as e:
+        print(f"grasp serve {name}: {e}", file=sys.stderr)
+        return 2
+    with ServiceRuntime(name, args) as rt:
+        service = build(rt, params)
+        try:
+            rt.run_forever()
+        finally:
+            close = getattr(service, "close", None)
+            if callable(close):
+                close()
+    return 0

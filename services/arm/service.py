@@ -13,20 +13,19 @@ Run: ``grasp serve arm --robot sim0`` or ``python -m services.arm.service``.
 
 from __future__ import annotations
 
-import argparse
 import logging
 import sys
 import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from common.config import ConfigError, add_param_flags, service_params
 from common.gripper import GripperSpec, load_gripper_spec
 from common.messages import JointState, JointTrajectory, MoveRequest, MoveResult
 from common.messages.fields import as_array
 from common.robot_model import RobotModel, load_robot_model
-from common.service_runtime import ServiceRuntime, add_runtime_flags
+from common.service_runtime import ServiceRuntime, run_service
 from common.transport import RemoteError, publisher, serve, subscribe
 from services.arm.backend import ArmBackend, SimArmBackend, positions_in_model_order
 from services.arm.collision import CollisionModel
@@ -185,35 +184,33 @@ class _JointStateRelay:
                 failures = min(failures + 1, 6)
 
 
+@dataclass
+class _RunningArm:
+    """What ``start_arm`` declared; ``close`` stops the relay and undeclares the keys."""
+
+    relay: "_JointStateRelay"
+    declarations: tuple
+
+    def close(self) -> None:
+        self.relay.stop()
+        for declaration in self.declarations:
+            declaration.undeclare()
+
+
+def start_arm(rt: ServiceRuntime, params: ArmParams) -> _RunningArm:
+    """Declare the arm's keys on ``rt`` and start relaying joint states."""
+    backend = SimArmBackend(rt.session, rt.keys, params.state_timeout_s, params.execute_timeout_margin_s)
+    service = ArmService(load_robot_model(), load_gripper_spec(), params, backend, recorder=rt.recorder)
+    relay = _JointStateRelay(backend, publisher(rt.session, rt.keys.arm_joint_states), params.joint_state_rate_hz)
+    declarations = (subscribe(rt.session, rt.keys.sim("joint_states"), JointState, relay.on_state),
+                    serve(rt.session, rt.keys.arm_move, MoveRequest, service.move, name="arm/move"))
+    relay.start()
+    rt.log.info("serving %s, publishing %s", rt.keys.arm_move, rt.keys.arm_joint_states)
+    return _RunningArm(relay, declarations)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="grasp serve arm", description="the arm service: IK, trajectories, execution")
-    add_runtime_flags(parser)  # --robot, --router, --log-level
-    add_param_flags(parser)  # --params, --set
-    args = parser.parse_args(argv)
-    try:
-        params = service_params(ArmParams, "arm", args)
-    except ConfigError as e:
-        print(f"arm: {e}", file=sys.stderr)
-        return 2
-    with ServiceRuntime("arm", args) as rt:
-        backend = SimArmBackend(rt.session, rt.keys, params.state_timeout_s, params.execute_timeout_margin_s)
-        service = ArmService(load_robot_model(), load_gripper_spec(), params, backend, recorder=rt.recorder)
-        relay = _JointStateRelay(backend, publisher(rt.session, rt.keys.arm_joint_states), params.joint_state_rate_hz)
-        subscriber = subscribe(rt.session, rt.keys.sim("joint_states"), JointState, relay.on_state)
-        queryable = serve(rt.session, rt.keys.arm_move, MoveRequest, service.move, name="arm/move")
-        relay.start()
-        rt.log.info("serving %s, publishing %s", rt.keys.arm_move, rt.keys.arm_joint_states)
-        try:
-            rt.run_forever()  # declares alive/arm, returns on SIGINT / SIGTERM
-        finally:
-            rt.log.info("shutting down")
-            relay.stop()
-            for entity in (queryable, subscriber):
-                try:
-                    entity.undeclare()
-                except Exception:
-                    pass
-    return 0
+    return run_service("arm", "the arm service: IK, trajectories, execution", ArmParams, start_arm, argv)
 
 
 if __name__ == "__main__":

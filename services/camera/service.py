@@ -6,7 +6,6 @@ transform (``config/robot.toml``), never from the sim's ground truth.
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import logging
 import threading
@@ -14,11 +13,10 @@ import threading
 import numpy as np
 import rerun as rr
 
-from common.config import add_param_flags, service_params
 from common.keys import Keys
 from common.messages import FrameRequest, JointState, PointCloud
 from common.robot_model import RobotModel, load_robot_model
-from common.service_runtime import ServiceRuntime, add_runtime_flags
+from common.service_runtime import ServiceRuntime, run_service
 from common.transport import Latest, RemoteError, publisher, serve
 from services.camera.backends import CameraBackend, ReplayCamera, SimCamera
 from services.camera.params import CameraParams
@@ -76,12 +74,6 @@ def make_backend(rt: ServiceRuntime, params: CameraParams) -> CameraBackend:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="grasp serve camera", description=__doc__)
-    add_runtime_flags(parser)
-    add_param_flags(parser)
-    args = parser.parse_args(argv)
-    params = service_params(CameraParams, "camera", args)
-    with ServiceRuntime("camera", args) as rt:
-        CameraService(rt, params, make_backend(rt, params), load_robot_model())
-        rt.run_forever()
-    return 0
+    return run_service("camera", __doc__, CameraParams,
+                       lambda rt, params: CameraService(rt, params, make_backend(rt, params), load_robot_model()), argv)
+

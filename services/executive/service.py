@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import argparse
 import threading
 
-from common.config import add_param_flags, service_params
 from common.messages import EpisodeRequest, EpisodeResult
-from common.service_runtime import ServiceRuntime, add_runtime_flags
+from common.service_runtime import ServiceRuntime, run_service
 from common.transport import RemoteError, serve
 from services.executive.episode import Episode, EpisodeContext
 from services.executive.params import ExecutiveParams
@@ -29,12 +27,5 @@ class ExecutiveService:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="grasp serve executive", description=__doc__)
-    add_runtime_flags(parser)
-    add_param_flags(parser)
-    args = parser.parse_args(argv)
-    params = service_params(ExecutiveParams, "executive", args)
-    with ServiceRuntime("executive", args) as rt:
-        ExecutiveService(rt, params)
-        rt.run_forever()
-    return 0
+    return run_service("executive", __doc__, ExecutiveParams, ExecutiveService, argv)
+

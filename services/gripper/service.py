@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import argparse
 import threading
 
 import rerun as rr
 
-from common.config import add_param_flags, service_params
 from common.gripper import GripperSpec, load_gripper_spec
 from common.messages import GripperCommand, GripperResult, GripperState
-from common.service_runtime import ServiceRuntime, add_runtime_flags
+from common.service_runtime import ServiceRuntime, run_service
 from common.transport import publisher, serve
 from services.gripper.backends import GripperBackend, SimGripper
 from services.gripper.params import GripperParams
@@ -43,15 +41,13 @@ class GripperService:
                                  reason="" if detected or cmd.action == "open" else "closed on nothing")
 
 
+def make_backend(rt: ServiceRuntime, params: GripperParams) -> GripperBackend:
+    if params.backend == "sim":
+        return SimGripper(rt.session, rt.keys, params.command_timeout_s)
+    raise ValueError(f"unknown gripper backend {params.backend!r} (sim)")
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="grasp serve gripper", description=__doc__)
-    add_runtime_flags(parser)
-    add_param_flags(parser)
-    args = parser.parse_args(argv)
-    params = service_params(GripperParams, "gripper", args)
-    if params.backend != "sim":
-        raise SystemExit(f"unknown gripper backend {params.backend!r} (sim)")
-    with ServiceRuntime("gripper", args) as rt:
-        GripperService(rt, params, load_gripper_spec(), SimGripper(rt.session, rt.keys, params.command_timeout_s))
-        rt.run_forever()
-    return 0
+    return run_service("gripper", __doc__, GripperParams,
+                       lambda rt, params: GripperService(rt, params, load_gripper_spec(), make_backend(rt, params)), argv)
+

@@ -7,17 +7,14 @@ A request carries a cloud, or an empty cloud naming the ``seq`` of one the camer
 
 from __future__ import annotations
 
-import argparse
 import threading
 import zlib
 from collections import OrderedDict
 
 import numpy as np
 
-from common.config import add_param_flags, service_params
-from common.gripper import load_gripper_spec
 from common.messages import GraspPlan, Message, NextView, NoGrasp, PointCloud
-from common.service_runtime import ServiceRuntime, add_runtime_flags
+from common.service_runtime import ServiceRuntime, run_service
 from common.transport import RemoteError, serve, subscribe
 from services.planner.baselines import BASELINES
 from services.planner.io import CloudError, validate_points, validate_pose
@@ -97,12 +94,5 @@ class PlannerService:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="grasp serve planner", description=__doc__)
-    add_runtime_flags(parser)
-    add_param_flags(parser)
-    args = parser.parse_args(argv)
-    params = service_params(PlannerParams, "planner", args)
-    with ServiceRuntime("planner", args) as rt:
-        PlannerService(rt, params)
-        rt.run_forever()
-    return 0
+    return run_service("planner", __doc__, PlannerParams, PlannerService, argv)
+
