@@ -4,20 +4,8 @@ import numpy as np
 import pytest
 
 from common.gripper import load_gripper_spec
-from common.robot_model import load_robot_model
 from services.arm.collision import CollisionModel, segment_distance
 from services.arm.ik import ArmKinematics
-from services.arm.params import ArmParams
-
-
-@pytest.fixture(scope="module")
-def model():
-    return load_robot_model()
-
-
-@pytest.fixture(scope="module")
-def params():
-    return ArmParams()
 
 
 @pytest.fixture(scope="module")

@@ -3,17 +3,11 @@
 import numpy as np
 import pytest
 
-from common.robot_model import load_robot_model
 from services.arm.ik import ArmKinematics, pose_error
 from services.arm.params import ArmParams
 
 POS_TOL_M = 1e-4
 ANG_TOL_RAD = np.radians(0.01)
-
-
-@pytest.fixture(scope="module")
-def model():
-    return load_robot_model()
 
 
 @pytest.fixture(scope="module")

@@ -4,21 +4,9 @@ import numpy as np
 import pytest
 
 from common.gripper import load_gripper_spec
-from common.robot_model import load_robot_model
 from services.arm.collision import CollisionModel, densify
 from services.arm.ik import ArmKinematics, pose_error
-from services.arm.params import ArmParams
 from services.arm.trajectory import MotionPlanner, finite_differences, joint_limits, time_parameterize
-
-
-@pytest.fixture(scope="module")
-def model():
-    return load_robot_model()
-
-
-@pytest.fixture(scope="module")
-def params():
-    return ArmParams()
 
 
 @pytest.fixture(scope="module")
