@@ -1,0 +1,62 @@
+"""The wrist depth camera: rendered pictures, the sensor's noise model and frame numbering."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from services.sim.render_env import prepare_environment
+
+prepare_environment()
+
+import sapien  # noqa: E402  (after the Mesa cache is configured)
+
+from common.messages import DepthFrame  # noqa: E402
+from services.sim import depth as depthlib  # noqa: E402
+from services.sim.errors import SimError  # noqa: E402
+from services.sim.params import SimParams  # noqa: E402
+
+
+class WristCamera:
+    """Pictures from ``component`` (None in a world made without rendering, which refuses them)."""
+
+    def __init__(self, scene: sapien.Scene, component: sapien.render.RenderCameraComponent | None, p: SimParams):
+        self._scene = scene
+        self.component = component
+        self._params = p
+        self._frame_seq = 0  # frames since the world was made (DepthFrame.seq)
+        self._frame_seq_scene = 0  # frames since the last reset (seeds the noise with the scene seed)
+        self._scene_seed = 0
+
+    def start_scene(self, seed: int) -> None:
+        """A reset: the noise of the following frames is seeded by ``seed`` and the frame count in this scene."""
+        self._scene_seed = seed
+        self._frame_seq_scene = 0
+
+    def _picture(self, kind: str) -> np.ndarray:
+        if self.component is None:
+            raise SimError("this world was made without rendering")
+        self._scene.update_render()
+        self.component.take_picture()
+        return self.component.get_picture(kind)
+
+    def render_depth_true(self) -> np.ndarray:
+        """Noise-free optical-frame depth (float64, NaN where nothing was drawn), no range filter."""
+        buf = self._picture("GbufferDepth")
+        return depthlib.linearize(buf, self._params.render_near_m, self._params.render_far_m)
+
+    def render_color(self) -> np.ndarray:
+        """RGB uint8 (H, W, 3) (for logging and debugging)."""
+        rgba = self._picture("Color")
+        return (np.clip(rgba[..., :3], 0, 1) * 255).astype(np.uint8)
+
+    def capture(self, stamp: float) -> DepthFrame:
+        """One sensor frame: rendered depth with the noise model, NaN outside the sensor range."""
+        p = self._params
+        z = self.render_depth_true()
+        rng = np.random.default_rng([p.depth_seed % (1 << 63), abs(self._scene_seed), self._frame_seq_scene])
+        depth = depthlib.apply_noise(z, p, rng)
+        fx, fy, cx, cy = depthlib.intrinsics(p)
+        frame = DepthFrame(depth=depth, fx=fx, fy=fy, cx=cx, cy=cy, stamp=stamp, seq=self._frame_seq)
+        self._frame_seq += 1
+        self._frame_seq_scene += 1
+        return frame

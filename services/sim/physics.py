@@ -1,0 +1,44 @@
+"""Lockstep physics: the one place the scene steps, and the sim clock."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from services.sim.render_env import prepare_environment
+
+prepare_environment()
+
+import sapien  # noqa: E402  (after the Mesa cache is configured)
+
+from services.sim.gripper_drive import GripperDrive  # noqa: E402
+from services.sim.params import SimParams  # noqa: E402
+from services.sim.robot import SimRobot  # noqa: E402
+
+
+class Physics:
+    """Fixed ``dt`` steps: gripper drive update, gravity compensation, one PhysX step, the publish hook."""
+
+    def __init__(self, scene: sapien.Scene, robot: SimRobot, gripper: GripperDrive, p: SimParams,
+                 on_publish: Callable[[], None]):
+        self._scene = scene
+        self._robot = robot
+        self._gripper = gripper
+        self._on_publish = on_publish  # called every publish period of sim time
+        self._publish_every = max(1, int(round(p.physics_hz / p.joint_state_publish_hz)))
+        self.dt = p.dt_s
+        self.steps = 0
+        self.sim_time_s = 0.0
+
+    def step(self) -> None:
+        self._gripper.update(self.dt)
+        self._robot.compensate_gravity()
+        self._scene.step()
+        self.steps += 1
+        self.sim_time_s += self.dt
+        if self.steps % self._publish_every == 0:
+            self._on_publish()
+
+    def hold(self, duration_s: float) -> None:
+        """Advance physics with every drive target held."""
+        for _ in range(int(round(duration_s / self.dt))):
+            self.step()

@@ -1,0 +1,99 @@
+"""The object actor: building it from its spec, where a reset puts it, and letting it settle."""
+
+from __future__ import annotations
+
+import logging
+from typing import Callable
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from services.sim.render_env import prepare_environment
+
+prepare_environment()
+
+import sapien  # noqa: E402  (after the Mesa cache is configured)
+
+from services.sim.errors import SimError  # noqa: E402
+from services.sim.objects import ObjectSpec, collision_hulls, hull_volume  # noqa: E402
+from services.sim.params import SimParams  # noqa: E402
+from services.sim.poses import matrix_to_pose  # noqa: E402
+from services.sim.scene import G_ARM, G_OBJECT, G_TABLE  # noqa: E402
+
+log = logging.getLogger("zgrasp.sim.world")
+
+POSE_MIN_Z_M = -0.005  # a given pose may sit a hair below the table top
+POSE_MAX_Z_M = 1.0
+
+
+def make_object(scene: sapien.Scene, spec: ObjectSpec, pose: np.ndarray, p: SimParams, render: bool) -> sapien.Entity:
+    """A dynamic actor of convex hulls with the spec's mass and friction, added to ``scene`` at ``pose``."""
+    body = _object_body(spec, p)
+    entity = sapien.Entity()
+    entity.name = f"object:{spec.name}"
+    if render:
+        entity.add_component(_object_visual(spec))
+    entity.add_component(body)
+    entity.set_pose(matrix_to_pose(pose))
+    scene.add_entity(entity)
+    return entity
+
+
+def _object_body(spec: ObjectSpec, p: SimParams) -> sapien.physx.PhysxRigidDynamicComponent:
+    hulls = collision_hulls(spec, p)
+    density = spec.mass_kg / sum(hull_volume(h) for h in hulls)
+    material = sapien.physx.PhysxMaterial(spec.friction, spec.friction, p.restitution)
+    body = sapien.physx.PhysxRigidDynamicComponent()
+    for h in hulls:
+        shape = sapien.physx.PhysxCollisionShapeConvexMesh(np.asarray(h, dtype=np.float32), np.ones(3, dtype=np.float32),
+                                                           material)
+        shape.set_density(density)
+        shape.set_collision_groups([G_OBJECT, G_ARM | G_TABLE | G_OBJECT, 0, 0])
+        body.attach(shape)
+    body.set_linear_damping(p.object_linear_damping)
+    body.set_angular_damping(p.object_angular_damping)
+    return body
+
+
+def _object_visual(spec: ObjectSpec) -> sapien.render.RenderBodyComponent:
+    mesh = spec.visual_mesh()
+    rb = sapien.render.RenderBodyComponent()
+    rb.attach(sapien.render.RenderShapeTriangleMesh(
+        np.asarray(mesh.vertices, dtype=np.float32), np.asarray(mesh.faces, dtype=np.uint32),
+        np.asarray(mesh.vertex_normals, dtype=np.float32), np.zeros((len(mesh.vertices), 2), dtype=np.float32),
+        sapien.render.RenderMaterial(base_color=[*spec.color, 1.0])))
+    return rb
+
+
+def random_object_pose(spec: ObjectSpec, seed: int, p: SimParams) -> np.ndarray:
+    """The seeded placement: x, y in the reach box, a yaw in the object's range, upright."""
+    rng = np.random.default_rng(abs(int(seed)))
+    x = rng.uniform(*p.object_x_range_m)
+    y = rng.uniform(*p.object_y_range_m)
+    yaw = rng.uniform(*spec.yaw_range_rad)
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("z", yaw).as_matrix()
+    T[:3, 3] = (x, y, p.object_drop_height_m)
+    return T
+
+
+def check_object_pose(T: np.ndarray, p: SimParams) -> np.ndarray:
+    """``T`` if it is a finite pose over the table top; raises SimError otherwise."""
+    x, y, z = T[:3, 3]
+    on_table = (abs(x - p.table_center_x_m) <= p.table_size_x_m / 2 and abs(y - p.table_center_y_m) <= p.table_size_y_m / 2)
+    if not (T.shape == (4, 4) and np.all(np.isfinite(T)) and on_table and POSE_MIN_Z_M <= z <= POSE_MAX_Z_M):
+        raise SimError(f"object pose at ({x:.3f}, {y:.3f}, {z:.3f}) m is not over the table top (z >= 0)")
+    return T
+
+
+def settle(entity: sapien.Entity, name: str, p: SimParams, step: Callable[[], None]) -> float:
+    """Step until the object is still (at least ``settle_min_s``, at most ``settle_max_s``); the time it took."""
+    body = entity.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
+    n_min, n_max = int(round(p.settle_min_s / p.dt_s)), int(round(p.settle_max_s / p.dt_s))
+    for i in range(1, n_max + 1):
+        step()
+        if i >= n_min and (np.linalg.norm(body.get_linear_velocity()) < p.settle_linear_velocity_m_s
+                           and np.linalg.norm(body.get_angular_velocity()) < p.settle_angular_velocity_rad_s):
+            return i * p.dt_s
+    log.warning("object %s still moving after the %.1f s settle", name, p.settle_max_s)
+    return n_max * p.dt_s
