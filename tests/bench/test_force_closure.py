@@ -1,0 +1,86 @@
+"""Force closure on analytic cases: the friction a two-contact parallel-jaw grasp needs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from common.geometry import make_transform
+from common.gripper import load_gripper_spec
+from zgrasp.bench.force_closure import MU_SWEEP, ray_mesh_first_hit, required_friction
+
+SPEC = load_gripper_spec()
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def test_ray_hits_the_nearest_face_only_in_front():
+    box = trimesh.creation.box((0.1, 0.1, 0.1))
+    origins = np.array([[-1.0, 0, 0], [-1.0, 0.2, 0], [0.0, 0, 0]])
+    dirs = np.array([[1.0, 0, 0], [1.0, 0, 0], [1.0, 0, 0]])
+    dist, face = ray_mesh_first_hit(origins, dirs, box.vertices, box.faces)
+    assert dist[0] == pytest.approx(0.95) and face[0] >= 0
+    assert np.isinf(dist[1]) and face[1] == -1                    # passes beside the box
+    assert dist[2] == pytest.approx(0.05)                          # from inside: the exit face
+
+
+def test_box_across_its_faces_needs_no_friction():
+    box = trimesh.creation.box((0.05, 0.04, 0.12))
+    for yaw in (0.0, np.pi / 2):
+        # closing (TCP y) along a box axis, approach from the side
+        T = make_transform(rot_z(yaw), np.array([0.0, 0.0, 0.02]))
+        r = required_friction(box.vertices, box.faces, T, 0.075, SPEC)
+        assert r.mu_needed == pytest.approx(0.0, abs=1e-6), r.reason
+        assert r.mu_class == MU_SWEEP[0] == 0.2
+        a, b = r.contacts
+        assert abs(abs((b.point - a.point) @ T[:3, 1]) - (0.04 if yaw == 0 else 0.05)) < 1e-9
+
+
+def test_sphere_off_centre_needs_more_friction_the_further_off():
+    r_s = 0.03
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=r_s)
+    centred = required_friction(sphere.vertices, sphere.faces, np.eye(4), 0.08, SPEC)
+    assert centred.mu_class == 0.2
+    found = []
+    for offset in (0.0244, 0.0311):   # mu = 0.5 and 0.9 on the true sphere
+        # TCP moved along its x (across the pad width, 11 mm half width): the pads' nearest edge is
+        # offset - 11 mm from the sphere's centre line, so the contact normal tilts by asin(d / r)
+        T = make_transform(np.eye(3), np.array([offset, 0.0, 0.0]))
+        d = offset - SPEC.pad_width_m / 2
+        expected = np.tan(np.arcsin(d / r_s))
+        point_contact = required_friction(sphere.vertices, sphere.faces, T, 0.08, SPEC, band_m=0.0)
+        assert point_contact.mu_needed == pytest.approx(expected, rel=0.04), point_contact.reason
+        r = required_friction(sphere.vertices, sphere.faces, T, 0.08, SPEC)     # with the pad's contact patch
+        assert expected <= r.mu_needed <= 1.15 * expected
+        found.append(r.mu_class)
+    assert found == [0.6, 1.0]
+    far = make_transform(np.eye(3), np.array([0.05, 0.0, 0.0]))
+    miss = required_friction(sphere.vertices, sphere.faces, far, 0.08, SPEC)
+    assert miss.mu_class is None and "nothing" in miss.reason
+
+
+def test_a_pad_a_hair_off_parallel_still_grips_flat():
+    """Flat pads 0.6 deg off a box's faces: the contact patch keeps the grasp antipodal (a first-touch
+    point contact would jump to the pads' far corners and need mu ~0.6)."""
+    box = trimesh.creation.box((0.066, 0.19, 0.28))
+    tilt = make_transform(trimesh.transformations.rotation_matrix(0.01, [1, 0, 0])[:3, :3], np.zeros(3))
+    T = make_transform(rot_z(np.pi / 2), np.zeros(3)) @ tilt
+    assert required_friction(box.vertices, box.faces, T, 0.077, SPEC).mu_class == 0.2
+    assert required_friction(box.vertices, box.faces, T, 0.077, SPEC, band_m=0.0).mu_needed > 0.5
+
+
+def test_a_tilted_grasp_on_a_box_is_not_antipodal():
+    box = trimesh.creation.box((0.04, 0.04, 0.12))
+    T = make_transform(rot_z(0.35), np.zeros(3))
+    r = required_friction(box.vertices, box.faces, T, 0.08, SPEC)
+    assert r.mu_needed > 0.2 and r.contacts is not None
+
+
+def test_a_pad_inside_the_object_has_no_closure():
+    box = trimesh.creation.box((0.05, 0.10, 0.12))
+    r = required_friction(box.vertices, box.faces, np.eye(4), 0.06, SPEC)    # opening < 100 mm width
+    assert r.mu_class is None and "inside" in r.reason
