@@ -98,10 +98,7 @@ class Episode:
         self._timed("open", lambda: self._gripper(GripperCommand(action="open")))
         survey = look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
         self._timed("survey", lambda: self._move(survey, "sensor", "free", p.free_speed_scale))
-        self.plan = self._look_and_plan()
-        T_grasp = np.asarray(self.plan.T_world_tcp)
-        self._timed("open", lambda: self._gripper(GripperCommand(action="open", width_m=self.plan.opening)))
-        T_grasp = self._reach_grasp(T_grasp)
+        T_grasp = self._plan_and_reach()
         closed = self._timed("close", lambda: self._gripper(GripperCommand(action="close", force_n=p.close_force_n)))
         self._record_ground_truth("close")
         if not closed.object_detected:
@@ -125,46 +122,72 @@ class Episode:
         self.ctx.recorder.log("scene", rr.TextLog(f"object {info.object} seed {info.seed}"))
         return info
 
-    def _look_and_plan(self) -> GraspPlan:
+    def _plan_and_reach(self) -> np.ndarray:
+        """Look and plan from at most ``max_views`` views, and reach the grasp. When the arm refuses
+        a grasp or a next view, the planner is asked for its next best answer on the same cloud
+        (``max_alternatives`` times a view). Returns the TCP pose reached, ready to close."""
         p = self.ctx.params
         max_views = min(self.req.max_views, p.max_views) if self.req.max_views else p.max_views
+        refusals: list[str] = []
         for view in range(max_views):
             self.views_used = view + 1
             header = self._timed("look", lambda: request(self.ctx.session, self.ctx.keys.camera_capture, FrameRequest(seq=view),
                                                          PointCloud, timeout_s=p.capture_timeout_s))
-            reply = self._timed("plan", lambda: self._plan(header.seq, view, max_views))
-            if isinstance(reply, GraspPlan):
-                return reply
-            if isinstance(reply, NoGrasp) or view + 1 == max_views:
-                raise EpisodeFailed("plan", reply.reason)
-            self._event("next_view", f"beta={reply.beta:.3f} rad: {reply.reason}")
-            self._timed("next_view", lambda: self._move(np.asarray(reply.T_world_sensor), "sensor", "free", p.free_speed_scale))
-        raise EpisodeFailed("plan", "no views")
+            if not self._answer_from_view(header.seq, view, max_views, refusals):
+                raise EpisodeFailed(self._phase, "; ".join(refusals))
+            if self._reached is not None:
+                return self._reached
+        raise EpisodeFailed("plan", "no views left")
 
-    def _plan(self, seq: int, view: int, max_views: int):
+    def _answer_from_view(self, seq: int, view: int, max_views: int, refusals: list[str]) -> bool:
+        """Act on the planner's answers for one cloud: True once a grasp is reached or the sensor
+        is at the next view; False when every alternative was refused."""
+        p = self.ctx.params
+        self._reached = None
+        for alternative in range(p.max_alternatives + 1):
+            reply = self._timed("plan", lambda: self._plan(seq, view, max_views, alternative))
+            if isinstance(reply, NoGrasp) or (isinstance(reply, NextView) and view + 1 == max_views):
+                raise EpisodeFailed("plan", reply.reason + (f" (after the arm refused: {'; '.join(refusals)})" if refusals else ""))
+            if isinstance(reply, GraspPlan):
+                self.plan = reply
+                self._timed("open", lambda: self._gripper(GripperCommand(action="open", width_m=reply.opening)))
+                self._reached = self._reach_grasp(np.asarray(reply.T_world_tcp), refusals)
+                if self._reached is not None:
+                    return True
+                continue
+            self._event("next_view", f"beta={reply.beta:.3f} rad: {reply.reason}")
+            moved = self._timed("next_view", lambda: self._move(np.asarray(reply.T_world_sensor), "sensor", "free",
+                                                                p.free_speed_scale, raise_on_fail=False))
+            if moved.ok:
+                return True
+            refusals.append(f"next view {moved.code}: {moved.reason}")
+        return False
+
+    def _plan(self, seq: int, view: int, max_views: int, alternative: int = 0):
         return request(self.ctx.session, self.ctx.keys.planner_plan, PointCloud(points=np.zeros((0, 3), np.float32), seq=seq),
                        (GraspPlan, NextView, NoGrasp), timeout_s=self.ctx.params.plan_timeout_s,
-                       parameters={"view_index": view, "max_views": max_views, "planner": self.req.planner})
+                       parameters={"view_index": view, "max_views": max_views, "planner": self.req.planner,
+                                   "alternative": alternative})
 
-    def _reach_grasp(self, T_grasp: np.ndarray) -> np.ndarray:
-        """Pre-grasp, then the straight approach. A parallel-jaw grasp may also be taken turned 180 deg
-        about its approach: the twin that keeps the wrist camera (on the hand's +x side) higher goes
-        first, and the other is tried when a move of the first is refused."""
+    def _reach_grasp(self, T_grasp: np.ndarray, refusals: list[str]) -> np.ndarray | None:
+        """Pre-grasp, then the straight approach; the TCP pose reached, or None (reasons appended).
+
+        A parallel-jaw grasp may also be taken turned 180 deg about its approach: the twin that keeps
+        the wrist camera (on the hand's +x side) higher goes first."""
         p = self.ctx.params
         back = make_transform(np.eye(3), np.array([0.0, 0.0, -p.pregrasp_offset_m]))
         twins = sorted((T_grasp, T_grasp @ FLIP_ABOUT_APPROACH), key=lambda T: -T[2, 0])
-        reasons = []
         for candidate in twins:
             pre = self._timed("pregrasp", lambda: self._move(candidate @ back, "tcp", "free", p.free_speed_scale, raise_on_fail=False))
             if not pre.ok:
-                reasons.append(f"pregrasp {pre.code}: {pre.reason}")
+                refusals.append(f"pregrasp {pre.code}: {pre.reason}")
                 continue
             approach = self._timed("approach", lambda: self._move(candidate, "tcp", "linear", p.approach_speed_scale,
                                                                   contact=True, raise_on_fail=False))
             if approach.ok:
                 return candidate
-            reasons.append(f"approach {approach.code}: {approach.reason}")
-        raise EpisodeFailed(self._phase, "; ".join(reasons))
+            refusals.append(f"approach {approach.code}: {approach.reason}")
+        return None
 
     def _judge(self) -> Verdict:
         p = self.ctx.params
@@ -173,8 +196,12 @@ class Episode:
 
     def _record_ground_truth(self, label: str) -> None:
         """Evaluation only: where the object truly is (the sim's ground truth), kept in the result."""
-        truth = request(self.ctx.session, self.ctx.keys.sim("ground_truth"), GroundTruthRequest(), GroundTruth,
-                        timeout_s=self.ctx.params.move_timeout_s)
+        try:
+            truth = request(self.ctx.session, self.ctx.keys.sim("ground_truth"), GroundTruthRequest(), GroundTruth,
+                            timeout_s=self.ctx.params.ground_truth_timeout_s)
+        except RemoteError as e:  # a backend without ground truth (real hardware): the result goes without
+            self._event(label, f"no ground truth: {e.code}")
+            return
         self.ground_truth[label] = truth.header_fields()
 
     # -- service calls -------------------------------------------------------------------------

@@ -106,20 +106,29 @@ def rotated_sensor(frame: ObjectFrame, T_world_sensor: np.ndarray, angle_rad: fl
 
 
 def plan_next_view(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor: np.ndarray, table_world: Plane,
-                   params: PlannerParams, why: str) -> NextView | str:
-    """Step H: the next viewpoint, or a one-line reason why there is none."""
+                   params: PlannerParams, why: str, alternative: int = 0) -> NextView | str:
+    """Step H: the next viewpoint, or a one-line reason why there is none.
+
+    The rotation toward the main plane's direction can go either way round; ``alternative`` = 1
+    asks for the other one (when the arm cannot reach the first)."""
     plane = main_plane(points_object, params)
     if plane is None:
         return f"H: no main plane in the object cloud (after {why})"
     line = project_main_plane(points_object, plane, params.main_plane_threshold_m)
     rule, beta, target = beta_rule(line, float(params.grasp_range_m))
+    valid = 0
     for direction in (target, -target):  # the other way round when the first is below the table
         angle = rotation_toward(direction)
         T_next = rotated_sensor(frame, T_world_sensor, angle, params.sensor_min_range_m)
         if float(table_world.signed_distance(T_next[None, :3, 3])[0]) >= params.next_view_min_height_m:
+            valid += 1
+            if valid <= alternative:
+                continue
             reason = (f"{why}; main plane d = {line.length_m * 1000:.1f} mm "
                       f"{'>' if rule == 'tangent' else '<='} range -> {rule} view, "
                       f"alpha = {np.degrees(line.alpha_rad):.1f} deg, rotate {np.degrees(angle):+.1f} deg about Y")
             return NextView(T_next, abs(angle), angle, rule, line, float(np.linalg.norm(T_next[:3, 3] - frame.origin)),
                             reason)
+    if valid:
+        return f"H: no further next view above the table (alternative {alternative} asked, after {why})"
     return f"H: both next views would be below the table (after {why})"

@@ -148,11 +148,15 @@ def plane_to_world(plane: Plane, T_world_sensor: np.ndarray) -> Plane:
     return Plane(normal, float(plane.offset - normal @ T_world_sensor[:3, 3]), plane.inliers)
 
 
+PASSED_OVER = "passed over: the caller asked for an alternative"
+
+
 class _Planner:
     """One run of the algorithm: holds the trace and the clock so each step stays a short method."""
 
-    def __init__(self, points: np.ndarray, T_world_sensor: np.ndarray, params: PlannerParams, view_index: int):
-        self.points, self.params = points, params
+    def __init__(self, points: np.ndarray, T_world_sensor: np.ndarray, params: PlannerParams, view_index: int,
+                 alternative: int = 0):
+        self.points, self.params, self.alternative = points, params, alternative
         self.T = np.asarray(T_world_sensor, dtype=float)
         self.clock = Stopwatch()
         self.trace = PlanTrace(self.T, view_index, params)
@@ -225,6 +229,7 @@ class _Planner:
         obstacles = self.obstacles()
         obstacles_y = t.frame.to_object(obstacles)[:, 1]
         tried_y: list[float] = []
+        passed_over = 0
         for i in t.ranking:
             i = int(i)
             y_c = float(t.curve.y_centre[i])
@@ -239,6 +244,10 @@ class _Planner:
                 continue
             with self.clock("grasp_pose"):
                 found = self.collision_free_pose(i, xoz, obstacles, obstacles_y)
+            if isinstance(found, Grasp) and passed_over < self.alternative:
+                passed_over += 1  # the caller could not execute this one: the next best is wanted
+                t.candidates.append(Candidate(i, delta, xoz.diff, PASSED_OVER, found.depth_z_m))
+                continue
             if isinstance(found, Grasp):
                 t.candidates.append(Candidate(i, delta, xoz.diff, "chosen", found.depth_z_m))
                 t.best_rectangle, t.xoz = i, xoz
@@ -270,6 +279,10 @@ class _Planner:
         """Step letter and reason when every ranked rectangle failed G or the collision check."""
         tried = self.trace.candidates
         failed_xoz = sum(c.outcome.startswith("G") for c in tried)
+        passed = sum(c.outcome == PASSED_OVER for c in tried)
+        if passed:
+            return "alternative", (f"no grasp left after the {passed} the caller could not execute "
+                                   f"({len(tried) - passed} other rectangles failed G or the collision check)")
         if failed_xoz == len(tried):
             best = min(c.xoz_diff_m for c in tried)
             return "G", (f"G: XOZ force balance failed on all {len(tried)} rectangles tried "
@@ -284,7 +297,10 @@ class _Planner:
         if t.view_index + 1 >= self.params.max_views:
             return self.result("no_grasp", f"{why} (view {t.view_index + 1} of {self.params.max_views})", failed=step)
         with self.clock("next_view"):
-            view = plan_next_view(t.object_points, t.frame, self.T, t.table_world, self.params, why)
+            # alternatives spent on grasps the caller could not execute do not count against views
+            passed = sum(c.outcome == PASSED_OVER for c in t.candidates)
+            view = plan_next_view(t.object_points, t.frame, self.T, t.table_world, self.params, why,
+                                  max(0, self.alternative - passed) if passed == 0 else 0)
         if isinstance(view, str):
             return self.result("no_grasp", view, failed="H")
         t.next_view = view
@@ -292,10 +308,12 @@ class _Planner:
 
 
 def plan(points: np.ndarray, T_world_sensor: np.ndarray, params: PlannerParams | None = None,
-         view_index: int = 0) -> PlanResult:
+         view_index: int = 0, alternative: int = 0) -> PlanResult:
     """Plan a grasp from one cloud ``points`` ((H, W, 3) or (N, 3), sensor frame, m, NaN = no return).
 
     ``view_index`` counts the views already used for this object (0 for the first); on the last
     allowed view (``params.max_views``) a failure gives ``no_grasp`` instead of another next view.
+    ``alternative`` = k asks for the (k+1)-th answer: the arm could not execute the first k
+    (grasps in ranked order, else the other next view); when no grasp is left, step H answers.
     """
-    return _Planner(points, T_world_sensor, params or PlannerParams(), view_index).run()
+    return _Planner(points, T_world_sensor, params or PlannerParams(), view_index, alternative).run()

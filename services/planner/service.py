@@ -2,6 +2,7 @@
 
 A request carries a cloud, or an empty cloud naming the ``seq`` of one the camera published
 (``seq`` 0: the newest). Selector parameters: ``view_index`` (views already used), ``max_views``,
+``alternative`` (the caller could not execute the first k answers),
 ``planner`` (``force_balance`` or a baseline).
 """
 
@@ -82,13 +83,17 @@ class PlannerService:
             points = validate_points(cloud.points, f"cloud {cloud.seq}")
             T = validate_pose(np.asarray(cloud.T_world_sensor), f"cloud {cloud.seq} T_world_sensor")
             view_index, max_views = int(query.get("view_index", 0)), int(query.get("max_views", self.params.max_views))
+            alternative = int(query.get("alternative", 0))
         except (CloudError, ValueError) as e:
             raise RemoteError("bad_cloud", str(e)) from e
         planner = query.get("planner", "force_balance")
         if planner not in PLANNERS:
             raise RemoteError("unknown_planner", f"unknown planner {planner!r} ({', '.join(PLANNERS)})")
         params = self.params.model_copy(update={"max_views": max_views})
-        result = PLANNERS[planner](points, T, params, view_index)
+        if planner != "force_balance" and alternative:
+            return NoGrasp(reason=f"{planner}: a baseline has one answer, no alternative", cloud_seq=cloud.seq)
+        result = plan(points, T, params, view_index, alternative) if planner == "force_balance" else \
+            PLANNERS[planner](points, T, params, view_index)
         self.rt.recorder.with_stream(lambda rec: log_plan(rec, result))
         return to_reply(result, cloud)
 
