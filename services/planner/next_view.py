@@ -92,14 +92,16 @@ def beta_rule(line: MainPlaneLine, grasp_range_m: float) -> tuple[str, float, np
     return rule, float(beta), (target if target[1] <= 0 else -target)
 
 
-def rotated_sensor(frame: ObjectFrame, T_world_sensor: np.ndarray, angle_rad: float, min_range_m: float) -> np.ndarray:
+def rotated_sensor(frame: ObjectFrame, T_world_sensor: np.ndarray, angle_rad: float, min_range_m: float,
+                   distance_m: float | None = None) -> np.ndarray:
     """Eq. (4): the sensor rotated by ``angle_rad`` about the object's Y axis through Oc, at R >= the
-    minimum range, looking at Oc with the image's up rotated along."""
+    minimum range (R = ``distance_m`` if given, else the current distance), looking at Oc with the
+    image's up rotated along."""
     T = np.asarray(T_world_sensor, float)
     axis = frame.rotation[:, 1]
     position = rotate_point_about_line(T[:3, 3], frame.origin, axis, angle_rad)
     offset = position - frame.origin
-    distance = max(float(np.linalg.norm(offset)), min_range_m)
+    distance = max(float(np.linalg.norm(offset)) if distance_m is None else distance_m, min_range_m)
     position = frame.origin + offset / np.linalg.norm(offset) * distance
     up = rotation_about_axis(axis, angle_rad) @ -T[:3, 1]
     return look_at(position, frame.origin, up)
@@ -109,17 +111,21 @@ def plan_next_view(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor
                    params: PlannerParams, why: str, alternative: int = 0) -> NextView | str:
     """Step H: the next viewpoint, or a one-line reason why there is none.
 
-    The rotation toward the main plane's direction can go either way round; ``alternative`` = 1
-    asks for the other one (when the arm cannot reach the first)."""
+    The rotation toward the main plane's direction can go either way round, at the current distance
+    or nearer (``next_view_near_distance_m``); ``alternative`` = k skips the first k of these views
+    that are above the table (the arm could not reach them)."""
     plane = main_plane(points_object, params)
     if plane is None:
         return f"H: no main plane in the object cloud (after {why})"
     line = project_main_plane(points_object, plane, params.main_plane_threshold_m)
     rule, beta, target = beta_rule(line, float(params.grasp_range_m))
     valid = 0
-    for direction in (target, -target):  # the other way round when the first is below the table
+    current = float(np.linalg.norm(np.asarray(T_world_sensor)[:3, 3] - frame.origin))
+    # the other way round when the first is below the table (or out of the arm's reach), then nearer
+    distances = [None] + ([params.next_view_near_distance_m] if params.next_view_near_distance_m < current else [])
+    for distance, direction in ((d, t) for d in distances for t in (target, -target)):
         angle = rotation_toward(direction)
-        T_next = rotated_sensor(frame, T_world_sensor, angle, params.sensor_min_range_m)
+        T_next = rotated_sensor(frame, T_world_sensor, angle, params.sensor_min_range_m, distance)
         if float(table_world.signed_distance(T_next[None, :3, 3])[0]) >= params.next_view_min_height_m:
             valid += 1
             if valid <= alternative:

@@ -118,6 +118,9 @@ class PlannerParams(BaseModel):
     main_plane_max_tilt_rad: PositiveFloat = Field(
         0.8, description="Step H: the main plane's normal is within this of the XOZ plane, so it projects to a line.")
     main_plane_min_points: PositiveInt = Field(20, description="Step H: least inliers of the main plane.")
+    next_view_near_distance_m: PositiveFloat = Field(
+        0.45, description="Step H fallback: when the arm cannot reach the next view at the current distance R, the same "
+                          "rotation with R this close to Oc (never under the sensor's minimum range).")
     next_view_min_height_m: NonNegativeFloat = Field(
         0.05, description="Step H: the next sensor position stays this far above the table (else the other way round).")
 
