@@ -30,12 +30,10 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from common.geometry import make_transform
-from services.planner.acquire import acquire
 from services.planner.collision import hand_collisions
-from services.planner.frames import object_frame, to_world
 from services.planner.grasp_pose import GraspGeometry, depth_candidates, tcp_pose
 from services.planner.params import PlannerParams
-from services.planner.pipeline import Grasp, PlanResult, _Planner, plane_to_world
+from services.planner.pipeline import Grasp, PlanResult, _Planner
 
 NO_BALANCE = "baseline: no force-balance numbers"
 HEIGHT_SAMPLES = 8
@@ -48,21 +46,7 @@ def segment(points: np.ndarray, T_world_sensor: np.ndarray, params: PlannerParam
     """Steps A-C of the paper with the planner's own functions; the second item is the no-grasp
     result when step A found no table or no object (else None)."""
     planner = _Planner(points, T_world_sensor, params, view_index)
-    t = planner.trace
-    with planner.clock("acquire"):
-        t.acquisition = acq = acquire(points, planner.T, params)
-    if acq.table_sensor is None:
-        return planner, planner.result("no_grasp", f"A: no table plane among {acq.valid_points} valid points", failed="A")
-    if acq.object_label < 0:
-        return planner, planner.result(
-            "no_grasp", f"A: no object of >= {params.cluster_min_points} voxels above the table", failed="A")
-    with planner.clock("world_transform"):
-        t.object_world = to_world(acq.object_voxels, planner.T)
-        t.table_world = plane_to_world(acq.table_sensor, planner.T)
-    with planner.clock("object_frame"):
-        t.frame = object_frame(t.object_world, planner.T, params, up=t.table_world.normal)
-        t.object_points = t.frame.to_object(t.object_world)
-    return planner, None
+    return planner, planner.segment()
 
 
 # --- centroid: top-down at the centroid, across the footprint's principal axis -----------------------

@@ -165,7 +165,9 @@ class _Planner:
                failed: str | None = None) -> PlanResult:
         return PlanResult(kind, reason, grasp, view, self.clock.report(), self.trace, failed)
 
-    def run(self) -> PlanResult:
+    def segment(self) -> PlanResult | None:
+        """Steps A-C: the object isolated, in the world and in its own frame; the no-grasp result
+        when step A finds no table or no object (else None)."""
         p, t = self.params, self.trace
         with self.clock("acquire"):
             t.acquisition = acq = acquire(self.points, self.T, p)
@@ -180,6 +182,13 @@ class _Planner:
         with self.clock("object_frame"):
             t.frame = object_frame(t.object_world, self.T, p, up=t.table_world.normal)
             t.object_points = t.frame.to_object(t.object_world)
+        return None
+
+    def run(self) -> PlanResult:
+        failed = self.segment()
+        if failed is not None:
+            return failed
+        p, t = self.params, self.trace
         with self.clock("contour"):
             t.contour_points = self.raw_object_xoy()
             t.contour = concave_hull(t.contour_points, p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
