@@ -6,7 +6,6 @@ The full evaluation (success rates, baselines, failure taxonomy) is `grasp bench
 
 from __future__ import annotations
 
-import socket
 import sys
 import tempfile
 import time
@@ -17,17 +16,11 @@ import numpy as np
 
 from common.messages import EpisodeRequest
 from zgrasp.episode import run_episode
-from zgrasp.stack import Stack
+from zgrasp.stack import Stack, free_loopback_endpoint
 
 OBJECTS = ("water_bottle", "box", "mug", "flat_box", "spray_bottle")
 SEEDS = (0, 1)
 OUT = Path(__file__).parent / "results" / "episode.md"
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def main() -> int:
@@ -35,7 +28,7 @@ def main() -> int:
     walls, successes = [], 0
     with tempfile.TemporaryDirectory() as runs:
         t0 = time.perf_counter()
-        with Stack(robot="benchep", router=free_endpoint()) as stack:
+        with Stack(robot="benchep", router=free_loopback_endpoint()) as stack:
             startup = time.perf_counter() - t0
             for obj in OBJECTS:
                 for seed in SEEDS:

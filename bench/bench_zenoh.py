@@ -7,7 +7,6 @@ writes bench/results/zenoh.md.
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 import time
@@ -19,19 +18,14 @@ from common.keys import Keys
 from common.messages import GraspPlan, NextView, NoGrasp, PointCloud
 from common.transport import open_router, open_session, publisher, request, wait_alive
 from services.planner.sample import sample_cloud
+from zgrasp.stack import free_loopback_endpoint
 
 ROUNDS = 40
 OUT = Path(__file__).parent / "results" / "zenoh.md"
 
 
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
-
-
 def main() -> int:
-    endpoint = free_endpoint()
+    endpoint = free_loopback_endpoint()
     router = open_router(endpoint)
     planner = subprocess.Popen([sys.executable, "-m", "zgrasp.cli", "serve", "planner", "--router", endpoint,
                                 "--robot", "bench0", "--log-level", "WARNING"])

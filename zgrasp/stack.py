@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -20,6 +21,13 @@ from common.keys import SERVICES, Keys
 from common.transport import ROUTER_ENV, open_session, wait_alive
 
 START_ORDER = ("sim", "arm", "gripper", "camera", "planner", "executive")
+
+
+def free_loopback_endpoint() -> str:
+    """A TCP endpoint on a loopback port that is free now (for a private router)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def service_command(name: str, robot: str, router: str) -> list[str]:
@@ -42,6 +50,12 @@ class Stack:
 
     def start(self, ready_timeout_s: float = 180.0) -> "Stack":
         """Start the router and the services; return once every service holds its liveliness token."""
+        self.spawn()
+        self._wait_ready(ready_timeout_s)
+        return self
+
+    def spawn(self) -> None:
+        """Start the processes without waiting for them to be ready."""
         if self.log_dir:
             Path(self.log_dir).mkdir(parents=True, exist_ok=True)
         if self.start_router:
@@ -49,8 +63,6 @@ class Stack:
             time.sleep(0.3)
         for name in self.services:
             self._spawn(name)
-        self._wait_ready(ready_timeout_s)
-        return self
 
     def _spawn(self, name: str) -> None:
         env = {**os.environ, ROUTER_ENV: self.router, "PYTHONUNBUFFERED": "1", **self.extra_env}

@@ -13,7 +13,6 @@ import threading
 import numpy as np
 import rerun as rr
 
-from common.keys import Keys
 from common.messages import FrameRequest, JointState, PointCloud
 from common.robot_model import RobotModel, load_robot_model
 from common.service_runtime import ServiceRuntime, run_service

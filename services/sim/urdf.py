@@ -185,7 +185,7 @@ def make_urdf(robot: RobotModel, gripper: GripperSpec, params: SimParams, visual
     camera = _Link(CAMERA, params.camera_mass_kg, (0, 0, -0.015), _box_inertia(params.camera_mass_kg, 0.09, 0.03, 0.03),
                    [_Shape("box", (0.09, 0.03, 0.03), (0, 0, -0.016), collide=False)], color=(0.15, 0.15, 0.6, 1.0))
     hand = _gripper_links(robot, gripper, params)
-    body = [f'<?xml version="1.0"?>', f'<robot name="{robot.name}_zgrasp">']
+    body = ['<?xml version="1.0"?>', f'<robot name="{robot.name}_zgrasp">']
     body += [lk.xml(visuals) for lk in (*links, flange, *hand, camera)]
     for i in range(n):
         origin = np.eye(4) if i == 0 else _dh_const(robot.dh_d_m[i - 1], robot.dh_a_m[i - 1], robot.dh_alpha_rad[i - 1])

@@ -6,7 +6,6 @@ exercise planning, execution on the simulated UR5, verification and the joint-st
 """
 
 import os
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -22,14 +21,9 @@ from common.messages.fields import as_pose
 from common.robot_model import load_robot_model
 from common.transport import ROUTER_ENV, Latest, RemoteError, open_router, open_session, request, wait_alive
 from services.arm.ik import pose_error
+from zgrasp.stack import free_loopback_endpoint
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def tcp_down(x, y, z, yaw=0.0):
@@ -42,7 +36,7 @@ def tcp_down(x, y, z, yaw=0.0):
 
 @pytest.fixture(scope="module")
 def stack():
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = free_loopback_endpoint()
     router = open_router(endpoint)
     robot = f"armtest{os.getpid()}"
     env = dict(os.environ, **{ROUTER_ENV: endpoint, "PYTHONPATH": str(REPO)})

@@ -4,25 +4,18 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import subprocess
 import sys
 from pathlib import Path
 
 from zgrasp.bench.episodes import BenchDir
-from zgrasp.stack import Stack
+from zgrasp.stack import Stack, free_loopback_endpoint
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
-
-
 def test_attach_runs_on_a_stack_started_elsewhere(tmp_path):
-    router = free_endpoint()
+    router = free_loopback_endpoint()
     robot = f"ext{os.getpid()}"
     with Stack(robot=robot, router=router, log_dir=tmp_path / "logs"):
         cmd = [sys.executable, "-m", "zgrasp.cli", "bench", "--attach", "--router", router, "--workers", "0",

@@ -7,7 +7,7 @@ import pytest
 
 from common.config import ConfigError, load_params
 from common.gripper import GripperSpec
-from services.planner.acquire import euclidean_clusters, central_cluster, voxel_downsample
+from services.planner.acquire import central_cluster, voxel_downsample
 from services.planner.balance import angle_between_lines, force_balance_xoy, rank_rectangles
 from services.planner.collision import check_grasp, gripper_boxes, points_inside_boxes
 from services.planner.contour import concave_hull

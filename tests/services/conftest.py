@@ -3,26 +3,19 @@
 from __future__ import annotations
 
 import os
-import socket
 import sys
 from pathlib import Path
 
 import pytest
 
 from common.transport import open_session
-from zgrasp.stack import Stack
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+from zgrasp.stack import Stack, free_loopback_endpoint
 
 
 @pytest.fixture(scope="session")
 def stack(tmp_path_factory) -> Stack:
     logs = tmp_path_factory.mktemp("stack-logs")
-    s = Stack(robot=f"ci{os.getpid()}", router=free_endpoint(), log_dir=logs, log=sys.stdout)
+    s = Stack(robot=f"ci{os.getpid()}", router=free_loopback_endpoint(), log_dir=logs, log=sys.stdout)
     s.start(ready_timeout_s=240.0)
     yield s
     s.stop()

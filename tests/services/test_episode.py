@@ -13,7 +13,7 @@ from rerun.chunk import RrdReader
 from common.keys import Keys
 from common.messages import EpisodeRequest, EpisodeResult, FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud
 from common.transport import RemoteError, request, subscribe
-from zgrasp.stack import Stack
+from zgrasp.stack import Stack, free_loopback_endpoint
 
 EPISODE_TIMEOUT_S = 300.0
 RECORDED = ("sim", "camera", "planner", "arm", "gripper", "executive")
@@ -146,10 +146,9 @@ def test_malformed_requests_get_error_replies_and_the_executive_keeps_serving(cl
 
 def test_missing_service_fails_the_episode_but_writes_its_result(tmp_path):
     """An executive alone: preflight names the missing services; result and recording are still written."""
-    from tests.services.conftest import free_endpoint
     from zgrasp.episode import run_episode
 
-    lonely = Stack(robot="lonely", router=free_endpoint(), services=("executive",))
+    lonely = Stack(robot="lonely", router=free_loopback_endpoint(), services=("executive",))
     with lonely:
         result = run_episode(EpisodeRequest(object="box", runs_dir=str(tmp_path)), "lonely", lonely.router, timeout_s=60)
     assert not result.success and result.failure_phase == "preflight"

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -18,19 +17,14 @@ from common.messages import (
     JointState, JointTrajectory, SceneInfo, SceneReset, StateRequest, Verdict, VerdictRequest,
 )
 from common.transport import ROUTER_ENV, Latest, RemoteError, open_router, open_session, request, wait_alive
+from zgrasp.stack import free_loopback_endpoint
 
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def sim_service():
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = free_loopback_endpoint()
     router = open_router(endpoint)
     robot = f"simtest{os.getpid()}"
     env = dict(os.environ, **{ROUTER_ENV: endpoint, "PYTHONPATH": str(REPO)})

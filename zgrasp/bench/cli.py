@@ -26,7 +26,8 @@ from pathlib import Path
 from common.transport import router_endpoint
 from zgrasp.bench.episodes import PLANNERS, BenchDir, Manifest, atomic_write, make_episodes, new_bench_id, resolve_objects
 from zgrasp.bench.report import write_report
-from zgrasp.bench.runner import Coordinator, Progress, Reaper, free_endpoint, live_robots, start_stacks, stop_stacks
+from zgrasp.bench.runner import Coordinator, Progress, Reaper, live_robots, start_stacks, stop_stacks
+from zgrasp.stack import free_loopback_endpoint
 
 DEFAULTS = {"objects": "paper", "poses": 20, "seed": 0, "planner": "force_balance", "max_views": 2}
 
@@ -123,7 +124,7 @@ def run_bench(args: argparse.Namespace, command: str) -> int:
          f"objects x {manifest.poses} poses), {total - len(pending)} already done; directory {bench.path}")
     if pending:
         workers = args.workers if args.workers is not None else (0 if args.attach else 2)
-        router = args.router or (router_endpoint() if args.attach else free_endpoint())
+        router = args.router or (router_endpoint() if args.attach else free_loopback_endpoint())
         start = time.time()
         session = Session(bench, command, 0)
         session.record["router"] = router

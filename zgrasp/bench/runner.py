@@ -10,7 +10,6 @@ file from the reply.
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 import threading
@@ -62,26 +61,10 @@ class BenchStack(Stack):
 
     reaper: Reaper | None = None
 
-    def spawn(self) -> None:
-        """Start the processes without waiting for them."""
-        if self.log_dir:
-            Path(self.log_dir).mkdir(parents=True, exist_ok=True)
-        if self.start_router:
-            self._spawn_registered("router")
-            time.sleep(0.3)
-        for name in self.services:
-            self._spawn_registered(name)
-
-    def _spawn_registered(self, name: str) -> None:
-        self._spawn(name)
+    def _spawn(self, name: str) -> None:
+        super()._spawn(name)
         if self.reaper is not None:
             self.reaper.register(self.processes[name].pid)
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def router_up(router: str) -> bool:
