@@ -6,6 +6,7 @@ import pytest
 from common.gripper import load_gripper_spec
 from services.arm.collision import CollisionModel, segment_distance
 from services.arm.ik import ArmKinematics
+from tests.arm.poses import tcp_down
 
 
 @pytest.fixture(scope="module")
@@ -16,13 +17,6 @@ def cm(model, params):
 @pytest.fixture(scope="module")
 def kin(model, params):
     return ArmKinematics(model, params)
-
-
-def tcp_down(x, y, z):
-    T = np.eye(4)
-    T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # approach (z) straight down
-    T[:3, 3] = [x, y, z]
-    return T
 
 
 def test_home_is_free(model, cm):

@@ -22,16 +22,9 @@ from common.robot_model import load_robot_model
 from common.transport import ROUTER_ENV, Latest, RemoteError, open_router, open_session, request, wait_alive
 from services.arm.ik import pose_error
 from zgrasp.stack import free_loopback_endpoint
+from tests.arm.poses import tcp_down
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def tcp_down(x, y, z, yaw=0.0):
-    c, s = np.cos(yaw), np.sin(yaw)
-    T = np.eye(4)
-    T[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag([1.0, -1.0, -1.0])
-    T[:3, 3] = [x, y, z]
-    return T
 
 
 @pytest.fixture(scope="module")

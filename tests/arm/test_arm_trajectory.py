@@ -7,20 +7,13 @@ from common.gripper import load_gripper_spec
 from services.arm.collision import CollisionModel, densify
 from services.arm.ik import ArmKinematics, pose_error
 from services.arm.trajectory import MotionPlanner, finite_differences, joint_limits, time_parameterize
+from tests.arm.poses import tcp_down
 
 
 @pytest.fixture(scope="module")
 def planner(model, params):
     kin = ArmKinematics(model, params)
     return MotionPlanner(kin, CollisionModel(model, load_gripper_spec(), params, kin), params)
-
-
-def tcp_down(x, y, z, yaw=0.0):
-    c, s = np.cos(yaw), np.sin(yaw)
-    T = np.eye(4)
-    T[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag([1.0, -1.0, -1.0])
-    T[:3, 3] = [x, y, z]
-    return T
 
 
 def assert_within_limits(traj, vmax, amax, dt):
