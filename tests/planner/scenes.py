@@ -1,10 +1,8 @@
-"""Ray-cast test clouds: known shapes on a table seen by a wrist camera, with Kinect-like noise.
+"""Test scenes: known shapes on a table, ray-cast by ``zgrasp.bench.raycast`` (re-exported here).
 
-Independent of the planner's code (own camera pose maths), so it can serve as the tests' oracle.
-The camera is 640x480 with a ~60 degree horizontal field of view, optical frame z forward, x right,
-y down; clouds come back as ``points (H, W, 3) float32`` in that frame (NaN where no return) with
-``T_world_sensor``. Noise: axial sigma(z) = k z^2 (Kinect-class), random dropout, dropout at
-grazing incidence, and a few stray points.
+The renderer (camera poses, ray casting, Kinect-like noise, occupancy) lives in
+``zgrasp.bench.raycast`` so the tests and the planner-only evaluator share one; it is independent
+of the planner's code and serves as the tests' oracle.
 """
 
 from __future__ import annotations
@@ -12,25 +10,22 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import open3d as o3d
 import trimesh
 
-WIDTH, HEIGHT, HFOV_DEG = 640, 480, 60.0
+from zgrasp.bench.raycast import (  # noqa: F401  (the renderer, shared with the offline evaluator)
+    HEIGHT,
+    HFOV_DEG,
+    WIDTH,
+    Noise,
+    distance_to_surface,
+    look_at_optical,
+    occupancy,
+    orbit_pose,
+    pixel_rays,
+    render,
+)
+
 TABLE_SIZE = (1.4, 1.0, 0.04)
-
-
-@dataclass(frozen=True)
-class Noise:
-    """Sensor imperfections: axial noise sigma = k z^2 (m), dropout share, grazing limit, stray points."""
-
-    sigma_at_1m_m: float = 0.006          # 1.5 mm at 0.5 m
-    dropout: float = 0.02
-    grazing_cos: float = 0.08             # rays meeting a surface more obliquely than this return nothing
-    stray_points: int = 40
-
-    @classmethod
-    def none(cls) -> "Noise":
-        return cls(0.0, 0.0, 0.0, 0)
 
 
 @dataclass
@@ -148,87 +143,3 @@ PAPER_OBJECTS = {
     "beer bottle": beer_bottle,
     "mayonnaise jar": mayonnaise_jar,
 }
-
-
-# --------------------------------------------------------------------------- camera
-
-def look_at_optical(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """T_world_sensor of an optical frame (z forward, x right, y down) at ``eye`` looking at ``target``."""
-    eye, target, up = (np.asarray(v, float) for v in (eye, target, up))
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    if np.linalg.norm(x) < 1e-9:
-        x = np.cross(z, [0.0, 1.0, 0.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return pose(np.column_stack([x, y, z]), eye)
-
-
-def orbit_pose(target, distance: float, elevation_deg: float, azimuth_deg: float) -> np.ndarray:
-    """Camera at ``distance`` from ``target``, ``elevation`` above the horizon, from ``azimuth`` (deg,
-    0 = camera on the -y side looking toward +y)."""
-    e, a = np.radians(elevation_deg), np.radians(azimuth_deg)
-    offset = distance * np.array([np.sin(a) * np.cos(e), -np.cos(a) * np.cos(e), np.sin(e)])
-    return look_at_optical(np.asarray(target, float) + offset, target)
-
-
-def pixel_rays(width=WIDTH, height=HEIGHT, hfov_deg=HFOV_DEG) -> np.ndarray:
-    """(H, W, 3) ray directions in the optical frame with unit z (so depth = ray parameter)."""
-    f = 0.5 * width / np.tan(np.radians(hfov_deg) / 2)
-    u, v = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
-    return np.stack([(u - width / 2) / f, (v - height / 2) / f, np.ones_like(u)], axis=-1)
-
-
-def render(scene: Scene, T_world_sensor: np.ndarray, noise: Noise = Noise(), seed: int = 0,
-           width=WIDTH, height=HEIGHT, hfov_deg=HFOV_DEG) -> tuple[np.ndarray, np.ndarray]:
-    """Ray-cast ``scene`` from ``T_world_sensor``: ``(points (H, W, 3) float32, T_world_sensor)``."""
-    rng = np.random.default_rng(seed)
-    rc = o3d.t.geometry.RaycastingScene()
-    for mesh in scene.meshes():
-        rc.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, np.float32)),
-                         o3d.core.Tensor(np.asarray(mesh.faces, np.uint32)))
-    dirs = pixel_rays(width, height, hfov_deg)
-    R, t = T_world_sensor[:3, :3], T_world_sensor[:3, 3]
-    world_dirs = dirs @ R.T
-    rays = np.concatenate([np.broadcast_to(t, world_dirs.shape), world_dirs], axis=-1).astype(np.float32)
-    hit = rc.cast_rays(o3d.core.Tensor(rays))
-    depth = hit["t_hit"].numpy().astype(np.float64)
-    normals = hit["primitive_normals"].numpy()
-    depth[~np.isfinite(depth)] = np.nan
-    unit = world_dirs / np.linalg.norm(world_dirs, axis=-1, keepdims=True)
-    cos = np.abs(np.einsum("hwk,hwk->hw", unit, normals))
-    drop = (rng.random(depth.shape) < noise.dropout) | (cos < noise.grazing_cos)
-    depth = depth + rng.normal(size=depth.shape) * noise.sigma_at_1m_m * depth ** 2
-    depth[drop] = np.nan
-    if noise.stray_points:
-        idx = rng.integers(0, depth.size, noise.stray_points)
-        flat = depth.reshape(-1)
-        finite = np.isfinite(flat[idx])
-        flat[idx[finite]] *= rng.uniform(0.5, 1.0, finite.sum())
-    points = (dirs * depth[..., None]).astype(np.float32)
-    return points, T_world_sensor.copy()
-
-
-def occupancy(meshes: list[trimesh.Trimesh], query_world: np.ndarray) -> np.ndarray:
-    """Which ``(N, 3)`` world points lie inside any of the meshes (each connected part watertight)."""
-    inside = np.zeros(len(query_world), bool)
-    parts = [part for mesh in meshes for part in mesh.split(only_watertight=False)]
-    for mesh in parts:
-        rc = o3d.t.geometry.RaycastingScene()
-        rc.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, np.float32)),
-                         o3d.core.Tensor(np.asarray(mesh.faces, np.uint32)))
-        occ = rc.compute_occupancy(o3d.core.Tensor(query_world.astype(np.float32)), nsamples=3).numpy()
-        inside |= occ > 0.5
-    return inside
-
-
-def distance_to_surface(meshes: list[trimesh.Trimesh], query_world: np.ndarray) -> np.ndarray:
-    """Distance (m) from each ``(N, 3)`` world point to the nearest surface of ``meshes``."""
-    rc = o3d.t.geometry.RaycastingScene()
-    for mesh in meshes:
-        rc.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, np.float32)),
-                         o3d.core.Tensor(np.asarray(mesh.faces, np.uint32)))
-    if len(query_world) == 0:
-        return np.zeros(0)
-    return rc.compute_distance(o3d.core.Tensor(query_world.astype(np.float32))).numpy()
