@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import threading
 import time
 from typing import Callable, TypeVar
@@ -36,6 +37,19 @@ class RemoteError(RuntimeError):
 
 def router_endpoint() -> str:
     return os.environ.get(ROUTER_ENV, DEFAULT_ROUTER)
+
+
+ENDPOINT_FORM = "tcp/HOST:PORT (e.g. tcp/127.0.0.1:7447)"
+_ENDPOINT = re.compile(r"(?:tcp|udp|tls|quic|ws)/(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):(\d{1,5})(?:[?#].*)?")
+
+
+def check_endpoint(endpoint: str) -> str:
+    """``endpoint`` unchanged if it is a Zenoh locator ``PROTOCOL/HOST:PORT``, else a ValueError that
+    shows the expected form (Zenoh's own error is a multi-line JSON5 parse message)."""
+    match = _ENDPOINT.fullmatch(endpoint)
+    if match is None or int(match.group(1)) > 65535:
+        raise ValueError(f"bad Zenoh endpoint {endpoint!r}: expected {ENDPOINT_FORM}")
+    return endpoint
 
 
 def session_config(mode: str = "client", connect: list[str] | None = None, listen: list[str] | None = None,
