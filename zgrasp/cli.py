@@ -3,7 +3,12 @@
 from __future__ import annotations
 
 import importlib
+import os
 import sys
+from importlib.metadata import PackageNotFoundError, version
+
+ENDPOINT_FLAGS = ("--router", "--listen")
+OFFLINE = ("plan", "doctor", "replay")  # never open a Zenoh session: no endpoint to check, no zenoh to import
 
 # subcommand -> (module with a ``main(argv) -> int``, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -20,9 +25,35 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 
 
 def usage() -> str:
-    lines = ["usage: grasp <command> [options]", "", "commands:"]
+    lines = ["usage: grasp [--version] <command> [options]   (grasp <command> --help for its options)", "",
+             "commands:"]
     lines += [f"  {name:<8} {help_}" for name, (_, help_) in SUBCOMMANDS.items()]
     return "\n".join(lines)
+
+
+def package_version() -> str:
+    try:
+        return version("zgrasp")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
+
+
+def bad_endpoint(argv: list[str]) -> str | None:
+    """The error for the first ``--router``/``--listen`` value (or ``$ZGRASP_ROUTER``) that is not an
+    endpoint, checked before any subcommand starts a process with it."""
+    from common.transport import ROUTER_ENV, check_endpoint
+
+    values = [(f"${ROUTER_ENV}", os.environ[ROUTER_ENV])] if os.environ.get(ROUTER_ENV) else []
+    for i, arg in enumerate(argv):
+        flag, eq, value = arg.partition("=")
+        if flag in ENDPOINT_FLAGS:
+            values.append((flag, value if eq else (argv[i + 1] if i + 1 < len(argv) else "")))
+    for source, value in values:
+        try:
+            check_endpoint(value)
+        except ValueError as e:
+            return f"{source}: {e}"
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,9 +61,16 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(usage())
         return 0
+    if argv[0] in ("-V", "--version"):
+        print(f"grasp (zgrasp) {package_version()}")
+        return 0
     name, rest = argv[0], argv[1:]
     if name not in SUBCOMMANDS:
         print(f"grasp: unknown command {name!r}\n{usage()}", file=sys.stderr)
+        return 2
+    problem = None if name in OFFLINE or {"-h", "--help"} & set(rest) else bad_endpoint(rest)
+    if problem:
+        print(f"grasp {name}: {problem}", file=sys.stderr)
         return 2
     module = importlib.import_module(SUBCOMMANDS[name][0])
     return int(module.main(rest) or 0)

@@ -9,13 +9,31 @@ import sys
 import threading
 
 from common.keys import SERVICES
-from common.transport import open_router, router_endpoint
 
+ROLES = {
+    "router": "the Zenoh router every service connects to",
+    "sim": "the SAPIEN world behind hardware-level keys (physics, UR5, gripper, depth camera, object)",
+    "camera": "depth frame -> point cloud stamped with T_world_sensor, published on camera/cloud",
+    "planner": "the grasp planners (the paper's force balance and the others) behind planner/plan",
+    "arm": "IK, collision-checked trajectories and their execution behind arm/move",
+    "gripper": "open / close with width and force behind gripper/command",
+    "executive": "runs one grasp episode per request on executive/run",
+}
 PROCESSES = ("router", *SERVICES)
 
 
+def usage() -> str:
+    lines = ["usage: grasp serve NAME [options]   (grasp serve NAME --help for its options)", "",
+             "Runs one process in the foreground until SIGINT/SIGTERM (what `grasp up` and compose run).", "",
+             "processes:"]
+    lines += [f"  {name:<10} {ROLES.get(name, '')}" for name in PROCESSES]
+    return "\n".join(lines)
+
+
 def serve_router(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="grasp serve router", description="the Zenoh router every service connects to")
+    from common.transport import open_router, router_endpoint
+
+    parser = argparse.ArgumentParser(prog="grasp serve router", description=ROLES["router"])
     parser.add_argument("--listen", default=None, help="endpoint to listen on (default $ZGRASP_ROUTER or tcp/127.0.0.1:7447)")
     args = parser.parse_args(argv)
     endpoint = args.listen or router_endpoint()
@@ -30,8 +48,11 @@ def serve_router(argv: list[str]) -> int:
 
 
 def main(argv: list[str]) -> int:
+    if argv and argv[0] in ("-h", "--help"):
+        print(usage())
+        return 0
     if not argv or argv[0] not in PROCESSES:
-        print(f"usage: grasp serve {{{'|'.join(PROCESSES)}}} [options]", file=sys.stderr)
+        print(usage(), file=sys.stderr)
         return 2
     name, rest = argv[0], argv[1:]
     if name == "router":

@@ -11,6 +11,7 @@ Exit 0 when a frame rendered, else 1 with the reason and the fix.
 
 from __future__ import annotations
 
+import argparse
 import ctypes
 import glob
 import json
@@ -184,6 +185,9 @@ def render_probe(timeout_s: float = 120.0) -> tuple[dict | None, str]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="grasp doctor", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.parse_args(argv)
     from services.sim.render_env import prepare_environment
 
     prepare_environment()
