@@ -1,0 +1,71 @@
+"""Plan a regression case within two views and judge the grasp on the true mesh."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from common.gripper import GripperSpec
+from services.planner.params import PlannerParams
+from services.planner.pipeline import PlanResult, plan
+from tests.planner import scenes as S
+from tests.planner.conftest import hand_sample_points, observed_points_in_hand
+from tests.regression.cases import Case
+from zgrasp.bench.force_closure import required_friction
+
+MAX_VIEWS = 2                # the paper's limit
+MU_MAX = 0.6                 # force closure must need at most this Coulomb friction on the true mesh: above it the
+                             # bench report calls a held grasp "lucky" (zgrasp/bench/report.py)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What became of one case: success, the views used, the friction needed and why it failed."""
+
+    name: str
+    success: bool
+    views: int
+    mu_needed: float
+    why: str
+
+
+def plan_within_two_views(case: Case, params: PlannerParams) -> tuple[PlanResult, np.ndarray, int]:
+    """The planner on the case's first cloud and, when it asks for one, on the next view's cloud."""
+    points, T = S.render(case.scene, case.camera, seed=case.render_seed)
+    result = plan(points, T, params, view_index=0)
+    views = 1
+    if result.kind == "next_view" and views < MAX_VIEWS:
+        points, T = S.render(case.scene, result.next_view.T_world_sensor, seed=case.render_seed + 1000)
+        result = plan(points, T, params, view_index=1)
+        views = 2
+    return result, points, views
+
+
+def true_mesh_problem(case: Case, result: PlanResult, points: np.ndarray, spec: GripperSpec) -> str:
+    """Why the grasp would fail on the real object ("" when it would not): the open hand and its
+    approach dip into the table or the object, touch an observed point, or the pads' contacts
+    need more friction than ``MU_MAX``."""
+    g, scene = result.grasp, case.scene
+    hand = hand_sample_points(g.T_world_tcp, g.opening_m, spec)
+    if hand[:, 2].min() <= scene.table_height_m:
+        return f"fingers {1000 * (scene.table_height_m - hand[:, 2].min()):.1f} mm into the table"
+    inside = int(S.occupancy(scene.objects, hand).sum())
+    if inside:
+        return f"{inside} hand samples inside the object"
+    hits = observed_points_in_hand(result, points, spec, scene)
+    if hits:
+        return f"{hits} observed points inside the hand"
+    return ""
+
+
+def judge(case: Case, params: PlannerParams, spec: GripperSpec) -> Outcome:
+    result, points, views = plan_within_two_views(case, params)
+    if result.kind != "grasp":
+        return Outcome(case.name, False, views, np.inf, f"{result.kind}: {result.reason}")
+    problem = true_mesh_problem(case, result, points, spec)
+    mesh = case.scene.objects[0]
+    closure = required_friction(mesh.vertices, mesh.faces, result.grasp.T_world_tcp, result.grasp.opening_m, spec)
+    if not problem and not closure.mu_needed <= MU_MAX:
+        problem = f"force closure needs mu {closure.mu_needed:.2f} > {MU_MAX} ({closure.reason})"
+    return Outcome(case.name, not problem, views, closure.mu_needed, problem)
