@@ -2,9 +2,12 @@
 
 Real sizes, metres and kilograms. Each object is a list of parts; a convex part collides as its
 own hull, a concave part (a hollow cup body, a handle, a bottle profile with a waist or a neck)
-is split with ``coacd`` and the hulls are cached on disk, keyed by a hash of the mesh and the
-decomposition settings. The object frame has its origin at the centre of the base footprint,
-z up: the object rests upright on the table in that frame.
+is split with ``coacd`` (in a child process, ``services.sim.decompose``; the convex hull when coacd
+crashes or times out) and the hulls are cached on disk, keyed by a hash of the mesh and the
+decomposition settings. Besides the library, ``get_object`` knows the procedural family
+(``services.sim.procedural``) and meshes registered by content hash (``services.sim.mesh_object``).
+The object frame has its origin at the centre of the base footprint, z up: the object rests
+upright on the table in that frame.
 
 ``grasp_hint`` is sim-side evaluation data (a known-good top-down grasp used by tests and
 benchmarks); it never reaches the planner.
@@ -22,7 +25,9 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from scipy.spatial.transform import Rotation
 
+from services.sim.decompose import decompose_in_child
 from services.sim.params import SimParams
 
 log = logging.getLogger("zgrasp.sim.objects")
@@ -54,6 +59,7 @@ class ObjectSpec:
     grasp_hint: GraspHint
     parts: list[Part] = field(default_factory=list)
     yaw_range_rad: tuple[float, float] = (-np.pi, np.pi)
+    category: str = "library"  # procedural family: its shape category; "mesh" for a mesh file
 
     @property
     def concave(self) -> bool:
@@ -218,11 +224,43 @@ def object_names() -> list[str]:
     return sorted(library())
 
 
-def get_object(name: str) -> ObjectSpec:
+def get_object(name: str, params: SimParams | None = None) -> ObjectSpec:
+    """The object called ``name``: a library object, a procedural one (``proc-train-0042``,
+    ``services.sim.procedural``) or a registered mesh (``mesh-<content hash>``,
+    ``services.sim.mesh_object``). KeyError (one line) for anything else."""
     lib = library()
-    if name not in lib:
-        raise KeyError(f"unknown object {name!r}; the library has: {', '.join(sorted(lib))}")
-    return lib[name]
+    if name in lib:
+        return lib[name]
+    if name not in _BUILT:
+        _BUILT[name] = _build_named(name, params or SimParams())
+    return _BUILT[name]
+
+
+_BUILT: dict[str, ObjectSpec] = {}  # procedural and mesh objects built so far (deterministic per name)
+
+
+def _build_named(name: str, params: SimParams) -> ObjectSpec:
+    from services.sim import mesh_object, procedural
+
+    if procedural.is_procedural(name):
+        return procedural.procedural_object(name, params.object_density_kg_m3)
+    if mesh_object.is_mesh_name(name):
+        return mesh_object.registered_object(name, params)
+    raise KeyError(f"unknown object {name!r}; the library has: {', '.join(sorted(library()))}; "
+                   f"or a procedural name (proc-train-NNNN, proc-heldout-NNNN), or a mesh file given to grasp run")
+
+
+def seeded_object_pose(spec: ObjectSpec, seed: int, p: SimParams) -> np.ndarray:
+    """The seeded placement: x, y in the reach box, a yaw in the object's range, upright (object frame
+    origin ``object_drop_height_m`` above the table top)."""
+    rng = np.random.default_rng(abs(int(seed)))
+    x = rng.uniform(*p.object_x_range_m)
+    y = rng.uniform(*p.object_y_range_m)
+    yaw = rng.uniform(*spec.yaw_range_rad)
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("z", yaw).as_matrix()
+    T[:3, 3] = (x, y, p.object_drop_height_m)
+    return T
 
 
 # --- collision hulls ----------------------------------------------------------------------------
@@ -248,11 +286,7 @@ def _decompose(mesh: trimesh.Trimesh, params: SimParams) -> list[np.ndarray]:
                 return [data[k] for k in sorted(data.files, key=lambda s: int(s[1:]))]
         except (OSError, ValueError, KeyError):
             log.warning("unreadable coacd cache %s: recomputing", path)
-    import coacd  # only when a decomposition is actually computed
-
-    coacd.set_log_level("error")
-    parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), **settings)
-    hulls = [np.asarray(v, dtype=np.float64) for v, _ in parts]
+    hulls = decompose_in_child(mesh, settings, params.coacd_timeout_s, path.parent)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")
     np.savez(tmp, **{f"h{i}": v for i, v in enumerate(hulls)})

@@ -136,6 +136,15 @@ class SimParams(BaseModel):
     coacd_mcts_iterations: PositiveInt = 60
     coacd_mcts_max_depth: PositiveInt = 2
     coacd_seed: int = 0
+    coacd_timeout_s: PositiveFloat = 300.0  # coacd runs in a child process; past this (or a crash): convex hull
+
+    # --- objects from meshes and the procedural family (services/sim/mesh_object.py, procedural.py)
+    object_density_kg_m3: PositiveFloat = 400.0  # mass = volume x density (household items: hollow, ~0.2-0.9 g/cm3)
+    mesh_friction: NonNegativeFloat = 0.7
+    mesh_color: tuple[float, float, float] = (0.55, 0.6, 0.75)
+    mesh_max_extent_m: PositiveFloat = 1.0  # a side longer than this: the file is in millimetres (or not an object)
+    mesh_min_extent_m: PositiveFloat = 0.005  # every side shorter than this: the file is in kilometres-ish units
+    mesh_max_faces: PositiveInt = 200000
 
     # --- verdict -----------------------------------------------------------------------------------
     verdict_max_slip_m: PositiveFloat = 0.01  # object drift relative to the TCP during the hold

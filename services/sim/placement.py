@@ -6,7 +6,6 @@ import logging
 from typing import Callable
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from services.sim.render_env import prepare_environment
 
@@ -15,7 +14,7 @@ prepare_environment()
 import sapien  # noqa: E402  (after the Mesa cache is configured)
 
 from services.sim.errors import SimError  # noqa: E402
-from services.sim.objects import ObjectSpec, collision_hulls, hull_volume  # noqa: E402
+from services.sim.objects import ObjectSpec, collision_hulls, hull_volume, seeded_object_pose  # noqa: E402
 from services.sim.params import SimParams  # noqa: E402
 from services.sim.poses import matrix_to_pose  # noqa: E402
 from services.sim.scene import G_ARM, G_OBJECT, G_TABLE  # noqa: E402
@@ -66,15 +65,8 @@ def _object_visual(spec: ObjectSpec) -> sapien.render.RenderBodyComponent:
 
 
 def random_object_pose(spec: ObjectSpec, seed: int, p: SimParams) -> np.ndarray:
-    """The seeded placement: x, y in the reach box, a yaw in the object's range, upright."""
-    rng = np.random.default_rng(abs(int(seed)))
-    x = rng.uniform(*p.object_x_range_m)
-    y = rng.uniform(*p.object_y_range_m)
-    yaw = rng.uniform(*spec.yaw_range_rad)
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_euler("z", yaw).as_matrix()
-    T[:3, 3] = (x, y, p.object_drop_height_m)
-    return T
+    """The seeded placement (``objects.seeded_object_pose``: sapien-free, shared with the offline evaluator)."""
+    return seeded_object_pose(spec, seed, p)
 
 
 def check_object_pose(T: np.ndarray, p: SimParams) -> np.ndarray:

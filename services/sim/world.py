@@ -155,7 +155,7 @@ class SimWorld:
     def reset(self, object_name: str, seed: int = 0, pose: np.ndarray | None = None) -> SceneInfo:
         """Object at a seeded (or given) pose, settled; arm at home, gripper open."""
         try:
-            spec = get_object(object_name)
+            spec = get_object(object_name, self.params)
         except KeyError as e:
             raise UnknownObject(str(e.args[0])) from None
         T = (self.random_object_pose(spec, seed) if pose is None
