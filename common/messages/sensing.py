@@ -5,10 +5,31 @@ from __future__ import annotations
 from typing import ClassVar
 
 import numpy as np
-from pydantic import Field, PositiveFloat
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
 
 from common.messages.codec import ArrayRule, Message
 from common.messages.fields import Pose, Seq, Stamp
+
+
+class CameraIntrinsics(BaseModel):
+    """Pinhole model of the depth image a cloud came from (pixels), and its raw depth unit.
+
+    ``depth_scale_m``: metres per raw depth count (1.0 when the depth is already in metres).
+    ``distortion_model`` / ``distortion_coeffs`` as in ROS ``sensor_msgs/CameraInfo``
+    ("plumb_bob": k1 k2 t1 t2 k3); the cloud's points are already undistorted.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    width_px: PositiveInt
+    height_px: PositiveInt
+    fx: PositiveFloat
+    fy: PositiveFloat
+    cx: float
+    cy: float
+    depth_scale_m: PositiveFloat = 1.0
+    distortion_model: str = "plumb_bob"
+    distortion_coeffs: list[float] = Field(default_factory=lambda: [0.0] * 5, max_length=14)
 
 
 class FrameRequest(Message):
@@ -41,6 +62,8 @@ class PointCloud(Message):
 
     ``points`` is (H, W, 3) organised or (N, 3); ``T_world_sensor`` comes from forward
     kinematics and the hand-eye transform. An empty cloud (N = 0) asks the planner for the latest.
+    ``intrinsics`` (when the cloud came from a depth image) and ``sensor_model`` (e.g.
+    "sim", "realsense D435 123456789", "ros2 bag /camera/depth/points") say where it came from.
     """
 
     SCHEMA: ClassVar[str] = "zgrasp/PointCloud"
@@ -50,6 +73,8 @@ class PointCloud(Message):
     stamp: Stamp = 0.0
     seq: Seq = 0
     frame_id: str = "sensor_optical"
+    intrinsics: CameraIntrinsics | None = None
+    sensor_model: str = ""
 
     @property
     def is_empty(self) -> bool:

@@ -13,11 +13,13 @@ import threading
 import numpy as np
 import rerun as rr
 
-from common.messages import FrameRequest, JointState, PointCloud
+from common.messages import FrameRequest, JointState
+from common.messages.sensing import PointCloud
 from common.robot_model import RobotModel, load_robot_model
 from common.service_runtime import ServiceRuntime, run_service
 from common.transport import Latest, RemoteError, publisher, serve
-from services.camera.backends import CameraBackend, ReplayCamera, SimCamera
+from services.camera.backends import CAMERA_BACKENDS, CameraBackend, CameraContext
+from services.camera.backends.registry import exit_on_backend_error
 from services.camera.params import CameraParams
 
 log = logging.getLogger("zgrasp.camera")
@@ -32,6 +34,10 @@ class CameraService:
         self._lock = threading.Lock()
         self._queryable = serve(rt.session, rt.keys.camera_capture, FrameRequest, self.capture, "camera")
 
+    def close(self) -> None:
+        self._queryable.undeclare()
+        self.backend.close()
+
     def sensor_pose(self) -> np.ndarray:
         state = self._joints.value or self._joints.wait(self.params.joint_state_timeout_s)
         if state is None:
@@ -42,12 +48,13 @@ class CameraService:
         """Capture, publish the full cloud on ``…/camera/cloud``, reply with its header (no points)."""
         with self._lock:
             seq = next(self._seq)
-            points, stamp = self.backend.capture(seq)
-            T = self.sensor_pose()
-            cloud = PointCloud(points=points, T_world_sensor=T.tolist(), stamp=stamp, seq=seq)
+            frame = self.backend.capture(seq)
+            T = self.sensor_pose() if frame.T_world_sensor is None else frame.T_world_sensor
+            cloud = PointCloud(points=frame.points, T_world_sensor=T.tolist(), stamp=frame.stamp, seq=seq,
+                               intrinsics=frame.intrinsics, sensor_model=frame.sensor_model)
             self._publish(cloud)
             self._log(cloud, T)
-            return PointCloud(points=np.zeros((0, 3), np.float32), T_world_sensor=T.tolist(), stamp=stamp, seq=seq)
+            return cloud.model_copy(update={"points": np.zeros((0, 3), np.float32)})
 
     def _log(self, cloud: PointCloud, T: np.ndarray) -> None:
         if not self.rt.recorder.active:
@@ -65,14 +72,15 @@ class CameraService:
 
 
 def make_backend(rt: ServiceRuntime, params: CameraParams) -> CameraBackend:
-    if params.backend == "sim":
-        return SimCamera(rt.session, rt.keys, params.frame_timeout_s)
-    if params.backend == "replay":
-        return ReplayCamera(params.replay_path)
-    raise ValueError(f"unknown camera backend {params.backend!r} (sim | replay)")
+    """The chosen backend, built from its section; BackendError (one line) when it cannot start."""
+    context = CameraContext(rt.session, rt.keys, params.frame_timeout_s)
+    return CAMERA_BACKENDS.create(params.backend, params.backends, context)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _run(argv: list[str] | None = None) -> int:
     return run_service("camera", __doc__, CameraParams,
                        lambda rt, params: CameraService(rt, params, make_backend(rt, params), load_robot_model()), argv)
+
+
+main = exit_on_backend_error(_run, "grasp serve camera")
 

@@ -1,0 +1,17 @@
+"""Camera backends, one module each; chosen by ``backend = "…"`` in ``config/camera.toml``.
+
+Adding a sensor: a module with a class that has a pydantic ``Config`` and ``capture(seq) ->
+CameraFrame`` (see ``base.py`` and docs/backends.md), and one line here.
+"""
+
+from services.camera.backends.base import CameraBackend, CameraContext, CameraFrame
+from services.camera.backends.registry import BackendError, BackendRegistry
+
+CAMERA_BACKENDS = BackendRegistry("camera", {
+    "sim": "services.camera.backends.sim:SimCamera",
+    "replay": "services.camera.backends.replay:ReplayCamera",
+    "realsense": "services.camera.backends.realsense:RealSenseCamera",
+    "orbbec": "services.camera.backends.orbbec:OrbbecCamera",
+})
+
+__all__ = ["CAMERA_BACKENDS", "BackendError", "CameraBackend", "CameraContext", "CameraFrame"]
