@@ -8,13 +8,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import tomllib
 from pathlib import Path
 from typing import Any, TypeVar
 
 from pydantic import BaseModel
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+CONFIG_ENV = "ZGRASP_CONFIG_DIR"
+# The default parameter files: `config/` of the source tree, shipped in the wheel as package data
+# `zgrasp/config` (in the tree a link to `config/`); $ZGRASP_CONFIG_DIR names a directory to use instead.
+_DEFAULTS = Path(__file__).resolve().parent.parent / "zgrasp" / "config"
+CONFIG_DIR = Path(os.environ.get(CONFIG_ENV) or _DEFAULTS.resolve())
 
 M = TypeVar("M", bound=BaseModel)
 
