@@ -16,26 +16,30 @@ import numpy as np
 from common.messages import EpisodeResult
 
 SUCCESS = "success"
-# failure categories, in the order the report lists them
+# failure categories (tests and the report name them through these constants)
+NO_OBJECT = "no object segmented (A)"
+TOO_WIDE = "no zone: object wider than the hand's range (E)"
+ZONE_TOO_NARROW = "zone narrower than the hand (F)"
+XOZ_REJECTED = "XOZ balance rejected (G)"
+NO_COLLISION_FREE_GRASP = "no collision-free grasp"
+NO_NEXT_VIEW = "no next view (H)"
+NEXT_VIEW_REFUSED = "next view unreachable / refused"
+IK_FAILURE = "IK failure / unreachable"
+PREGRASP_COLLISION = "arm collision on the way to pre-grasp"
+APPROACH_COLLISION = "collision on approach"
+CLOSED_ON_NOTHING = "closed on nothing"
+PUSHED_AWAY = "pushed away before the close"
+SLIPPED_LIFT = "slipped during lift"
+SLIPPED_HOLD = "slipped during hold"
+KNOCKED_OFF = "knocked off the table"
+SETUP_FAILURE = "setup failure (reset/survey/look)"
+SERVICE_ERROR = "service error"
+OTHER = "other"
+# ... in the order the report lists them
 CATEGORIES = (
-    "no object segmented (A)",
-    "no zone: object wider than the hand's range (E)",
-    "zone narrower than the hand (F)",
-    "XOZ balance rejected (G)",
-    "no collision-free grasp",
-    "no next view (H)",
-    "next view unreachable / refused",
-    "IK failure / unreachable",
-    "arm collision on the way to pre-grasp",
-    "collision on approach",
-    "closed on nothing",
-    "pushed away before the close",
-    "slipped during lift",
-    "slipped during hold",
-    "knocked off the table",
-    "setup failure (reset/survey/look)",
-    "service error",
-    "other",
+    NO_OBJECT, TOO_WIDE, ZONE_TOO_NARROW, XOZ_REJECTED, NO_COLLISION_FREE_GRASP, NO_NEXT_VIEW, NEXT_VIEW_REFUSED,
+    IK_FAILURE, PREGRASP_COLLISION, APPROACH_COLLISION, CLOSED_ON_NOTHING, PUSHED_AWAY, SLIPPED_LIFT, SLIPPED_HOLD,
+    KNOCKED_OFF, SETUP_FAILURE, SERVICE_ERROR, OTHER,
 )
 PUSHED_M = 0.025       # the object moved this far between the reset and the close
 PHASES = ("reset", "open", "survey", "look", "plan", "next_view", "pregrasp", "approach", "close", "lift", "verdict")
@@ -60,35 +64,35 @@ def failure_category(result: EpisodeResult) -> str:
     low = reason.lower()
     if phase in ("service", "preflight", "unknown") or low.startswith(("internal:", "no_reply:", "bad_cloud:",
                                                                         "no_cloud:", "unknown_planner:")):
-        return "service error"
+        return SERVICE_ERROR
     if phase == "plan":
         m = _STEP.match(reason)
         step = m.group(1) if m else ""
         if low.startswith(("centroid: the cloud reaches", "min_width: least hull width")):
             step = "E"
-        return {"A": CATEGORIES[0], "D": CATEGORIES[1], "E": CATEGORIES[1], "F": CATEGORIES[2], "G": CATEGORIES[3],
-                "collision": CATEGORIES[4], "H": CATEGORIES[5]}.get(step, "other")
+        return {"A": NO_OBJECT, "D": TOO_WIDE, "E": TOO_WIDE, "F": ZONE_TOO_NARROW, "G": XOZ_REJECTED,
+                "collision": NO_COLLISION_FREE_GRASP, "H": NO_NEXT_VIEW}.get(step, OTHER)
     if phase == "next_view":
-        return "next view unreachable / refused"
+        return NEXT_VIEW_REFUSED
     if phase in ("pregrasp", "approach"):
         return _reach_category(phase, reason)
     if "unreachable" in low or "ik_failure" in low:
-        return "IK failure / unreachable"
+        return IK_FAILURE
     if phase in ("reset", "open", "survey", "look"):
-        return "setup failure (reset/survey/look)"
+        return SETUP_FAILURE
     if phase in ("verdict", "lift", "close"):
         if "closed on nothing" in low:
-            return "closed on nothing"
+            return CLOSED_ON_NOTHING
         if "fell off the table" in low:
-            return "knocked off the table"
+            return KNOCKED_OFF
         moved = object_displacement_m(result)
         if moved is not None and moved > PUSHED_M:
-            return "pushed away before the close"
+            return PUSHED_AWAY
         if "moved in the hand" in low:
-            return "slipped during hold"
+            return SLIPPED_HOLD
         if "not lifted" in low or "not between" in low or phase == "lift":
-            return "slipped during lift"
-    return "other"
+            return SLIPPED_LIFT
+    return OTHER
 
 
 def _reach_category(phase: str, reason: str) -> str:
@@ -102,8 +106,8 @@ def _reach_category(phase: str, reason: str) -> str:
     stage = "approach" if any(st == "approach" for st, _ in stages) else "pregrasp"
     text = " ".join(rest for st, rest in stages if st == stage).lower()
     if "unreachable" in text or "ik_failure" in text:
-        return "IK failure / unreachable"
-    return "collision on approach" if stage == "approach" else "arm collision on the way to pre-grasp"
+        return IK_FAILURE
+    return APPROACH_COLLISION if stage == "approach" else PREGRASP_COLLISION
 
 
 def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
