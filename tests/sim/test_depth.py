@@ -74,23 +74,44 @@ def test_pixel_centres_and_principal_point(world, box_scene):
     assert (seen ^ in_top).sum() <= 0.002 * in_top.sum() + 4
 
 
+def expected_axial_sigma(z: np.ndarray, theta: np.ndarray, p: SimParams) -> np.ndarray:
+    """The documented noise model from its parameters (Nguyen et al. 2012, the sim README):
+    sigma = base + quad (z - ref)^2 + angle / sqrt(z) * theta^2 / (pi/2 - theta)^2, then
+    disparity quantisation in steps of z^2 * step_px / (fx * baseline), whose error is uniform."""
+    return (p.depth_sigma_base_m + p.depth_sigma_quad_m_per_m2 * (z - p.depth_sigma_ref_m) ** 2
+            + p.depth_sigma_angle_m / np.sqrt(z) * theta ** 2 / (np.pi / 2 - theta) ** 2)
+
+
 def test_noisy_frame_within_noise_model(world, box_scene):
     frame = world.capture()
     p = world.params
     assert frame.depth.shape == (p.camera_height_px, p.camera_width_px) and frame.depth.dtype == np.float32
-    assert (frame.fx, frame.fy, frame.cx, frame.cy) == pytest.approx(depthlib.intrinsics(p))
+    fx, fy, cx, cy = depthlib.intrinsics(p)
+    assert (frame.fx, frame.fy, frame.cx, frame.cy) == pytest.approx((fx, fy, cx, cy))
     assert frame.stamp == pytest.approx(world.sim_time_s)
-    a = _analytic_box_scene(world, box_scene)
-    t_top, in_top = a["top"]
-    ok = in_top & np.isfinite(frame.depth)
-    res = frame.depth[ok] - t_top[ok]
-    sigma = depthlib.axial_sigma(t_top[ok], np.zeros(ok.sum()), p)
-    quant = t_top[ok] ** 2 * p.depth_disparity_step_px / (frame.fx * p.depth_baseline_m)
-    assert abs(np.mean(res)) < 5e-4
-    assert np.mean(np.abs(res) < 4 * sigma + quant) > 0.99
-    assert 0.3 * sigma.mean() < np.std(res) < 3 * (sigma.mean() + quant.mean())
-    # most of the face returns; some pixels drop out (random and at the edges)
-    assert 0.9 < ok.sum() / in_top.sum() < 1.0
+    t_top, in_top = _analytic_box_scene(world, box_scene)["top"]
+    core = in_top & np.roll(in_top, 3, 0) & np.roll(in_top, -3, 0) & np.roll(in_top, 3, 1) & np.roll(in_top, -3, 1)
+    ok = core & np.isfinite(frame.depth)
+    # incidence on the horizontal top face, from the pixel rays alone: cos(theta) = |ray . z_world| / |ray|
+    H, W = frame.depth.shape
+    u, v = np.meshgrid(np.arange(W), np.arange(H))
+    rays = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones((H, W))], axis=-1) @ world.sensor_pose()[:3, :3].T
+    theta = np.arccos(np.abs(rays[..., 2]) / np.linalg.norm(rays, axis=-1))[ok]
+    z = t_top[ok]
+    sigma = expected_axial_sigma(z, theta, p)
+    quant_step = z ** 2 * p.depth_disparity_step_px / (fx * p.depth_baseline_m)
+    expected_std = np.sqrt(np.mean(sigma ** 2 + quant_step ** 2 / 12))
+    res = frame.depth[ok].astype(np.float64) - z
+    assert ok.sum() > 2000
+    assert abs(np.mean(res)) < 0.1 * expected_std                      # unbiased
+    assert 0.85 < np.std(res) / expected_std < 1.15, (np.std(res), expected_std)
+    assert np.mean(np.abs(res) <= 4 * sigma + quant_step) > 0.995      # Gaussian tails, no outliers
+    # well inside the face only random dropout removes returns: its documented probability
+    dropped = 1 - ok.sum() / core.sum()
+    assert dropped < 10 * p.dropout_random_prob + 3 / core.sum() ** 0.5
+    # near the face's edges the depth jump to the table drops returns too
+    edge_band = in_top & ~core
+    assert np.isnan(frame.depth[edge_band]).mean() > dropped
 
 
 def test_range_filter_and_no_return_are_nan(world, box_scene):

@@ -30,9 +30,22 @@ def test_closing_on_nothing_is_not_held(world):
 
 
 def test_too_weak_a_grip_drops_the_bottle(world):
+    """At 1 N the fingers still stop on the bottle, but it slides out as the hand rises and stays
+    on the table (the same grasp at full force is held: test_close_lift_hold_is_held)."""
     world.reset("beer_bottle", seed=7)
-    out = scripted_grasp(world, force_n=1.0)
-    assert not out.verdict.held
+    lift_m = 0.15
+    out = scripted_grasp(world, force_n=1.0, lift_m=lift_m)
+    # the widest the neck gets along the pads (the hinted grasp is on the neck), from the true mesh
+    spec, pad_half = world.object_spec, world.gripper.pad_length_m / 2
+    v = np.asarray(spec.visual_mesh().vertices)
+    along_pads = np.abs(v[:, 2] - spec.grasp_hint.tcp_z_m) <= pad_half
+    neck_m = 2 * np.hypot(v[along_pads, 0], v[along_pads, 1]).max()
+    assert out.grip.object_detected and out.grip.width_m == pytest.approx(neck_m, abs=0.002)
+    assert out.grip.force_n <= 1.0 + 1e-6                          # the force limit was kept
+    assert world.tcp_pose()[2, 3] - out.T_world_tcp[2, 3] == pytest.approx(lift_m, abs=0.01)  # the hand rose
+    v = out.verdict
+    assert not v.held and not v.between_fingers
+    assert abs(v.object_height_m) < 0.01, v.reason                 # the bottle stayed where it stood
 
 
 def test_object_knocked_off_the_table_is_not_held(world):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,9 @@ from common.messages import (
     DepthFrame, ExecutionResult, FrameRequest, GripperDrive, GripperState, GroundTruth, GroundTruthRequest,
     JointState, JointTrajectory, SceneInfo, SceneReset, StateRequest, Verdict, VerdictRequest,
 )
-from common.transport import ROUTER_ENV, Latest, RemoteError, open_router, open_session, request, wait_alive
+from common.transport import ROUTER_ENV, RemoteError, open_router, open_session, request, wait_alive
+from services.sim.params import SimParams
+from tests.common.inbox import Inbox
 from zgrasp.stack import free_loopback_endpoint
 
 REPO = Path(__file__).resolve().parents[2]
@@ -64,26 +65,37 @@ def test_depth_and_state_queries(sim_service):
 
 def test_execute_publishes_joint_states(sim_service):
     session, keys, proc = sim_service
-    latest = Latest(session, keys.sim("joint_states"), JointState)
-    grip = Latest(session, keys.sim("gripper/state"), GripperState)
-    time.sleep(0.5)  # let the subscriptions reach the router
-    q0 = request(session, keys.sim("arm/state"), StateRequest(), JointState).positions
-    traj = JointTrajectory(times=np.array([0.0, 1.0]), positions=np.vstack([q0, q0 + [0.2, 0.0, 0.0, 0.0, 0.0, 0.3]]))
-    res = request(session, keys.sim("arm/execute"), traj, ExecutionResult, timeout_s=60)
-    assert res.ok, res.reason
-    deadline = time.monotonic() + 5
-    while time.monotonic() < deadline:
-        last = latest.value
-        if last is not None and np.allclose(last.positions, res.final_positions, atol=1e-9):
-            break
-        time.sleep(0.05)
-    assert latest.count >= 10  # during the move, at the publish rate, and after it
-    now = request(session, keys.sim("arm/state"), StateRequest(), JointState)
-    np.testing.assert_allclose(latest.value.positions, now.positions, atol=1e-9)
-    s = request(session, keys.sim("gripper/drive"), GripperDrive(width_m=0.0, force_n=20.0), GripperState, timeout_s=30)
-    assert s.width_m < 0.002 and not s.object_detected
-    time.sleep(0.3)
-    assert grip.value is not None and grip.value.width_m == pytest.approx(s.width_m, abs=1e-4)
+    joints = Inbox(session, keys.sim("joint_states"), JointState)
+    grip = Inbox(session, keys.sim("gripper/state"), GripperState)
+    try:
+        # every command publishes the states when it is done: drive the gripper where it is until both arrive
+        width = request(session, keys.sim("gripper/state"), StateRequest(), GripperState).width_m
+        stay = lambda: request(session, keys.sim("gripper/drive"), GripperDrive(width_m=width, force_n=20.0),
+                               GripperState, timeout_s=30)
+        joints.wait_until_live(stay, timeout_s=30)
+        grip.wait_until_live(stay, timeout_s=30)
+        q0 = request(session, keys.sim("arm/state"), StateRequest(), JointState).positions
+        t0 = request(session, keys.sim("arm/state"), StateRequest(), JointState).stamp
+        duration_s = 1.0
+        traj = JointTrajectory(times=np.array([0.0, duration_s]),
+                               positions=np.vstack([q0, q0 + [0.2, 0.0, 0.0, 0.0, 0.0, 0.3]]))
+        res = request(session, keys.sim("arm/execute"), traj, ExecutionResult, timeout_s=60)
+        assert res.ok, res.reason
+        final = joints.wait_for(lambda m: np.allclose(m.positions, res.final_positions, atol=1e-9), timeout_s=10)
+        assert final is not None, "the final joint state was never published"
+        now = request(session, keys.sim("arm/state"), StateRequest(), JointState)
+        np.testing.assert_allclose(final.positions, now.positions, atol=1e-9)
+        # during the move: at the publish rate of sim time (50 Hz), positions on the way from q0
+        during = [m for m in joints.messages if t0 < m.stamp < t0 + duration_s]
+        assert len(during) >= 0.8 * duration_s * SimParams().joint_state_publish_hz, len(during)
+        assert len({round(float(m.positions[0]), 6) for m in during}) > len(during) // 2   # the arm was moving
+        s = request(session, keys.sim("gripper/drive"), GripperDrive(width_m=0.0, force_n=20.0), GripperState, timeout_s=30)
+        assert s.width_m < 0.002 and not s.object_detected
+        published = grip.wait_for(lambda m: m.seq >= s.seq, timeout_s=10)
+        assert published is not None and published.width_m == pytest.approx(s.width_m, abs=1e-4)
+    finally:
+        joints.close()
+        grip.close()
 
 
 def test_bad_requests_get_error_replies_and_the_service_survives(sim_service):
