@@ -4,6 +4,9 @@
     grasp bench --bench-id 20260101-120000          # resume an interrupted bench (same episodes)
     grasp bench --attach --router tcp/10.0.0.5:7447 # use every live executive on that router
     grasp bench --report ID1,ID2                    # one report over several benches
+    grasp bench --objects procedural:heldout:200    # the procedural family's held-out split (or :train:N)
+    grasp bench --objects path/to/meshes/           # every mesh file there (registered by content hash)
+    grasp bench --offline --objects procedural:heldout:200 --planner force_balance   # planner only, no physics
 
 Episodes are planners x objects x poses; pose seeds derive from ``--seed``, the object and the
 pose index only, so every planner and every bench with the same seed gets the same episodes.
@@ -34,7 +37,8 @@ DEFAULTS = {"objects": "paper", "poses": 20, "seed": 0, "planner": "force_balanc
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="grasp bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--objects", help="'paper' (the paper's six), 'all' (the library) or a,b,... (default: paper)")
+    ap.add_argument("--objects", help="'paper' (the paper's six), 'all' (the library), procedural:train:N, "
+                                      "procedural:heldout:N, a mesh file or directory, or a,b,... (default: paper)")
     ap.add_argument("--poses", type=int, help="seeded random poses per object (default: 20)")
     ap.add_argument("--seed", type=int, help="bench seed: the pose seeds derive from it (default: 0)")
     ap.add_argument("--planner", help=f"planner(s), comma-separated: {', '.join(PLANNERS)} (default: force_balance)")
@@ -186,6 +190,10 @@ def run_bench(args: argparse.Namespace, command: str) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if "--offline" in argv:   # the planner-only evaluator (zgrasp/bench/offline.py): no stacks, no physics
+        from zgrasp.bench import offline
+
+        return offline.main([a for a in argv if a != "--offline"])
     args = parser().parse_args(argv)
     signal.signal(signal.SIGTERM, _interrupt)
     if args.report:

@@ -32,17 +32,60 @@ def episode_seed(bench_seed: int, object_name: str, pose_index: int) -> int:
     return zlib.crc32(f"zgrasp-bench:{bench_seed}:{object_name}:{pose_index}".encode()) & 0x7FFFFFFF
 
 
-def resolve_objects(spec: str, library: list[str]) -> list[str]:
-    """``paper``, ``all`` or a comma-separated list of library names (checked, order kept, no repeats)."""
-    if spec == "all":
-        return list(library)
-    names = list(PAPER_OBJECTS) if spec == "paper" else [s.strip() for s in spec.split(",") if s.strip()]
-    unknown = [n for n in names if n not in library]
-    if unknown:
-        raise ValueError(f"unknown object(s) {', '.join(unknown)}; the library has: {', '.join(library)}")
+def resolve_objects(spec: str, library: list[str], sim_params=None) -> list[str]:
+    """Object names from a comma-separated spec (checked, order kept, no repeats). Each item is
+    ``paper``, ``all`` (the library), ``procedural:<train|heldout>:<N>[:<start>]`` (N procedural
+    objects of that split), a library or procedural name, a mesh file, or a directory of mesh files
+    (each checked and registered with the sim by content hash: ``mesh-<hash>``)."""
+    names: list[str] = []
+    for item in (s.strip() for s in spec.split(",")):
+        if item:
+            names += _expand(item, library, sim_params)
     if not names:
         raise ValueError("no objects given")
     return list(dict.fromkeys(names))
+
+
+def _expand(item: str, library: list[str], sim_params) -> list[str]:
+    from services.sim import mesh_object, procedural
+
+    if item == "all":
+        return list(library)
+    if item == "paper":
+        return list(PAPER_OBJECTS)
+    if item.startswith("procedural:"):
+        return _procedural(item, procedural)
+    if item in library or procedural.is_procedural(item) or mesh_object.is_mesh_name(item):
+        return [item]
+    if mesh_object.looks_like_mesh_path(item) or Path(item).is_dir():
+        return _register_meshes(Path(item), sim_params, mesh_object)
+    raise ValueError(f"unknown object {item}; the library has: {', '.join(library)} "
+                     f"(or procedural:train:N, procedural:heldout:N, a mesh file or a directory of them)")
+
+
+def _procedural(item: str, procedural) -> list[str]:
+    parts = item.split(":")
+    try:
+        split, count, start = parts[1], int(parts[2]), int(parts[3]) if len(parts) > 3 else 0
+        if len(parts) > 4 or count < 1 or start < 0:
+            raise ValueError
+        return procedural.procedural_names(split, count, start)
+    except (IndexError, ValueError):
+        raise ValueError(f"bad procedural objects {item!r}: use procedural:train:N or procedural:heldout:N[:START] "
+                         f"(N >= 1)") from None
+
+
+def _register_meshes(path: Path, sim_params, mesh_object) -> list[str]:
+    from services.sim.params import load_sim_params
+
+    params = sim_params or load_sim_params()
+    files = sorted(p for p in path.iterdir() if p.suffix.lower() in mesh_object.MESH_SUFFIXES) if path.is_dir() else [path]
+    if not files:
+        raise ValueError(f"{path}: no mesh files ({', '.join(mesh_object.MESH_SUFFIXES)})")
+    try:
+        return [mesh_object.register_mesh_file(f, params) for f in files]
+    except mesh_object.MeshError as e:
+        raise ValueError(str(e)) from None
 
 
 @dataclass(frozen=True)
