@@ -3,10 +3,19 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PositiveFloat,
+    PositiveInt,
+    model_validator,
+)
 
 from common.config import CONFIG_DIR, load_params
+from services.camera.backends.registry import fold_dotted_keys
 
 ARM_TOML = CONFIG_DIR / "arm.toml"
 
@@ -59,6 +68,15 @@ class ArmParams(BaseModel):
     arrival_position_tolerance_m: PositiveFloat = 0.005  # verify: FK of reported joints vs target
     arrival_angle_tolerance_rad: PositiveFloat = 0.02
     joint_state_rate_hz: PositiveFloat = 20.0  # polling when the relay from the backend is quiet
+
+    # --- backend and the caps every backend is held to (services/arm/backends/) ----------------
+    backend: str = "sim"  # sim | ur_rtde
+    backends: dict[str, dict[str, Any]] = Field(default_factory=dict)  # [backends.<name>] sections
+    workspace_min_xyz_m: list[float] = Field(default=[-1.2, -1.2, -0.05], min_length=3, max_length=3)  # TCP box, world
+    workspace_max_xyz_m: list[float] = Field(default=[1.2, 1.2, 1.3], min_length=3, max_length=3)
+    max_tcp_speed_m_s: PositiveFloat = 2.0
+
+    _fold = model_validator(mode="before")(fold_dotted_keys)
 
 
 def load_arm_params(path: str | Path | None = None, overrides: list[str] | dict | None = None) -> ArmParams:

@@ -27,11 +27,13 @@ from common.messages.fields import as_array
 from common.robot_model import RobotModel, load_robot_model
 from common.service_runtime import ServiceRuntime, run_service
 from common.transport import RemoteError, publisher, serve, subscribe
-from services.arm.backend import ArmBackend, SimArmBackend, positions_in_model_order
+from services.arm.backend import ArmBackend, positions_in_model_order
+from services.arm.backends import ArmContext, make_arm_backend
 from services.arm.collision import CollisionModel
 from services.arm.ik import ArmKinematics, pose_error
 from services.arm.params import ArmParams
 from services.arm.trajectory import MotionPlanner, joint_limits, time_parameterize
+from services.camera.backends.registry import exit_on_backend_error
 
 log = logging.getLogger("zgrasp.arm")
 
@@ -199,8 +201,9 @@ class _RunningArm:
 
 def start_arm(rt: ServiceRuntime, params: ArmParams) -> _RunningArm:
     """Declare the arm's keys on ``rt`` and start relaying joint states."""
-    backend = SimArmBackend(rt.session, rt.keys, params.state_timeout_s, params.execute_timeout_margin_s)
-    service = ArmService(load_robot_model(), load_gripper_spec(), params, backend, recorder=rt.recorder)
+    model = load_robot_model()
+    backend = make_arm_backend(ArmContext(rt.session, rt.keys, params, model))
+    service = ArmService(model, load_gripper_spec(), params, backend, recorder=rt.recorder)
     relay = _JointStateRelay(backend, publisher(rt.session, rt.keys.arm_joint_states), params.joint_state_rate_hz)
     declarations = (subscribe(rt.session, rt.keys.sim("joint_states"), JointState, relay.on_state),
                     serve(rt.session, rt.keys.arm_move, MoveRequest, service.move, name="arm/move"))
@@ -209,8 +212,11 @@ def start_arm(rt: ServiceRuntime, params: ArmParams) -> _RunningArm:
     return _RunningArm(relay, declarations)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _run(argv: list[str] | None = None) -> int:
     return run_service("arm", "the arm service: IK, trajectories, execution", ArmParams, start_arm, argv)
+
+
+main = exit_on_backend_error(_run, "grasp serve arm")
 
 
 if __name__ == "__main__":

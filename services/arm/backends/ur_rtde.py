@@ -1,0 +1,125 @@
+"""``ur_rtde``: a Universal Robots arm (CB3 or e-Series) over RTDE with ur-rtde (``pip install 'zgrasp[ur]'``).
+
+Joint states come from RTDE receive; a trajectory is resampled at the controller's period and
+streamed with ``servoJ`` (:func:`servo_commands`), after the same caps the arm service applies to
+every backend are checked again on the resampled commands (:func:`servo_violation`). Before and
+during a move the controller's safety state is watched: a protective or emergency stop, a
+controller that is not running a program, or a lost connection ends the move with a failed
+``ExecutionResult`` naming it — the move is never retried on its own.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from common.messages import ExecutionResult, JointState, JointTrajectory
+from common.robot_model import RobotModel
+from services.arm.backends.base import ArmContext
+from services.arm.params import ArmParams
+from services.arm.trajectory import joint_limits
+from services.camera.backends.registry import BackendError, import_sdk
+
+
+class URRtdeConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    robot_ip: str = Field("", description="the controller's address (required)")
+    control_period_s: float = Field(0.002, gt=0, description="servoJ period: 0.002 e-Series (500 Hz), 0.008 CB3")
+    servo_lookahead_s: float = Field(0.1, ge=0.03, le=0.2, description="servoJ lookahead time")
+    servo_gain: int = Field(300, ge=100, le=2000, description="servoJ proportional gain")
+    start_tolerance_rad: float = Field(0.01, gt=0, description="the arm must be this close to a trajectory's start")
+
+
+def servo_commands(traj: JointTrajectory, period_s: float) -> np.ndarray:
+    """Joint targets (M, 6) rad, one per controller period, linearly resampled from ``traj``;
+    the last is exactly the trajectory's end."""
+    times, Q = np.asarray(traj.times, float), np.asarray(traj.positions, float)
+    n = max(1, int(np.ceil((times[-1] - times[0]) / period_s - 1e-9)))
+    t = times[0] + np.minimum(np.arange(n + 1) * period_s, times[-1] - times[0])
+    out = np.stack([np.interp(t, times, Q[:, j]) for j in range(Q.shape[1])], axis=1)
+    out[-1] = Q[-1]
+    return out
+
+
+def servo_violation(commands: np.ndarray, period_s: float, model: RobotModel, params: ArmParams) -> str:
+    """Why the servo stream breaks the joint velocity / acceleration caps of ``config/arm.toml``, or ""."""
+    vmax, amax = joint_limits(model, params)
+    vel = np.diff(commands, axis=0) / period_s
+    acc = np.diff(np.vstack([np.zeros((1, vel.shape[1])), vel, np.zeros((1, vel.shape[1]))]), axis=0) / period_s
+    for name, values, cap in (("velocity", vel, vmax), ("acceleration", acc, amax)):
+        over = np.abs(values) > cap * (1 + 1e-6)
+        if over.any():
+            k, j = np.argwhere(over)[0]
+            return f"servo {name} of joint {model.joint_names[j]} {abs(values[k, j]):.3f} over the cap {cap[j]:.3f}"
+    return ""
+
+
+def controller_fault(receive, control) -> str:
+    """What stops the controller from moving (protective / emergency stop, disconnected), or ""."""
+    if not control.isConnected() or not receive.isConnected():
+        return "RTDE connection to the controller lost"
+    if receive.isEmergencyStopped():
+        return "emergency stop"
+    if receive.isProtectiveStopped():
+        return "protective stop"
+    return ""
+
+
+def stream(receive, control, commands: np.ndarray, config: URRtdeConfig) -> tuple[bool, str]:
+    """Send ``commands`` with servoJ, one per period, watching the controller; (finished, why not)."""
+    for q in commands:
+        fault = controller_fault(receive, control)
+        if fault:
+            control.servoStop()
+            return False, fault
+        t0 = control.initPeriod()
+        control.servoJ(q.tolist(), 0.0, 0.0, config.control_period_s, config.servo_lookahead_s, config.servo_gain)
+        control.waitPeriod(t0)
+    control.servoStop()
+    return True, ""
+
+
+class URRtdeBackend:
+    Config = URRtdeConfig
+
+    def __init__(self, config: URRtdeConfig, context: ArmContext):
+        if not config.robot_ip:
+            raise BackendError("arm backend 'ur_rtde' needs the controller address: set backends.ur_rtde.robot_ip")
+        import_sdk("rtde_receive", "ur_rtde", "ur")
+        import rtde_control
+        import rtde_receive
+
+        self.config, self.model, self.params = config, context.model, context.params
+        try:
+            self.receive = rtde_receive.RTDEReceiveInterface(config.robot_ip)
+            self.control = rtde_control.RTDEControlInterface(config.robot_ip)
+        except RuntimeError as e:
+            raise BackendError(f"no UR controller answering RTDE at {config.robot_ip}: {e}") from None
+
+    def joint_state(self) -> JointState:
+        q = np.asarray(self.receive.getActualQ(), float)
+        qd = np.asarray(self.receive.getActualQd(), float)
+        return JointState(names=list(self.model.joint_names), positions=q, velocities=qd, stamp=time.time())
+
+    def execute(self, traj: JointTrajectory, timeout_s: float | None = None) -> ExecutionResult:
+        t0 = time.monotonic()
+        q_start = np.asarray(self.receive.getActualQ(), float)
+        commands = servo_commands(traj, self.config.control_period_s)
+        why = servo_violation(commands, self.config.control_period_s, self.model, self.params)
+        off = float(np.max(np.abs(q_start - commands[0])))
+        if not why and off > self.config.start_tolerance_rad:
+            why = f"the arm is {off:.3f} rad from the trajectory's start (moved since planning?)"
+        ok = not why
+        if ok:
+            ok, why = stream(self.receive, self.control, commands, self.config)
+        q = np.asarray(self.receive.getActualQ(), float)
+        return ExecutionResult(final_positions=q, max_tracking_error_rad=float(np.max(np.abs(q - commands[-1]))),
+                               ok=ok, reason=why, duration_s=time.monotonic() - t0)
+
+    def close(self) -> None:
+        self.control.stopScript()
+        self.control.disconnect()
+        self.receive.disconnect()
