@@ -6,20 +6,24 @@ default). Services run as clients of one router (``grasp serve router`` or ``gra
 
 from __future__ import annotations
 
+import ipaddress
 import json
 import logging
 import os
 import re
 import threading
 import time
+from pathlib import Path
 from typing import Callable, TypeVar
 
 import zenoh
 
+from common.config import ConfigError
 from common.messages.codec import ErrorReply, Message, MessageError, decode, decode_error, encode, encode_error
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 ROUTER_ENV = "ZGRASP_ROUTER"
+ZENOH_CONFIG_ENV = "ZGRASP_ZENOH_CONFIG"  # a Zenoh config file (JSON5) merged under zgrasp's defaults
 log = logging.getLogger("zgrasp.transport")
 
 M = TypeVar("M", bound=Message)
@@ -53,34 +57,112 @@ def check_endpoint(endpoint: str) -> str:
 
 
 def session_config(mode: str = "client", connect: list[str] | None = None, listen: list[str] | None = None,
-                   wait_for_router: bool = True) -> zenoh.Config:
-    """A Zenoh config with multicast scouting off and explicit endpoints."""
-    conf = zenoh.Config()
+                   wait_for_router: bool = True, config_file: str | None = None) -> zenoh.Config:
+    """A Zenoh config: the file ``config_file`` (or ``$ZGRASP_ZENOH_CONFIG``; TLS, access control, any
+    Zenoh key) under zgrasp's own keys — the mode and endpoints given here always, multicast scouting
+    off unless the file has a ``scouting`` section. Raises ConfigError (one line) for a file Zenoh
+    cannot read, or a ``tls/`` endpoint the file gives no certificates for."""
+    path = config_file or os.environ.get(ZENOH_CONFIG_ENV) or None
+    conf = _zenoh_file(path) if path else zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("scouting/gossip/enabled", "false" if mode == "client" else "true")
+    if not (path and "scouting" in _top_level_keys(Path(path).read_text())):
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        conf.insert_json5("scouting/gossip/enabled", "false" if mode == "client" else "true")
     conf.insert_json5("listen/endpoints", json.dumps(listen or []))
     conf.insert_json5("connect/endpoints", json.dumps(connect or []))
     if mode == "client" and wait_for_router:
         conf.insert_json5("connect/timeout_ms", "-1")  # wait for the router instead of failing at once
+    _check_tls(conf, (listen or []) if mode == "router" else (connect or []), mode, path)
     return conf
 
 
-def open_session(router: str | None = None, wait_for_router: bool = True) -> zenoh.Session:
+def open_session(router: str | None = None, wait_for_router: bool = True, config_file: str | None = None) -> zenoh.Session:
     """A client session connected to the router (``$ZGRASP_ROUTER`` or loopback 7447).
 
     With ``wait_for_router=False`` it raises :class:`RemoteError` at once when no router answers.
+    After a router restart the session reconnects by itself and re-declares what it had declared.
     """
     endpoint = router or router_endpoint()
+    conf = session_config("client", connect=[endpoint], wait_for_router=wait_for_router, config_file=config_file)
     try:
-        return zenoh.open(session_config("client", connect=[endpoint], wait_for_router=wait_for_router))
+        return zenoh.open(conf)
     except zenoh.ZError as e:
-        raise RemoteError("no_router", f"no Zenoh router at {endpoint}: {e}") from e
+        raise RemoteError("no_router", f"no Zenoh router at {endpoint}: {_first_line(e)}") from e
 
 
-def open_router(listen: str | None = None) -> zenoh.Session:
-    """A router-mode session: the hub every service connects to."""
-    return zenoh.open(session_config("router", listen=[listen or router_endpoint()]))
+def open_router(listen: str | None = None, config_file: str | None = None) -> zenoh.Session:
+    """A router-mode session: the hub every service connects to. Warns (one line) when it listens on
+    a non-loopback address without TLS; raises ConfigError when it cannot listen."""
+    endpoint = listen or router_endpoint()
+    conf = session_config("router", listen=[endpoint], config_file=config_file)
+    if not _is_tls(endpoint) and not _is_loopback(endpoint):
+        log.warning("WARNING: the router listens on %s without TLS: anyone who can reach it can command the "
+                    "robot (secure profile: README 'Secure multi-host')", endpoint)
+    try:
+        return zenoh.open(conf)
+    except zenoh.ZError as e:
+        raise ConfigError(f"cannot listen on {endpoint}: {_first_line(e)}") from e
+
+
+# A JSON5 token: a string, a comment, punctuation, or a bare word (key, number, literal).
+_JSON5_TOKEN = re.compile(r'"(?:\\.|[^"\\])*"|\'(?:\\.|[^\'\\])*\'|//[^\n]*|/\*[\s\S]*?\*/|[{}\[\]:,]|[^\s{}\[\]:,"\'/]+')
+
+
+def _top_level_keys(text: str) -> set[str]:
+    """The keys of the outermost object of a JSON5 text (Zenoh cannot say which keys a file set)."""
+    keys, depth, previous = set(), 0, ""
+    for token in (m.group() for m in _JSON5_TOKEN.finditer(text)):
+        if token.startswith(("//", "/*")):
+            continue
+        if token in "{[":
+            depth += 1
+        elif token in "}]":
+            depth -= 1
+        elif token == ":" and depth == 1:
+            keys.add(previous.strip("\"'"))
+        previous = token
+    return keys
+
+
+def _zenoh_file(path: str) -> zenoh.Config:
+    if not Path(path).is_file():
+        raise ConfigError(f"Zenoh config file not found: {path}")
+    try:
+        return zenoh.Config.from_file(path)
+    except zenoh.ZError as e:
+        raise ConfigError(f"Zenoh config {path} is not valid: {_first_line(e)}") from e
+
+
+def _check_tls(conf: zenoh.Config, endpoints: list[str], mode: str, path: str | None) -> None:
+    """A ``tls/`` endpoint needs certificates in the config file: say which, in one line."""
+    if not any(_is_tls(e) for e in endpoints):
+        return
+    needed = ("root_ca_certificate",) + (("listen_certificate", "listen_private_key") if mode == "router" else ())
+    tls = json.loads(conf.get_json("transport/link/tls"))
+    missing = [k for k in needed if not tls.get(k)]
+    if missing:
+        raise ConfigError(f"{endpoints[0]} needs TLS certificates: transport/link/tls/{', '.join(missing)} missing "
+                          f"from {path or 'the Zenoh config'} (make them with `grasp certs`, then "
+                          f"--zenoh-config certs/<name>.json5 or ${ZENOH_CONFIG_ENV})")
+
+
+def _is_tls(endpoint: str) -> bool:
+    return endpoint.startswith(("tls/", "quic/"))
+
+
+def _is_loopback(endpoint: str) -> bool:
+    host = endpoint.split("/", 1)[-1].rsplit(":", 1)[0].strip("[]")
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _first_line(error: Exception) -> str:
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
 
 
 def publisher(session: zenoh.Session, key: str, bulky: bool = False) -> Callable[[Message], None]:
