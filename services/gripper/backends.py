@@ -1,14 +1,25 @@
-"""Gripper backends behind one interface; ``SimGripper`` drives the sim's hardware key."""
+"""Gripper backends as plug-ins, chosen by ``backend = "…"`` (``--set backend=robotiq_2f85``).
+
+Each backend is a class with a pydantic ``Config`` (its ``[backends.<name>]`` section), built as
+``Backend(config, context)``, with ``drive(width_m, force_n, settle_s) -> GripperState``:
+go to a width at a force limit and reply with the state it settled in.
+"""
 
 from __future__ import annotations
 
-from typing import Protocol
+from dataclasses import dataclass
+from typing import Any, Protocol
 
-import zenoh
+from pydantic import BaseModel, ConfigDict
 
-from common.keys import Keys
 from common.messages import GripperDrive, GripperState
 from common.transport import request
+from services.camera.backends.registry import BackendRegistry
+
+GRIPPER_BACKENDS = BackendRegistry("gripper", {
+    "sim": "services.gripper.backends:SimGripper",
+    "robotiq_2f85": "services.gripper.robotiq_2f85:Robotiq2F85",
+})
 
 
 class GripperBackend(Protocol):
@@ -17,11 +28,24 @@ class GripperBackend(Protocol):
     def drive(self, width_m: float, force_n: float, settle_s: float) -> GripperState: ...
 
 
+@dataclass(frozen=True)
+class GripperContext:
+    """What a backend may use: the service's Zenoh session and keys, the command timeout, the spec."""
+
+    session: Any
+    keys: Any
+    timeout_s: float
+    spec: Any
+
+
 class SimGripper:
     """The sim's gripper over its hardware key ``…/sim/gripper/drive``."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys, timeout_s: float):
-        self._session, self._keys, self._timeout_s = session, keys, timeout_s
+    class Config(BaseModel):
+        model_config = ConfigDict(extra="forbid")
+
+    def __init__(self, config: Config, context: GripperContext):
+        self._session, self._keys, self._timeout_s = context.session, context.keys, context.timeout_s
 
     def drive(self, width_m: float, force_n: float, settle_s: float) -> GripperState:
         msg = GripperDrive(width_m=width_m, force_n=force_n, settle_s=settle_s)

@@ -10,7 +10,8 @@ from common.gripper import GripperSpec, load_gripper_spec
 from common.messages import GripperCommand, GripperResult, GripperState
 from common.service_runtime import ServiceRuntime, run_service
 from common.transport import publisher, serve
-from services.gripper.backends import GripperBackend, SimGripper
+from services.camera.backends.registry import exit_on_backend_error
+from services.gripper.backends import GRIPPER_BACKENDS, GripperBackend, GripperContext
 from services.gripper.params import GripperParams
 
 
@@ -41,13 +42,19 @@ class GripperService:
                                  reason="" if detected or cmd.action == "open" else "closed on nothing")
 
 
-def make_backend(rt: ServiceRuntime, params: GripperParams) -> GripperBackend:
-    if params.backend == "sim":
-        return SimGripper(rt.session, rt.keys, params.command_timeout_s)
-    raise ValueError(f"unknown gripper backend {params.backend!r} (sim)")
+def make_backend(rt: ServiceRuntime, params: GripperParams, spec: GripperSpec) -> GripperBackend:
+    context = GripperContext(rt.session, rt.keys, params.command_timeout_s, spec)
+    return GRIPPER_BACKENDS.create(params.backend, params.backends, context)
 
 
-def main(argv: list[str] | None = None) -> int:
-    return run_service("gripper", __doc__, GripperParams,
-                       lambda rt, params: GripperService(rt, params, load_gripper_spec(), make_backend(rt, params)), argv)
+def _build(rt: ServiceRuntime, params: GripperParams) -> GripperService:
+    spec = load_gripper_spec()
+    return GripperService(rt, params, spec, make_backend(rt, params, spec))
+
+
+def _run(argv: list[str] | None = None) -> int:
+    return run_service("gripper", __doc__, GripperParams, _build, argv)
+
+
+main = exit_on_backend_error(_run, "grasp serve gripper")
 
