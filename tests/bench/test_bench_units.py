@@ -15,6 +15,7 @@ from tests.planner import scenes as S
 from zgrasp.bench.episodes import (
     PAPER_OBJECTS, BenchDir, Manifest, episode_seed, make_episodes, resolve_objects,
 )
+from zgrasp.bench import metrics as M
 from zgrasp.bench.metrics import aggregate, failure_category, wilson_interval
 
 LIBRARY = ["beer_bottle", "box", "ikea_cup", "mayo_jar", "oatmeal_box", "spray_bottle", "water_bottle"]
@@ -62,34 +63,95 @@ def test_results_are_keyed_once_and_partial_episodes_are_cleared(tmp_path):
     assert len(bench.pending(manifest)) == 4
 
 
+TH = 0.75
+
+
+def _planner_reasons() -> dict[str, str]:
+    """The reasons the planner itself gives when each step fails (real plans on ray-cast scenes)."""
+    from services.planner.pipeline import plan
+
+    wide = S.Scene([S.on_table(S.box((0.20, 0.15, 0.10)), TH)], TH)       # wider than the range everywhere
+    can = S.Scene([S.on_table(S.cylinder(0.03, 0.12), TH)], TH)
+    empty = S.Scene([], TH)
+    cam = S.orbit_pose((0, 0, TH + 0.05), 0.5, 30, 0)
+    wide_cloud, can_cloud, empty_cloud = (S.render(scene, cam, seed=0) for scene in (wide, can, empty))
+    p = PlannerParams()
+    last = p.max_views - 1
+    reasons = {
+        "A": plan(*empty_cloud, p, view_index=last),
+        "E": plan(*can_cloud, PlannerParams(min_finger_clearance_m=p.max_opening_m), view_index=last),  # no line fits
+        "F": plan(*can_cloud, PlannerParams(hand_width_m=0.2), view_index=last),
+        "G": plan(*can_cloud, PlannerParams(xoz_diff_max_m=1e-9), view_index=last),
+        "collision": plan(*can_cloud, PlannerParams(table_clearance_m=0.3), view_index=last),
+        "H": plan(*wide_cloud, p, view_index=0, alternative=8),
+        "centroid": BASELINES["centroid"](*wide_cloud, p, last),
+        "min_width": BASELINES["min_width"](*wide_cloud, p, last),
+    }
+    for step, result in reasons.items():
+        assert result.kind == "no_grasp", (step, result.kind, result.reason)
+    return {step: result.reason for step, result in reasons.items()}
+
+
+def _verdict_reasons() -> dict[str, str]:
+    """The sim's verdict reasons for each way a lifted grasp fails (services/sim/verdict.py)."""
+    from common.gripper import load_gripper_spec
+    from services.sim.params import SimParams
+    from services.sim.verdict import HoldRecord, judge
+
+    p, spec = SimParams(), load_gripper_spec()
+    pad = np.array([[0.0, 0.0, 0.0]])
+    held = dict(rest_z_m=0.0, z_m=0.15, slip_m=0.0, rotation_rad=0.0, width_m=0.05, contacts_left=pad, contacts_right=pad)
+    cases = {
+        "fell off": dict(held, z_m=p.off_table_height_m - 0.1),
+        "closed on nothing": dict(held, width_m=0.0),
+        "not lifted": dict(held, z_m=0.01),
+        "not between": dict(held, contacts_right=np.zeros((0, 3))),
+        "moved in the hand": dict(held, slip_m=10 * p.verdict_max_slip_m),
+    }
+    verdicts = {name: judge(HoldRecord(**rec), p, spec, min_lift_m=0.10) for name, rec in cases.items()}
+    assert not any(v.held for v in verdicts.values())
+    return {name: v.reason for name, v in verdicts.items()}
+
+
+@pytest.fixture(scope="module")
+def reasons() -> dict[str, str]:
+    return {**_planner_reasons(), **_verdict_reasons()}
+
+
+# (phase, reason: a key of the real reasons above, or the executive's/arm's documented format, category)
 @pytest.mark.parametrize("phase, reason, category", [
-    ("plan", "E: no graspable zone (narrowest scan line 90.0 mm > 81.0 mm) (view 2 of 2)",
-     "no zone: object wider than the hand's range (E)"),
-    ("plan", "F: graspable zone narrower than the hand width 22 mm (view 2 of 2)", "zone narrower than the hand (F)"),
-    ("plan", "G: XOZ force balance failed on all 3 rectangles tried", "XOZ balance rejected (G)"),
-    ("plan", "collision: no collision-free grasp among 4 rectangles", "no collision-free grasp"),
-    ("plan", "H: no main plane in the object cloud (after E: ...)", "no next view (H)"),
-    ("plan", "centroid: the cloud reaches 52.0 mm from its centroid", "no zone: object wider than the hand's range (E)"),
-    ("pregrasp", "unreachable: tcp target: no IK solution; ik_failure: ...", "IK failure / unreachable"),
-    ("pregrasp", "collision: path blocked; collision: path blocked", "arm collision on the way to pre-grasp"),
-    ("approach", "collision: forearm hits the table", "collision on approach"),
-    ("approach", "pregrasp unreachable: no IK solution; approach collision: wrist hits the table",
-     "collision on approach"),
-    ("pregrasp", "pregrasp ik_failure: no solution; pregrasp unreachable: outside", "IK failure / unreachable"),
+    ("plan", "A", M.NO_OBJECT),
+    ("plan", "E", M.TOO_WIDE),
+    ("plan", "F", M.ZONE_TOO_NARROW),
+    ("plan", "G", M.XOZ_REJECTED),
+    ("plan", "collision", M.NO_COLLISION_FREE_GRASP),
+    ("plan", "H", M.NO_NEXT_VIEW),
+    ("plan", "centroid", M.TOO_WIDE),
+    ("plan", "min_width", M.TOO_WIDE),
+    ("verdict", "closed on nothing", M.CLOSED_ON_NOTHING),
+    ("verdict", "not lifted", M.SLIPPED_LIFT),
+    ("verdict", "not between", M.SLIPPED_LIFT),
+    ("verdict", "moved in the hand", M.SLIPPED_HOLD),
+    ("verdict", "fell off", M.KNOCKED_OFF),
+    # the executive joins the twins' refusals as "<stage> <MoveResult code>: <reason>; ..."
+    ("pregrasp", "unreachable: tcp target: no IK solution; ik_failure: ...", M.IK_FAILURE),
+    ("pregrasp", "collision: path blocked; collision: path blocked", M.PREGRASP_COLLISION),
+    ("approach", "collision: forearm hits the table", M.APPROACH_COLLISION),
+    ("approach", "pregrasp unreachable: no IK solution; approach collision: wrist hits the table", M.APPROACH_COLLISION),
+    ("pregrasp", "pregrasp ik_failure: no solution; pregrasp unreachable: outside", M.IK_FAILURE),
     ("approach", "approach execution_failed: arrived 9 mm from the target; pregrasp collision: forearm",
-     "collision on approach"),
-    ("verdict", "gripper closed on nothing (width 1.0 mm)", "closed on nothing"),
-    ("verdict", "object not lifted: 0.010 m above its rest pose, needs > 0.100 m", "slipped during lift"),
-    ("verdict", "object moved in the hand during the hold: slip 9.0 mm", "slipped during hold"),
-    ("verdict", "object fell off the table (z = -0.100 m)", "knocked off the table"),
-    ("plan", "no_reply: nobody answered", "service error"),
-    ("next_view", "unreachable: sensor target: no IK solution", "next view unreachable / refused"),
-    ("next_view", "execution_failed: protective stop", "next view unreachable / refused"),
-    ("service", "service error after 2 attempt(s): no_reply", "service error"),
+     M.APPROACH_COLLISION),
+    ("plan", "no_reply: nobody answered", M.SERVICE_ERROR),
+    ("next_view", "unreachable: sensor target: no IK solution", M.NEXT_VIEW_REFUSED),
+    ("next_view", "execution_failed: protective stop", M.NEXT_VIEW_REFUSED),
+    ("service", "service error after 2 attempt(s): no_reply", M.SERVICE_ERROR),
+    ("reset", "unknown_object: no object 'teapot'", M.SETUP_FAILURE),
 ])
-def test_failure_taxonomy(phase, reason, category):
+def test_failure_taxonomy(reasons, phase, reason, category):
     ep = make_episodes(["force_balance"], ["box"], 1, 0)[0]
-    assert failure_category(_result(ep, False, phase, reason)) == category
+    assert category in M.CATEGORIES
+    text = reasons.get(reason, reason)
+    assert failure_category(_result(ep, False, phase, text)) == category, text
 
 
 def test_pushed_object_is_its_own_category():
@@ -98,7 +160,7 @@ def test_pushed_object_is_its_own_category():
     T1[0, 3] = 0.05
     r = _result(ep, False, "verdict", "object not lifted", ground_truth={"reset": {"T_world_object": T0.tolist()},
                                                                           "close": {"T_world_object": T1.tolist()}})
-    assert failure_category(r) == "pushed away before the close"
+    assert failure_category(r) == M.PUSHED_AWAY
 
 
 def test_aggregates_count_each_result_once():
@@ -110,7 +172,7 @@ def test_aggregates_count_each_result_once():
     fb, cb = by_planner["force_balance"], by_planner["centroid"]
     assert (fb.n, fb.success, cb.n, cb.success) == (3, 3, 3, 1)
     assert fb.success_within_two_views == 3 and fb.views == {1: 2, 2: 1}
-    assert by_object[("centroid", "box")].categories["success"] == 1
+    assert by_object[("centroid", "box")].categories[M.SUCCESS] == 1
     lo, hi = wilson_interval(3, 3)
     assert 0.4 < lo < 0.6 and hi == 1.0
     json.dumps(fb.summary())
