@@ -95,13 +95,21 @@ def open_router(listen: str | None = None, config_file: str | None = None) -> ze
     a non-loopback address without TLS; raises ConfigError when it cannot listen."""
     endpoint = listen or router_endpoint()
     conf = session_config("router", listen=[endpoint], config_file=config_file)
-    if not _is_tls(endpoint) and not _is_loopback(endpoint):
-        log.warning("WARNING: the router listens on %s without TLS: anyone who can reach it can command the "
-                    "robot (secure profile: README 'Secure multi-host')", endpoint)
+    warning = insecure_listen_warning(endpoint)
+    if warning:
+        log.warning(warning)
     try:
         return zenoh.open(conf)
     except zenoh.ZError as e:
         raise ConfigError(f"cannot listen on {endpoint}: {_first_line(e)}") from e
+
+
+def insecure_listen_warning(endpoint: str) -> str | None:
+    """The loud one-line warning for listening on a non-loopback address without TLS, else None."""
+    if _is_tls(endpoint) or _is_loopback(endpoint):
+        return None
+    return (f"WARNING: listening on {endpoint} without TLS: anyone who can reach this address can command the "
+            "robot (secure profile: README 'Secure multi-host')")
 
 
 # A JSON5 token: a string, a comment, punctuation, or a bare word (key, number, literal).
