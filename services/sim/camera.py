@@ -3,17 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import sapien
 
-from services.sim.render_env import prepare_environment
-
-prepare_environment()
-
-import sapien  # noqa: E402  (after the Mesa cache is configured)
-
-from common.messages import DepthFrame  # noqa: E402
-from services.sim import depth as depthlib  # noqa: E402
-from services.sim.errors import SimError  # noqa: E402
-from services.sim.params import SimParams  # noqa: E402
+from common.messages import DepthFrame
+from services.sim import depth as depthlib
+from services.sim.errors import SimError
+from services.sim.params import SimParams
 
 
 class WristCamera:

@@ -10,17 +10,12 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
+import sapien
 
-from services.sim.render_env import prepare_environment
-
-prepare_environment()
-
-import sapien  # noqa: E402  (after the Mesa cache is configured)
-
-from common.gripper import GripperSpec  # noqa: E402
-from services.sim.errors import BadGripperCommand  # noqa: E402
-from services.sim.params import SimParams  # noqa: E402
-from services.sim.robot import SimRobot  # noqa: E402
+from common.gripper import GripperSpec
+from services.sim.errors import BadGripperCommand
+from services.sim.params import SimParams
+from services.sim.robot import SimRobot
 
 WIDTH_TOLERANCE_M = 1e-9  # float slack on the command limits
 FORCE_TOLERANCE_N = 1e-9

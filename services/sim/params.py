@@ -57,6 +57,7 @@ class SimParams(BaseModel):
     render_near_m: PositiveFloat = 0.02  # GL clip planes: keep near geometry so it occludes (no see-through)
     render_far_m: PositiveFloat = 4.0
     render_shader: str = "minimal"
+    render: bool = True  # false: physics only (no Vulkan needed; depth requests fail)
 
     # --- depth noise: axial sigma(z, theta) after Nguyen et al. 2012 (Kinect) ------------------
     depth_noise: bool = True

@@ -4,15 +4,11 @@ from __future__ import annotations
 
 from typing import Callable
 
-from services.sim.render_env import prepare_environment
+import sapien
 
-prepare_environment()
-
-import sapien  # noqa: E402  (after the Mesa cache is configured)
-
-from services.sim.gripper_drive import GripperDrive  # noqa: E402
-from services.sim.params import SimParams  # noqa: E402
-from services.sim.robot import SimRobot  # noqa: E402
+from services.sim.gripper_drive import GripperDrive
+from services.sim.params import SimParams
+from services.sim.robot import SimRobot
 
 
 class Physics:

@@ -6,18 +6,13 @@ import logging
 from typing import Callable
 
 import numpy as np
+import sapien
 
-from services.sim.render_env import prepare_environment
-
-prepare_environment()
-
-import sapien  # noqa: E402  (after the Mesa cache is configured)
-
-from services.sim.errors import SimError  # noqa: E402
-from services.sim.objects import ObjectSpec, collision_hulls, hull_volume, seeded_object_pose  # noqa: E402
-from services.sim.params import SimParams  # noqa: E402
-from services.sim.poses import matrix_to_pose  # noqa: E402
-from services.sim.scene import G_ARM, G_OBJECT, G_TABLE  # noqa: E402
+from services.sim.errors import SimError
+from services.sim.objects import ObjectSpec, collision_hulls, hull_volume, seeded_object_pose
+from services.sim.params import SimParams
+from services.sim.poses import matrix_to_pose
+from services.sim.scene import G_ARM, G_OBJECT, G_TABLE
 
 log = logging.getLogger("zgrasp.sim.world")
 

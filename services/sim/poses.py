@@ -3,13 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+import sapien
 from scipy.spatial.transform import Rotation
-
-from services.sim.render_env import prepare_environment
-
-prepare_environment()
-
-import sapien  # noqa: E402  (after the Mesa cache is configured)
 
 
 def pose_to_matrix(pose: sapien.Pose) -> np.ndarray:

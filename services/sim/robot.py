@@ -3,19 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import sapien
 
-from services.sim.render_env import prepare_environment
-
-prepare_environment()
-
-import sapien  # noqa: E402  (after the Mesa cache is configured)
-
-from common.gripper import GripperSpec  # noqa: E402
-from common.robot_model import RobotModel  # noqa: E402
-from services.sim.params import SimParams  # noqa: E402
-from services.sim.poses import matrix_to_pose, pose_to_matrix  # noqa: E402
-from services.sim.scene import G_ARM, G_OBJECT, G_TABLE  # noqa: E402
-from services.sim.urdf import FINGER_JOINTS, FINGERS, write_urdf  # noqa: E402
+from common.gripper import GripperSpec
+from common.robot_model import RobotModel
+from services.sim.params import SimParams
+from services.sim.poses import matrix_to_pose, pose_to_matrix
+from services.sim.scene import G_ARM, G_OBJECT, G_TABLE
+from services.sim.urdf import FINGER_JOINTS, FINGERS, write_urdf
 
 ARM_NO_TABLE = ("base_link", "shoulder_link")  # they stand on the table
 

@@ -3,16 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import sapien
 
+from services.sim import depth as depthlib
+from services.sim.params import SimParams
+from services.sim.poses import matrix_to_pose
 from services.sim.render_env import prepare_environment
-
-prepare_environment()
-
-import sapien  # noqa: E402  (after the Mesa cache is configured)
-
-from services.sim import depth as depthlib  # noqa: E402
-from services.sim.params import SimParams  # noqa: E402
-from services.sim.poses import matrix_to_pose  # noqa: E402
 
 # Collision groups: shapes A, B collide iff (A.g0 & B.g1) or (A.g1 & B.g0).
 G_ARM, G_TABLE, G_OBJECT = 1, 2, 4
@@ -43,6 +39,7 @@ def make_scene(p: SimParams, render: bool) -> sapien.Scene:
     configure_physx(p)
     systems = [sapien.physx.PhysxCpuSystem()]
     if render:
+        prepare_environment()  # before the first render system: Mesa reads its cache location then
         sapien.render.set_camera_shader_dir(p.render_shader)
         systems.append(sapien.render.RenderSystem())
     scene = sapien.Scene(systems)

@@ -2,12 +2,11 @@
 
 SAPIEN is not thread-safe and Zenoh callbacks arrive on Zenoh's threads, so one worker thread owns
 the world and runs jobs from a queue; each queryable callback submits a job and waits for it.
-Run: ``python -m services.sim.service [--robot sim0] [--params PARAMS.toml] [--set name=value]``.
+Run: ``grasp serve sim [--robot sim0] [--params PARAMS.toml] [--set name=value] [--no-render]``.
 """
 
 from __future__ import annotations
 
-import argparse
 import logging
 import queue
 import sys
@@ -16,16 +15,16 @@ import time
 from concurrent.futures import Future
 from typing import Callable, TypeVar
 
-from common.config import ConfigError, add_param_flags
-from common.keys import DEFAULT_ROBOT, Keys
+from common.keys import Keys
 from common.messages import (
     DepthFrame, ExecutionResult, FrameRequest, GripperDrive, GripperState, GroundTruth, GroundTruthRequest,
     JointState, JointTrajectory, Message, SceneInfo, SceneReset, StateRequest, Verdict, VerdictRequest,
 )
 from common.messages.fields import as_array
 from common.recording import EpisodeRecorder
-from common.service_runtime import ServiceRuntime
+from common.service_runtime import ServiceRuntime, run_service
 from common.transport import RemoteError, publisher, serve
+from services.sim.params import SimParams
 from services.sim.rerun_log import log_scene, log_truth, log_verdict
 
 log = logging.getLogger("zgrasp.sim.service")
@@ -175,51 +174,43 @@ class SimService:
             q.undeclare()
 
 
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="grasp serve sim", description="the SAPIEN world behind hardware-level Zenoh keys")
-    ap.add_argument("--robot", default=DEFAULT_ROBOT, help="robot id in the key space (default: %(default)s)")
-    ap.add_argument("--router", default=None, help="router endpoint (default: $ZGRASP_ROUTER or tcp/127.0.0.1:7447)")
-    ap.add_argument("--no-render", action="store_true", help="physics only (no Vulkan; depth requests fail)")
-    ap.add_argument("--log-level", default="INFO")
-    add_param_flags(ap)
-    return ap
+class RunningSim:
+    """The sim's world thread and its keys, closed in that order's reverse."""
+
+    def __init__(self, rt: ServiceRuntime, params: SimParams):
+        self.worker = WorldWorker(lambda: make_world(params))
+        try:
+            self.worker.wait_ready()
+        except (RuntimeError, TimeoutError) as e:
+            print(f"grasp serve sim: {e}", file=sys.stderr)
+            raise SystemExit(1) from None
+        self.service = SimService(rt.session, rt.keys.robot, self.worker, rt.recorder, params)
+        log.info("serving %s", self.service.keys.sim("*"))
+
+    def close(self) -> None:
+        log.info("shutting down")
+        self.service.close()
+        self.worker.stop()
+
+
+def make_world(params: SimParams):
+    """The world, with its first picture taken: that builds the render pipelines (seconds), paid now."""
+    from services.sim.world import SimWorld
+
+    t0 = time.perf_counter()
+    world = SimWorld(params, render=params.render)
+    if world.camera is not None:
+        world.capture()
+    log.info("world ready in %.1f s (renderer: %s)", time.perf_counter() - t0, "on" if params.render else "off")
+    return world
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    from services.sim.params import load_sim_params
-
-    try:
-        params = load_sim_params(args.params, args.overrides)
-    except ConfigError as e:
-        print(f"grasp serve sim: {e}", file=sys.stderr)
-        return 2
-
-    def make_world():
-        from services.sim.world import SimWorld
-
-        t0 = time.perf_counter()
-        world = SimWorld(params, render=not args.no_render)
-        if world.camera is not None:
-            world.capture()  # the first picture of a scene builds the pipelines (seconds): pay it now
-        log.info("world ready in %.1f s (renderer: %s)", time.perf_counter() - t0,
-                 "off" if args.no_render else "on")
-        return world
-
-    with ServiceRuntime("sim", args) as rt:
-        worker = WorldWorker(make_world)
-        try:
-            worker.wait_ready()
-        except (RuntimeError, TimeoutError) as e:
-            print(f"grasp serve sim: {e}", file=sys.stderr)
-            return 1
-        service = SimService(rt.session, args.robot, worker, rt.recorder, params)
-        log.info("serving %s", service.keys.sim("*"))
-        rt.run_forever()  # declares alive/sim: the world is ready
-        log.info("shutting down")
-        service.close()
-        worker.stop()
-    return 0
+    # `--no-render` is the older spelling of `--set render=false`
+    argv = [a for arg in (sys.argv[1:] if argv is None else argv)
+            for a in (("--set", "render=false") if arg == "--no-render" else (arg,))]
+    return run_service("sim", "the SAPIEN world behind hardware-level Zenoh keys (--no-render: physics only)",
+                       SimParams, RunningSim, argv)
 
 
 if __name__ == "__main__":

@@ -17,34 +17,35 @@ import time
 from typing import Callable
 
 import numpy as np
+import sapien
 
-from services.sim.render_env import prepare_environment
-
-prepare_environment()
-
-import sapien  # noqa: E402  (after the Mesa cache is configured)
-
-from common.geometry import invert_transform  # noqa: E402
-from common.gripper import GripperSpec, load_gripper_spec  # noqa: E402
-from common.messages import (  # noqa: E402
-    DepthFrame, ExecutionResult, GripperState, GroundTruth, JointState, SceneInfo, Verdict,
+from common.geometry import invert_transform
+from common.gripper import GripperSpec, load_gripper_spec
+from common.messages import (
+    DepthFrame,
+    ExecutionResult,
+    GripperState,
+    GroundTruth,
+    JointState,
+    SceneInfo,
+    Verdict,
 )
-from common.messages.fields import as_pose  # noqa: E402
-from common.robot_model import RobotModel, load_robot_model  # noqa: E402
-from services.sim.arm import ArmController  # noqa: E402
-from services.sim.camera import WristCamera  # noqa: E402
-from services.sim.errors import BadGripperCommand, BadTrajectory, NoObject, SimError, UnknownObject  # noqa: E402, F401
-from services.sim.gripper_drive import GripperDrive  # noqa: E402
-from services.sim.objects import ObjectSpec, get_object  # noqa: E402
-from services.sim.params import SimParams, load_sim_params  # noqa: E402
-from services.sim.physics import Physics  # noqa: E402
-from services.sim.placement import check_object_pose, make_object, random_object_pose, settle  # noqa: E402
-from services.sim.poses import matrix_to_pose as _matrix_to_pose  # noqa: E402, F401  (tests import it from here)
-from services.sim.poses import pose_to_matrix as _pose_to_matrix  # noqa: E402
-from services.sim.robot import SimRobot  # noqa: E402
-from services.sim.scene import build_camera, build_table, make_scene  # noqa: E402
-from services.sim.urdf import CAMERA, FLANGE, TCP  # noqa: E402
-from services.sim.verdict import HoldRecord, judge, pose_drift  # noqa: E402
+from common.messages.fields import as_pose
+from common.robot_model import RobotModel, load_robot_model
+from services.sim.arm import ArmController
+from services.sim.camera import WristCamera
+from services.sim.errors import BadGripperCommand, BadTrajectory, NoObject, SimError, UnknownObject  # noqa: F401
+from services.sim.gripper_drive import GripperDrive
+from services.sim.objects import ObjectSpec, get_object
+from services.sim.params import SimParams, load_sim_params
+from services.sim.physics import Physics
+from services.sim.placement import check_object_pose, make_object, random_object_pose, settle
+from services.sim.poses import matrix_to_pose as _matrix_to_pose  # noqa: F401  (tests import it from here)
+from services.sim.poses import pose_to_matrix as _pose_to_matrix
+from services.sim.robot import SimRobot
+from services.sim.scene import build_camera, build_table, make_scene
+from services.sim.urdf import CAMERA, FLANGE, TCP
+from services.sim.verdict import HoldRecord, judge, pose_drift
 
 log = logging.getLogger("zgrasp.sim.world")
 
