@@ -57,3 +57,14 @@ class Inbox(Generic[M]):
 
     def close(self) -> None:
         self._sub.undeclare()
+
+
+def wait_matching(publisher: zenoh.Publisher, timeout_s: float) -> bool:
+    """Wait until a subscriber somewhere matches ``publisher`` (Zenoh's matching status): from then
+    on what it publishes reaches that subscriber. True when matched within ``timeout_s``."""
+    matched = threading.Event()
+    listener = publisher.declare_matching_listener(lambda status: matched.set() if status.matching else None)
+    try:
+        return publisher.matching_status.matching or matched.wait(timeout_s)
+    finally:
+        listener.undeclare()
