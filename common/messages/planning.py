@@ -4,14 +4,44 @@ from __future__ import annotations
 
 from typing import ClassVar, Union
 
-from pydantic import Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from common.messages.codec import Message
 from common.messages.fields import Pose, Seq
 
 
+class RankedGrasp(BaseModel):
+    """One of a plan's ranked grasps: pose, width and opening (m), balance numbers, its score in
+    (0, 1] and the score's cost parts (``xoy_delta``, ``xoz_diff``, ``friction``, ``table_clearance``,
+    ``com_offset``, ``approach_tilt``), and the approach frame that found it."""
+
+    model_config = ConfigDict(extra="forbid")
+    T_world_tcp: Pose
+    width: float
+    opening: float
+    xoy_angle: float
+    xoz_diff: float
+    score: float = 1.0
+    score_parts: dict[str, float] = Field(default_factory=dict)
+    approach: str = "line_of_sight"
+
+
+class ViewCandidate(BaseModel):
+    """One ranked candidate next sensor pose, its rotation magnitude (rad), distance to Oc (m) and why."""
+
+    model_config = ConfigDict(extra="forbid")
+    T_world_sensor: Pose
+    beta: float
+    distance: float = 0.0
+    rule: str = ""
+    reason: str = ""
+
+
 class GraspPlan(Message):
-    """A grasp: TCP pose (DESIGN.md TCP frame), object width and finger opening (m), balance numbers."""
+    """A grasp: TCP pose (DESIGN.md TCP frame), object width and finger opening (m), balance numbers.
+
+    The top-level fields are the best grasp; ``grasps`` is every ranked grasp, best first (the
+    first equals the top-level fields)."""
 
     SCHEMA: ClassVar[str] = "zgrasp/GraspPlan"
     T_world_tcp: Pose
@@ -24,10 +54,14 @@ class GraspPlan(Message):
     cloud_crc32: int = 0
     cloud_stamp: float = 0.0
     timing_ms: dict[str, float] = Field(default_factory=dict)
+    grasps: list[RankedGrasp] = Field(default_factory=list)
 
 
 class NextView(Message):
-    """No grasp from this view: where to put the sensor next (eq. 4), the angle beta and why."""
+    """No grasp from this view: where to put the sensor next (eq. 4), the angle beta and why.
+
+    The top-level fields are the best view; ``candidates`` is every ranked view, best first, so
+    the caller can take the first one the arm reaches."""
 
     SCHEMA: ClassVar[str] = "zgrasp/NextView"
     T_world_sensor: Pose
@@ -37,6 +71,7 @@ class NextView(Message):
     cloud_crc32: int = 0
     cloud_stamp: float = 0.0
     timing_ms: dict[str, float] = Field(default_factory=dict)
+    candidates: list[ViewCandidate] = Field(default_factory=list)
 
 
 class NoGrasp(Message):

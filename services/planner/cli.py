@@ -13,9 +13,9 @@ import json
 import sys
 import uuid
 
-from common.config import ConfigError, add_param_flags, load_params
+from common.config import ConfigError, add_param_flags
 from services.planner.io import CloudError, load_cloud
-from services.planner.params import PlannerParams
+from services.planner.params import load_planner_params
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 1
@@ -37,15 +37,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--rrd", metavar="OUT.rrd", help="write every step to this Rerun recording")
     parser.add_argument("--view-index", type=int, default=0, metavar="N",
                         help="views already used for this object (0: a failure asks for a next view)")
+    parser.add_argument("--planner", default=None, metavar="NAME",
+                        help="planner by name (default: multi_approach; force_balance: the paper's)")
     return parser
 
 
 def summary(result) -> str:
     """A few human-readable lines about ``result``."""
     lines = [f"{result.kind}: {result.reason}"]
-    if result.grasp is not None:
-        g = result.grasp
-        lines.append(f"  TCP at {[round(v, 4) for v in g.T_world_tcp[:3, 3].tolist()]} m, approach "
+    for rank, g in enumerate(result.ranked_grasps, 1):
+        lines.append(f"  #{rank} score {g.score:.3f} ({g.approach}): TCP at "
+                     f"{[round(v, 4) for v in g.T_world_tcp[:3, 3].tolist()]} m, approach "
                      f"{[round(v, 3) for v in g.T_world_tcp[:3, 2].tolist()]}, width {g.width_m * 1000:.1f} mm, "
                      f"opening {g.opening_m * 1000:.1f} mm")
     if result.next_view is not None:
@@ -68,13 +70,16 @@ def write_recording(result, path: str) -> None:
 
 def run(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
-    params = load_params(PlannerParams, args.params, args.overrides)
+    params = load_planner_params(args.params, args.overrides)
     cloud = load_cloud(args.cloud, args.sensor_pose)
     if args.view_index < 0:
         raise CloudError(f"--view-index must be >= 0, got {args.view_index}")
-    from services.planner.pipeline import plan  # after validation: bad input fails fast
+    from services.planner.registry import PLANNERS  # after validation: bad input fails fast
 
-    result = plan(cloud.points, cloud.T_world_sensor, params, view_index=args.view_index)
+    name = args.planner or params.planner
+    if name not in PLANNERS:
+        raise CloudError(f"unknown planner {name!r} ({', '.join(PLANNERS)})")
+    result = PLANNERS[name](cloud.points, cloud.T_world_sensor, params, args.view_index, 0)
     if args.rrd:
         write_recording(result, args.rrd)
     print(json.dumps(result.to_dict()) if args.json else summary(result))

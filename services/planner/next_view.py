@@ -42,7 +42,7 @@ class NextView:
     beta_rad: float            # magnitude of the rotation applied about the object's Y axis
     rotation_rad: float        # signed rotation about +Y (right hand)
     rule: str                  # "tangent" (d > range: beta = alpha) or "perpendicular" (beta = pi/2 - alpha)
-    line: MainPlaneLine
+    line: MainPlaneLine | None  # the main plane (step H views); None for an orbit view
     distance_m: float          # R, from the new sensor position to Oc
     reason: str
 

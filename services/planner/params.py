@@ -7,10 +7,12 @@ Load with :func:`common.config.load_params` (TOML file, then ``--set name=value`
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
+from common.config import CONFIG_DIR, load_params
 from common.gripper import GripperSpec, load_gripper_spec
 
 
@@ -18,6 +20,10 @@ class PlannerParams(BaseModel):
     """Every tunable number of the planner (steps A-H of the paper). Metres, radians, counts."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+    planner: str = Field(
+        "multi_approach", description="Planner used when a request names none (services/planner/registry.py): "
+                                      "multi_approach (ranked, several approaches) or force_balance (the paper's).")
 
     # --- the hand (the paper's grasping range and hand width come from the one gripper spec) ---
     gripper: GripperSpec = Field(default_factory=load_gripper_spec, description="Gripper geometry (DESIGN.md TCP frame).")
@@ -124,6 +130,62 @@ class PlannerParams(BaseModel):
     next_view_min_height_m: NonNegativeFloat = Field(
         0.05, description="Step H: the next sensor position stays this far above the table (else the other way round).")
 
+    # --- the multi-approach planner (``multi_approach``: steps C-G over a family of approaches) ---
+    top_k: PositiveInt = Field(5, description="multi_approach: ranked grasps returned (best first).")
+    approach_tilt_steps: int = Field(
+        2, ge=0, description="multi_approach: approaches tilted between the line of sight and straight down "
+                             "(evenly spaced), besides those two.")
+    approach_side_tilt_rad: NonNegativeFloat = Field(
+        0.5, description="multi_approach: straight down also tilted by this to either side across the view "
+                         "(0: none).")
+    approach_min_separation_rad: NonNegativeFloat = Field(
+        0.15, description="multi_approach: an approach within this of one already in the family is dropped.")
+    approach_hull_max_points: PositiveInt = Field(
+        3000, description="multi_approach: raw object points (evenly strided) projected for each approach's hull.")
+    approach_max_candidates: PositiveInt = Field(
+        12, description="multi_approach: rectangles tried per approach and in-plane axis, in order of delta.")
+    enough_sound_grasps: PositiveInt = Field(
+        10, description="multi_approach: stop trying further approaches once this many sound grasps are found.")
+    hidden_back_depth_m: NonNegativeFloat = Field(
+        0.05, description="multi_approach hidden back: unseen space behind each observed point along its ray counts "
+                          "as object up to this depth, never below the table.")
+    hidden_back_margin_share: NonNegativeFloat = Field(
+        0.1, description="multi_approach hidden back (symmetry): the back reaches at most this share of the object's "
+                         "observed extent (across the table, away from the sensor) beyond its farthest observed point.")
+    hidden_back_samples: int = Field(5, ge=0, description="multi_approach hidden back: samples along each ray.")
+    hidden_back_max_points: PositiveInt = Field(
+        800, description="multi_approach hidden back: object voxels (evenly strided) whose rays are sampled.")
+    normal_neighbours: int = Field(12, ge=4, description="Antipodality: voxels in each surface-normal fit (PCA).")
+    contact_outer_share: float = Field(
+        0.3, gt=0, le=1, description="Antipodality: the outermost share of a side's boundary points is its contact.")
+    contact_normal_min_cos: float = Field(
+        0.5, ge=0, le=1, description="Antipodality: a contact point's normal counts when within acos(this) of the "
+                                     "finger's outward direction (points on faces turned to the camera do not).")
+    max_friction_mu: PositiveFloat = Field(
+        0.6, description="Antipodality: a grasp whose contacts need more friction than this (estimated from the "
+                         "cloud's normals) is rejected.")
+    score_delta_scale_rad: PositiveFloat = Field(0.1, description="Score: XOY delta counted in units of this.")
+    score_mu_scale: PositiveFloat = Field(0.4, description="Score: needed friction counted in units of this.")
+    score_clearance_m: PositiveFloat = Field(
+        0.02, description="Score: table clearance of the fingertips below this costs (linearly, up to 1).")
+    score_com_scale_m: PositiveFloat = Field(
+        0.03, description="Score: distance from the closing line to the centre-of-mass estimate in units of this.")
+    score_approach_cost: NonNegativeFloat = Field(
+        0.15, description="Score: cost of an approach other than the line of sight per radian away from it "
+                          "(the arm reaches along the view more easily).")
+    grasp_min_separation_m: PositiveFloat = Field(
+        0.006, description="Ranking: a grasp whose TCP is this close to a better one with a similar axis is a duplicate.")
+    grasp_min_separation_rad: PositiveFloat = Field(
+        0.3, description="Ranking: closing axes or approaches differing by more than this make grasps distinct.")
+
+    # --- ranked next views (multi_approach) ---
+    view_rotations_rad: list[float] = Field(
+        [0.8, -0.8, 1.6, -1.6, 2.4, -2.4], description="Next views: rotations about the table normal through Oc "
+                                                        "tried after the paper's step H views.")
+    view_elevations_rad: list[float] = Field(
+        [0.6, 1.0], description="Next views: elevations above the table of those candidate views.")
+    view_max_candidates: PositiveInt = Field(12, description="Next views: ranked candidates returned.")
+
     @model_validator(mode="after")
     def _fill_from_gripper(self) -> "PlannerParams":
         if self.grasp_range_m is None:
@@ -148,3 +210,17 @@ class PlannerParams(BaseModel):
     def max_opening_m(self) -> float:
         """The widest the fingers may open: the range, and never more than the gripper can."""
         return min(float(self.grasp_range_m), self.gripper.max_opening_m)
+
+
+PLANNER_TOML = CONFIG_DIR / "planner.toml"
+
+
+def load_planner_params(path: str | Path | None = None, overrides: list[str] | dict[str, Any] | None = None
+                        ) -> PlannerParams:
+    """The one loader of planner parameters (service, ``grasp plan``, benches): the model's defaults,
+    then ``path`` (default ``config/planner.toml`` when present), then ``overrides``; the gripper
+    geometry always comes from ``config/gripper_spec.toml``. The same cloud then gives the same
+    plan offline and through the service."""
+    if path is None and PLANNER_TOML.exists():
+        path = PLANNER_TOML
+    return load_params(PlannerParams, path, overrides)

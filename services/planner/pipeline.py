@@ -32,8 +32,8 @@ from services.planner.params import PlannerParams
 from services.planner.plane import Plane
 from services.planner.zone import Zone, graspable_zone
 
-STEPS = ("acquire", "world_transform", "object_frame", "contour", "graspable_zone",
-         "force_balance_xoy", "force_balance_xoz", "grasp_pose", "next_view")
+STEPS = ("acquire", "world_transform", "object_frame", "hidden_back", "contour", "graspable_zone",
+         "force_balance_xoy", "force_balance_xoz", "grasp_pose", "antipodality", "next_view")
 
 
 class Stopwatch:
@@ -67,6 +67,7 @@ class Candidate:
     xoz_diff_m: float
     outcome: str
     depth_z_m: float | None = None
+    approach: str = "line_of_sight"
 
 
 @dataclass
@@ -82,6 +83,15 @@ class Grasp:
     geometry: GraspGeometry
     collision: CollisionReport
     depth_z_m: float           # TCP depth along the object's Z (m)
+    approach: str = "line_of_sight"                      # which approach frame found it
+    score: float = 1.0                                   # ranking score in (0, 1], higher is better
+    score_parts: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The grasp's part of the JSON contract (m, rad)."""
+        return {"T_world_tcp": self.T_world_tcp.tolist(), "width": self.width_m, "opening": self.opening_m,
+                "xoy_angle": self.xoy_angle_rad, "xoz_diff": self.xoz_diff_m, "approach": self.approach,
+                "score": self.score, "score_parts": dict(self.score_parts)}
 
 
 @dataclass
@@ -123,23 +133,35 @@ class PlanResult:
     timing_ms: dict[str, float]
     trace: PlanTrace
     failed_step: str | None = None
+    grasps: list[Grasp] = field(default_factory=list)         # ranked, best first (``grasp`` is the first)
+    next_views: list[NextView] = field(default_factory=list)  # ranked, best first (``next_view`` is the first)
+
+    @property
+    def ranked_grasps(self) -> list[Grasp]:
+        """Every grasp of this plan, best first (the paper's planner has one)."""
+        return self.grasps or ([self.grasp] if self.grasp is not None else [])
+
+    @property
+    def ranked_views(self) -> list[NextView]:
+        """Every candidate next view, best first."""
+        return self.next_views or ([self.next_view] if self.next_view is not None else [])
 
     def to_dict(self) -> dict[str, Any]:
-        """The DESIGN.md JSON contract (absent parts are null)."""
-        grasp = None if self.grasp is None else {
-            "T_world_tcp": self.grasp.T_world_tcp.tolist(),
-            "width": self.grasp.width_m,
-            "opening": self.grasp.opening_m,
-            "xoy_angle": self.grasp.xoy_angle_rad,
-            "xoz_diff": self.grasp.xoz_diff_m,
-        }
-        view = None if self.next_view is None else {
-            "T_world_sensor": self.next_view.T_world_sensor.tolist(),
-            "beta": self.next_view.beta_rad,
-            "reason": self.next_view.reason,
-        }
+        """The DESIGN.md JSON contract (absent parts are null), plus the ranked ``grasps`` and
+        ``next_views`` lists."""
+        grasp = None if self.grasp is None else {k: v for k, v in self.grasp.to_dict().items()
+                                                 if k in ("T_world_tcp", "width", "opening", "xoy_angle", "xoz_diff")}
+        view = None if self.next_view is None else {k: v for k, v in view_to_dict(self.next_view).items()
+                                                    if k in ("T_world_sensor", "beta", "reason")}
         return {"kind": self.kind, "grasp": grasp, "next_view": view, "reason": self.reason,
-                "timing_ms": dict(self.timing_ms)}
+                "timing_ms": dict(self.timing_ms), "grasps": [g.to_dict() for g in self.ranked_grasps],
+                "next_views": [view_to_dict(v) for v in self.ranked_views]}
+
+
+def view_to_dict(view: NextView) -> dict[str, Any]:
+    """One candidate next view for the JSON contract (m, rad)."""
+    return {"T_world_sensor": view.T_world_sensor.tolist(), "beta": view.beta_rad, "reason": view.reason,
+            "distance": view.distance_m, "rule": view.rule}
 
 
 def plane_to_world(plane: Plane, T_world_sensor: np.ndarray) -> Plane:
@@ -266,23 +288,9 @@ class _Planner:
 
     def collision_free_pose(self, i: int, xoz: XozBalance, obstacles: np.ndarray, obstacles_y: np.ndarray
                             ) -> Grasp | str:
-        """The deepest collision-free TCP pose for rectangle ``i``, or why every depth collides.
-
-        Only obstacles whose object-frame y is within the hand's reach along Y are checked."""
-        p, t = self.params, self.trace
-        geometry = grasp_geometry(t.curve, i, t.zone, p)
-        half_x, half_y = hand_half_extents_m(p.gripper, geometry.opening_m)
-        reach_y = half_x * abs(geometry.closing_xy[0]) + half_y * abs(geometry.closing_xy[1]) + p.point_clearance_m
-        obstacles = obstacles[np.abs(obstacles_y - geometry.centre_xy[1]) <= reach_y]
-        depths = depth_candidates(xoz.contact_z, p)
-        T_deepest = tcp_pose(t.frame, geometry, float(depths[0]))
-        reports = hand_collisions(T_deepest, depths[0] - depths, obstacles, t.table_world, p.gripper,
-                                  geometry.opening_m, p.approach_distance_m, p.point_clearance_m, p.table_clearance_m)
-        for depth, report in zip(depths, reports):
-            if report.free:
-                return Grasp(tcp_pose(t.frame, geometry, float(depth)), geometry.width_m, geometry.opening_m,
-                             float(t.curve.delta[i]), xoz.diff, i, geometry, report, float(depth))
-        return reports[-1].reason
+        """The deepest collision-free TCP pose for rectangle ``i`` (:func:`collision_free_grasp`)."""
+        t = self.trace
+        return collision_free_grasp(t.frame, t.curve, t.zone, i, xoz, obstacles, obstacles_y, t.table_world, self.params)
 
     def why_no_candidate(self) -> tuple[str, str]:
         """Step letter and reason when every ranked rectangle failed G or the collision check."""
@@ -314,6 +322,30 @@ class _Planner:
             return self.result("no_grasp", view, failed="H")
         t.next_view = view
         return self.result("next_view", view.reason, view=view, failed=step)
+
+
+def collision_free_grasp(frame: ObjectFrame, curve: SearchCurve, zone: Zone, i: int, xoz: XozBalance,
+                         obstacles: np.ndarray, obstacles_y: np.ndarray, table: Plane, params: PlannerParams,
+                         depths: np.ndarray | None = None) -> Grasp | str:
+    """The deepest collision-free TCP pose for rectangle ``i`` of ``curve`` in ``frame``, or why
+    every depth collides (the hand boxes vs the observed points and the table plane).
+
+    ``depths`` (object Z, m, deepest first) default to :func:`depth_candidates` of the contact line.
+    Only obstacles whose object-frame y (``obstacles_y``) is within the hand's reach along Y are checked."""
+    p = params
+    geometry = grasp_geometry(curve, i, zone, p)
+    half_x, half_y = hand_half_extents_m(p.gripper, geometry.opening_m)
+    reach_y = half_x * abs(geometry.closing_xy[0]) + half_y * abs(geometry.closing_xy[1]) + p.point_clearance_m
+    obstacles = obstacles[np.abs(obstacles_y - geometry.centre_xy[1]) <= reach_y]
+    depths = depth_candidates(xoz.contact_z, p) if depths is None else depths
+    T_deepest = tcp_pose(frame, geometry, float(depths[0]))
+    reports = hand_collisions(T_deepest, depths[0] - depths, obstacles, table, p.gripper,
+                              geometry.opening_m, p.approach_distance_m, p.point_clearance_m, p.table_clearance_m)
+    for depth, report in zip(depths, reports):
+        if report.free:
+            return Grasp(tcp_pose(frame, geometry, float(depth)), geometry.width_m, geometry.opening_m,
+                         float(curve.delta[i]), xoz.diff, i, geometry, report, float(depth))
+    return reports[-1].reason
 
 
 def plan(points: np.ndarray, T_world_sensor: np.ndarray, params: PlannerParams | None = None,

@@ -122,26 +122,38 @@ def log_xoz(rec: rr.RecordingStream, prefix: str, trace: PlanTrace) -> None:
         rec.log(f"{prefix}/xoz/boundary_left", rr.Points2D(trace.xoz.left_points[:, [0, 2]] * MM, colors=RED, radii=0.8))
         rec.log(f"{prefix}/xoz/boundary_right",
                 rr.Points2D(trace.xoz.right_points[:, [0, 2]] * MM, colors=ORANGE, radii=0.8))
-    if trace.next_view is not None:
+    if trace.next_view is not None and trace.next_view.line is not None:
         line = trace.next_view.line
         rec.log(f"{prefix}/xoz/main_plane", rr.LineStrips2D([line.ends_xz * MM], colors=PURPLE, radii=0.6))
 
 
+def log_hand(rec: rr.RecordingStream, path: str, grasp, spec, color) -> None:
+    """One grasp: the TCP pose and the open hand as its collision boxes."""
+    boxes = gripper_boxes(spec, grasp.opening_m)
+    rec.log(path, _transform(grasp.T_world_tcp), rr.TransformAxes3D(0.04))
+    rec.log(f"{path}/hand", rr.Boxes3D(centers=boxes.mean(axis=1), half_sizes=(boxes[:, 1] - boxes[:, 0]) / 2,
+                                       colors=[color] * 3, labels=list(BOX_NAMES)))
+
+
 def log_grasp(rec: rr.RecordingStream, prefix: str, result: PlanResult) -> None:
-    """Fig. 6 / 2(j): the TCP pose and the open hand as its collision boxes."""
-    grasp = result.grasp
-    boxes = gripper_boxes(result.trace.params.gripper, grasp.opening_m)
-    rec.log(f"{prefix}/world/grasp", _transform(grasp.T_world_tcp), rr.TransformAxes3D(0.04))
-    rec.log(f"{prefix}/world/grasp/hand", rr.Boxes3D(centers=boxes.mean(axis=1), half_sizes=(boxes[:, 1] - boxes[:, 0]) / 2,
-                                                     colors=[GREEN] * 3, labels=list(BOX_NAMES)))
+    """Fig. 6 / 2(j): the chosen grasp, and every ranked grasp under ``world/ranked/<rank>`` with
+    its score and approach."""
+    spec = result.trace.params.gripper
+    log_hand(rec, f"{prefix}/world/grasp", result.grasp, spec, GREEN)
+    for rank, grasp in enumerate(result.ranked_grasps):
+        path = f"{prefix}/world/ranked/{rank}"
+        log_hand(rec, path, grasp, spec, GREEN if rank == 0 else ORANGE)
+        rec.log(f"{path}/label", rr.TextDocument(f"#{rank + 1} {grasp.approach} score {grasp.score:.3f} "
+                                                 f"{json.dumps({k: round(v, 3) for k, v in grasp.score_parts.items()})}"))
 
 
 def log_next_view(rec: rr.RecordingStream, prefix: str, trace: PlanTrace) -> None:
     """Step H: the main plane's inliers and the next sensor pose."""
     view = trace.next_view
     rec.log(f"{prefix}/world/next_view", _transform(view.T_world_sensor), rr.TransformAxes3D(0.05))
-    inliers = trace.object_world[view.line.inliers]
-    rec.log(f"{prefix}/world/main_plane", rr.Points3D(inliers, colors=PURPLE, radii=0.0015))
+    if view.line is not None:
+        inliers = trace.object_world[view.line.inliers]
+        rec.log(f"{prefix}/world/main_plane", rr.Points3D(inliers, colors=PURPLE, radii=0.0015))
 
 
 def log_plan(rec: rr.RecordingStream, result: PlanResult, prefix: str = "/planner") -> None:

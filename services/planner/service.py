@@ -1,9 +1,9 @@
-"""Planner service: the paper's algorithm behind ``…/planner/plan``, every step logged to Rerun.
+"""Planner service: the planners of ``registry.py`` behind ``…/planner/plan``, every step logged to Rerun.
 
 A request carries a cloud, or an empty cloud naming the ``seq`` of one the camera published
 (``seq`` 0: the newest). Selector parameters: ``view_index`` (views already used), ``max_views``,
 ``alternative`` (the caller could not execute the first k answers),
-``planner`` (``force_balance`` or a baseline).
+``planner`` (``multi_approach``, the default; ``force_balance``, the paper's; or a baseline).
 """
 
 from __future__ import annotations
@@ -15,15 +15,14 @@ from collections import OrderedDict
 import numpy as np
 
 from common.messages import GraspPlan, Message, NextView, NoGrasp, PointCloud
+from common.messages.planning import RankedGrasp, ViewCandidate
 from common.service_runtime import ServiceRuntime, run_service
 from common.transport import RemoteError, serve, subscribe
-from services.planner.baselines import BASELINES
 from services.planner.io import CloudError, validate_points, validate_pose
 from services.planner.params import PlannerParams
-from services.planner.pipeline import PlanResult, plan
+from services.planner.pipeline import PlanResult
+from services.planner.registry import PLANNERS, NoAlternative
 from services.planner.rerun_log import log_plan
-
-PLANNERS = {"force_balance": plan, **BASELINES}  # the paper's algorithm and the benchmark's baselines
 KEPT_CLOUDS = 4
 CLOUD_WAIT_S = 10.0
 
@@ -61,13 +60,16 @@ def cloud_crc32(points: np.ndarray) -> int:
 def to_reply(result: PlanResult, cloud: PointCloud) -> Message:
     """The planner result as a GraspPlan / NextView / NoGrasp message."""
     common = dict(cloud_seq=cloud.seq, cloud_crc32=cloud_crc32(cloud.points), cloud_stamp=cloud.stamp, timing_ms=dict(result.timing_ms))
+    data = result.to_dict()
     if result.kind == "grasp":
         g = result.grasp
         return GraspPlan(T_world_tcp=g.T_world_tcp.tolist(), width=g.width_m, opening=g.opening_m,
-                         xoy_angle=g.xoy_angle_rad, xoz_diff=g.xoz_diff_m, reason=result.reason, **common)
+                         xoy_angle=g.xoy_angle_rad, xoz_diff=g.xoz_diff_m, reason=result.reason,
+                         grasps=[RankedGrasp(**r) for r in data["grasps"]], **common)
     if result.kind == "next_view":
         v = result.next_view
-        return NextView(T_world_sensor=v.T_world_sensor.tolist(), beta=v.beta_rad, reason=v.reason, **common)
+        return NextView(T_world_sensor=v.T_world_sensor.tolist(), beta=v.beta_rad, reason=v.reason,
+                        candidates=[ViewCandidate(**c) for c in data["next_views"]], **common)
     return NoGrasp(reason=result.reason, **common)
 
 
@@ -86,14 +88,14 @@ class PlannerService:
             alternative = int(query.get("alternative", 0))
         except (CloudError, ValueError) as e:
             raise RemoteError("bad_cloud", str(e)) from e
-        planner = query.get("planner", "force_balance")
+        planner = query.get("planner", self.params.planner)
         if planner not in PLANNERS:
             raise RemoteError("unknown_planner", f"unknown planner {planner!r} ({', '.join(PLANNERS)})")
         params = self.params.model_copy(update={"max_views": max_views})
-        if planner != "force_balance" and alternative:
-            return NoGrasp(reason=f"{planner}: a baseline has one answer, no alternative", cloud_seq=cloud.seq)
-        result = plan(points, T, params, view_index, alternative) if planner == "force_balance" else \
-            PLANNERS[planner](points, T, params, view_index)
+        try:
+            result = PLANNERS[planner](points, T, params, view_index, alternative)
+        except NoAlternative as e:
+            return NoGrasp(reason=str(e), cloud_seq=cloud.seq)
         self.rt.recorder.with_stream(lambda rec: log_plan(rec, result))
         return to_reply(result, cloud)
 

@@ -13,7 +13,7 @@ import pytest
 from services.planner.sample import sample_cloud
 
 GRASP = str(Path(sys.executable).parent / "grasp")
-TOP_KEYS = {"kind", "grasp", "next_view", "reason", "timing_ms"}
+TOP_KEYS = {"kind", "grasp", "next_view", "reason", "timing_ms", "grasps", "next_views"}
 GRASP_KEYS = {"T_world_tcp", "width", "opening", "xoy_angle", "xoz_diff"}
 
 
@@ -41,6 +41,13 @@ def test_plan_json_follows_the_contract(sample):
     assert T.shape == (4, 4) and np.allclose(T[3], [0, 0, 0, 1]) and np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3))
     assert 0 < plan["grasp"]["width"] < plan["grasp"]["opening"] <= 0.085
     assert plan["timing_ms"]["total"] > 0 and "acquire" in plan["timing_ms"]
+    ranked = plan["grasps"]
+    assert len(ranked) >= 5, plan["reason"]                   # the default planner ranks top-k grasps
+    assert ranked[0]["T_world_tcp"] == plan["grasp"]["T_world_tcp"]
+    scores = [g["score"] for g in ranked]
+    assert scores == sorted(scores, reverse=True) and all(0 < s <= 1 for s in scores)
+    assert all({"xoy_delta", "xoz_diff", "friction", "table_clearance", "com_offset"} <= set(g["score_parts"])
+               for g in ranked)
 
 
 def test_plan_reads_ply_and_pcd_with_a_pose_file(sample):
@@ -85,7 +92,8 @@ def test_rrd_recording_holds_the_papers_panels(sample, tmp_path):
     for entity in ("/planner/world/sensor/filtered_cloud", "/planner/world/object_cloud", "/planner/object_frame/points",
                    "/planner/xoy/projection", "/planner/xoy/concave_hull", "/planner/xoy/crossings",
                    "/planner/xoy/graspable_zone", "/planner/force_balance/delta", "/planner/xoy/best_region",
-                   "/planner/xoy/fitted_lines", "/planner/xoz/boundary_left", "/planner/world/grasp/hand"):
+                   "/planner/xoy/fitted_lines", "/planner/xoz/boundary_left", "/planner/world/grasp/hand",
+                   *(f"/planner/world/ranked/{k}/hand" for k in range(5))):
         assert entity in paths, entity
     assert all(p.startswith("/planner") or p.startswith("/__") for p in paths)
 

@@ -1,0 +1,108 @@
+"""Antipodality of a two-finger grasp from the cloud's surface normals, and the grasp's score.
+
+Two contacts c1, c2 with outward normals n1, n2 are in force closure under Coulomb friction mu
+when the line between them lies inside both friction cones (Nguyen 1988): the angle between the
+closing force and each inward normal is at most atan(mu). The normal of a contact is the median
+PCA normal (``normal_neighbours`` nearest voxels) of the outermost boundary points of that side
+(step G's), signed to point out of the grasp. A side the camera did not see takes the mirror of the
+other side (the symmetry assumption of the hidden-back model); a grasp with no seen side is
+scored from the XOY angle between its sides alone. Pure numpy (scipy's KD-tree for the neighbours).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from services.planner.params import PlannerParams
+
+
+class NormalField:
+    """Surface normals of the object's voxels, fitted on demand at query points (world frame)."""
+
+    def __init__(self, voxels_world: np.ndarray, neighbours: int):
+        self.voxels = voxels_world
+        self.k = min(neighbours, len(voxels_world))
+        self.tree = cKDTree(voxels_world) if len(voxels_world) else None
+
+    def normals_at(self, points: np.ndarray) -> np.ndarray:
+        """(N, 3) unit normals (unsigned) of the surface around each of ``points``: the least
+        principal axis of its ``k`` nearest voxels."""
+        if self.tree is None or len(points) == 0 or self.k < 3:
+            return np.zeros((len(points), 3))
+        _, index = self.tree.query(points, k=self.k)
+        near = self.voxels[index]                                  # (N, k, 3)
+        centred = near - near.mean(axis=1, keepdims=True)
+        cov = np.einsum("nki,nkj->nij", centred, centred)
+        return np.linalg.eigh(cov)[1][:, :, 0]
+
+
+def outermost(points_xy_closing: np.ndarray, share: float, outward_sign: float) -> np.ndarray:
+    """Mask of the ``share`` of points farthest along ``outward_sign`` x the given coordinate."""
+    if len(points_xy_closing) == 0:
+        return np.zeros(0, bool)
+    key = outward_sign * points_xy_closing
+    return key >= np.quantile(key, 1.0 - share)
+
+
+def side_normal(field: NormalField, contact_world: np.ndarray, outward: np.ndarray, min_cos: float
+                ) -> np.ndarray | None:
+    """Median outward normal (unit, world) of one side's contact points that face the finger
+    (normal within acos(``min_cos``) of ``outward``), or None when none does: near a silhouette
+    the camera sees the faces turned toward it, not the one the finger will touch."""
+    if len(contact_world) == 0:
+        return None
+    normals = field.normals_at(contact_world)
+    normals *= np.where(normals @ outward < 0, -1.0, 1.0)[:, None]
+    normals = normals[normals @ outward >= min_cos]
+    if len(normals) == 0:
+        return None
+    n = np.median(normals, axis=0)
+    norm = float(np.linalg.norm(n))
+    return n / norm if norm > 1e-9 else None
+
+
+def friction_needed(n_minus: np.ndarray, n_plus: np.ndarray, closing: np.ndarray) -> float:
+    """Friction coefficient the contacts need: tan of the larger angle between each finger's
+    closing force (the finger at -closing pushes along +closing) and the inward normal."""
+    a_minus = np.arccos(np.clip(-n_minus @ closing, -1.0, 1.0))
+    a_plus = np.arccos(np.clip(n_plus @ closing, -1.0, 1.0))
+    worst = float(max(a_minus, a_plus))
+    return float(np.tan(worst)) if worst < 0.5 * np.pi - 1e-9 else np.inf
+
+
+def grasp_friction(field: NormalField, minus_world: np.ndarray, plus_world: np.ndarray, closing: np.ndarray,
+                   delta_rad: float, params: PlannerParams) -> tuple[float, str]:
+    """(mu needed, how it was found) for boundary points of the side at -closing and at +closing;
+    with neither side's face seen, the XOY angle between the sides: mu = tan(delta / 2)."""
+    sides = []
+    for pts, sign in ((minus_world, -1.0), (plus_world, 1.0)):
+        contact = pts[outermost(pts @ closing, params.contact_outer_share, sign)] if len(pts) else pts
+        sides.append(side_normal(field, contact, sign * closing, params.contact_normal_min_cos))
+    n_minus, n_plus = sides
+    if n_minus is None and n_plus is None:
+        return float(np.tan(0.5 * delta_rad)), "no contact face seen: from the XOY angle"
+    if n_minus is None or n_plus is None:
+        seen = n_plus if n_minus is None else n_minus
+        mirror = seen - 2.0 * (seen @ closing) * closing          # the other side by symmetry
+        n_minus, n_plus = (mirror, seen) if n_minus is None else (seen, mirror)
+        return friction_needed(n_minus, n_plus, closing), "one side seen, other by symmetry"
+    return friction_needed(n_minus, n_plus, closing), "both sides seen"
+
+
+def score_parts(delta_rad: float, xoz_diff_m: float, mu: float, table_gap_m: float, com_offset_m: float,
+                tilt_rad: float, params: PlannerParams) -> dict[str, float]:
+    """The score's parts (each a cost, 0 is ideal) from the physical values (rad, m, mu)."""
+    return {
+        "xoy_delta": delta_rad / params.score_delta_scale_rad,
+        "xoz_diff": xoz_diff_m / params.xoz_diff_max_m,
+        "friction": mu / params.score_mu_scale,
+        "table_clearance": max(0.0, 1.0 - table_gap_m / params.score_clearance_m),
+        "com_offset": com_offset_m / params.score_com_scale_m,
+        "approach_tilt": params.score_approach_cost * tilt_rad,
+    }
+
+
+def score(parts: dict[str, float]) -> float:
+    """Score in (0, 1]: 1 / (1 + the sum of the cost parts)."""
+    return 1.0 / (1.0 + float(sum(parts.values())))

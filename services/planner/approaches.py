@@ -1,0 +1,86 @@
+"""The family of approach frames the ``multi_approach`` planner runs steps C-G in.
+
+The paper runs steps D-G once, in the object frame of eq. (1) whose Z is the camera's line of
+sight. A grasp that the line of sight cannot give (the lower finger in the table on a short
+object, an object too wide across the one scanned axis) is often easy from above or across the
+other axis. Each approach here is an object frame with the same origin Oc (step C) and a
+different Z (the approach, from the hand into the object): the line of sight, straight down
+(-table normal), tilts between them and straight down tilted to either side across the view.
+Each Z comes with two in-plane Y axes (steps E-F scan along Y and close across it): the cloud's
+principal axis across Z, and the axis perpendicular to it. Pure numpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.planner.frames import ObjectFrame, axis_across_view
+from services.planner.params import PlannerParams
+
+
+@dataclass(frozen=True)
+class Approach:
+    """One object frame to run steps D-G in, and its name (``line_of_sight``, ``down``, ``tilt_k``...)."""
+
+    name: str
+    frame: ObjectFrame
+    tilt_from_view_rad: float     # angle between this Z and the line of sight
+
+
+def frame_from_axes(origin: np.ndarray, z: np.ndarray, y_hint: np.ndarray) -> ObjectFrame:
+    """Right-handed frame with Z = ``z`` and Y the part of ``y_hint`` across it; X = Y x Z."""
+    z = z / np.linalg.norm(z)
+    y = y_hint - (y_hint @ z) * z
+    y /= np.linalg.norm(y)
+    return ObjectFrame(origin, np.column_stack([np.cross(y, z), y, z]), False)
+
+
+def slerp(a: np.ndarray, b: np.ndarray, fraction: float) -> np.ndarray:
+    """Unit vector ``fraction`` of the way along the great circle from unit ``a`` to unit ``b``."""
+    angle = float(np.arccos(np.clip(a @ b, -1.0, 1.0)))
+    if angle < 1e-9:
+        return a.copy()
+    return (np.sin((1 - fraction) * angle) * a + np.sin(fraction * angle) * b) / np.sin(angle)
+
+
+def approach_directions(view_dir: np.ndarray, up: np.ndarray, params: PlannerParams) -> list[tuple[str, np.ndarray]]:
+    """Named approach directions (unit, into the object), the line of sight first, near duplicates dropped.
+
+    ``view_dir`` is the line of sight from the sensor to Oc, ``up`` the table normal.
+    """
+    down = -up
+    out = [("line_of_sight", view_dir), ("down", down)]
+    steps = params.approach_tilt_steps
+    out += [(f"tilt_{k}", slerp(view_dir, down, k / (steps + 1))) for k in range(1, steps + 1)]
+    side = np.cross(view_dir, up)
+    if params.approach_side_tilt_rad > 0 and np.linalg.norm(side) > 1e-6:
+        side /= np.linalg.norm(side)
+        for sign, name in ((1.0, "down_right"), (-1.0, "down_left")):
+            out.append((name, np.cos(params.approach_side_tilt_rad) * down
+                        + sign * np.sin(params.approach_side_tilt_rad) * side))
+    kept: list[tuple[str, np.ndarray]] = []
+    for name, d in out:
+        d = d / np.linalg.norm(d)
+        if all(np.arccos(np.clip(d @ k, -1, 1)) >= params.approach_min_separation_rad for _, k in kept):
+            kept.append((name, d))
+    return kept
+
+
+def approach_family(points_world: np.ndarray, paper_frame: ObjectFrame, sensor_position: np.ndarray,
+                    up: np.ndarray, params: PlannerParams) -> list[Approach]:
+    """Every approach frame, the paper's own frame of eq. (1) first, then its 90-degree twin about
+    Z, then for each further direction the cloud's principal axis across it and its perpendicular."""
+    origin = paper_frame.origin
+    view_dir = origin - sensor_position
+    view_dir /= np.linalg.norm(view_dir)
+    paper_y, paper_z = paper_frame.rotation[:, 1], paper_frame.rotation[:, 2]
+    family = [Approach("line_of_sight", paper_frame, 0.0),
+              Approach("line_of_sight_across", frame_from_axes(origin, paper_z, np.cross(paper_z, paper_y)), 0.0)]
+    for name, z in approach_directions(view_dir, up, params)[1:]:
+        y = axis_across_view(points_world, z)
+        tilt = float(np.arccos(np.clip(z @ view_dir, -1.0, 1.0)))
+        family.append(Approach(name, frame_from_axes(origin, z, y), tilt))
+        family.append(Approach(f"{name}_across", frame_from_axes(origin, z, np.cross(z, y)), tilt))
+    return family

@@ -1,0 +1,248 @@
+"""The default planner, ``multi_approach``: the paper's steps C-G over a family of approaches, ranked.
+
+Steps A-C are the paper's (``_Planner.segment``). Then, for each approach frame of
+:mod:`services.planner.approaches` (the paper's frame of eq. (1) first), the same segmented cloud,
+with the modelled hidden back (:mod:`services.planner.hidden_back`), is re-projected onto that
+frame's XOY and run through the paper's own step functions: concave hull (D), graspable zone (E),
+force balance on XOY (F) and XOZ (G), then the TCP pose with the deepest collision-free depth
+(table-aware: the depth slides back along the approach until the fingertips clear the table with
+``table_clearance_m``; higher rectangles slide the grasp up the object). Every sound grasp
+(balanced, collision-free, friction needed <= ``max_friction_mu``) is scored
+(:mod:`services.planner.antipodal`) and the top ``top_k`` distinct ones are returned, best first,
+each rejected candidate with why. Approaches stop once ``enough_sound_grasps`` are found. Only when
+no approach gives a sound grasp does the plan ask for another view, with ranked candidate views
+(:mod:`services.planner.views`). Pure numpy: no I/O.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from services.planner.antipodal import NormalField, grasp_friction, score, score_parts
+from services.planner.approaches import Approach, approach_family
+from services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
+from services.planner.collision import hand_reach_m, near_points, occlusion_shadow
+from services.planner.contour import concave_hull
+from services.planner.frames import to_world
+from services.planner.grasp_pose import depth_candidates
+from services.planner.hidden_back import centre_of_mass_estimate, hidden_back
+from services.planner.params import PlannerParams
+from services.planner.pipeline import Candidate, Grasp, PlanResult, _Planner, collision_free_grasp
+from services.planner.views import ranked_next_views
+from services.planner.zone import graspable_zone
+
+
+def shared_xoz(xoz: XozBalance) -> XozBalance:
+    """Step G on the depths both sides show: each side's boundary points restricted to the Z range
+    the other side also covers, then the paper's median Z1, Z2. Off the line of sight a side is
+    often seen only near its top (the rest hidden), so its median alone would compare different
+    heights; a side with no observed point takes the seen side's Z (the hidden-back symmetry)."""
+    left, right = xoz.left_points, xoz.right_points
+    if len(left) == 0 or len(right) == 0:
+        z = xoz.z1 if len(left) else xoz.z2
+        return XozBalance(left, right, z, z)
+    lo = max(left[:, 2].min(), right[:, 2].min())
+    hi = min(left[:, 2].max(), right[:, 2].max())
+    left, right = (s[(s[:, 2] >= lo) & (s[:, 2] <= hi)] for s in (left, right))
+    if len(left) == 0 or len(right) == 0:
+        return XozBalance(xoz.left_points, xoz.right_points, np.nan, np.nan)
+    return XozBalance(left, right, float(np.median(left[:, 2])), float(np.median(right[:, 2])))
+
+
+def sliding_depths(xoz: XozBalance, params: PlannerParams) -> np.ndarray:
+    """TCP depths (object Z, m), deepest first: from the paper's deepest for the contact line up to
+    the shallowest that keeps both sides' tops ``pad_contact_margin_m`` inside the pads; the
+    collision check then takes the deepest whose fingertips clear the table (the grasp slides
+    back along the approach and up the object instead of being discarded)."""
+    deepest = depth_candidates(xoz.contact_z, params)[0]
+    tops = [float(s[:, 2].min()) for s in (xoz.left_points, xoz.right_points) if len(s)]
+    top = max(tops) if tops else xoz.contact_z
+    shallowest = top - 0.5 * params.gripper.pad_length_m + params.pad_contact_margin_m
+    if deepest <= shallowest:
+        return np.array([deepest])
+    return np.linspace(deepest, shallowest, 2 * params.depth_samples)
+
+
+def distance_to_line(point: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> float:
+    """Distance (m) from ``point`` to the line through ``origin`` along unit ``direction``."""
+    d = point - origin
+    return float(np.linalg.norm(d - (d @ direction) * direction))
+
+
+def distinct(grasp: Grasp, kept: list[Grasp], params: PlannerParams) -> bool:
+    """A grasp is distinct from the kept ones when its TCP is far enough from each, or its closing
+    axis or approach differs enough."""
+    cos = np.cos(params.grasp_min_separation_rad)
+    for other in kept:
+        near = np.linalg.norm(grasp.T_world_tcp[:3, 3] - other.T_world_tcp[:3, 3]) < params.grasp_min_separation_m
+        same_axis = abs(grasp.T_world_tcp[:3, 1] @ other.T_world_tcp[:3, 1]) >= cos
+        same_approach = grasp.T_world_tcp[:3, 2] @ other.T_world_tcp[:3, 2] >= cos
+        if near and same_axis and same_approach:
+            return False
+    return True
+
+
+def top_grasps(sound: list[Grasp], params: PlannerParams) -> list[Grasp]:
+    """The ``top_k`` best distinct sound grasps, highest score first."""
+    kept: list[Grasp] = []
+    for g in sorted(sound, key=lambda g: -g.score):
+        if distinct(g, kept, params):
+            kept.append(g)
+        if len(kept) == params.top_k:
+            break
+    return kept
+
+
+class MultiApproachPlanner(_Planner):
+    """One run of the multi-approach planner (module docstring)."""
+
+    def run(self) -> PlanResult:
+        failed = self.segment()
+        if failed is not None:
+            return failed
+        p, t = self.params, self.trace
+        with self.clock("hidden_back"):
+            sources = t.object_world[::max(1, len(t.object_world) // p.hidden_back_max_points)]
+            self.back = hidden_back(sources, self.T[:3, 3], t.table_world, p.hidden_back_depth_m,
+                                    p.hidden_back_samples, p.hidden_back_margin_share)
+            self.com = centre_of_mass_estimate(t.object_world, self.back)
+            self.outline = np.concatenate([self.raw_object_world(), self.back])
+            self.obstacles_world = self.obstacles_with_back()
+            self.normals = NormalField(t.object_world, p.normal_neighbours)
+        sound: list[Grasp] = []
+        self.intermediates: dict[int, tuple] = {}   # id(grasp) -> (frame, contour, zone, curve, xoz), for the log
+        for approach in approach_family(t.object_world, t.frame, self.T[:3, 3], t.table_world.normal, p):
+            sound += self.scan(approach)
+            if len(sound) >= p.enough_sound_grasps:
+                break
+        ranked = top_grasps(sound, p)[self.alternative:]
+        if ranked:
+            return self.grasp_result(ranked, len(sound))
+        return self.no_sound_grasp(len(sound))
+
+    # -- shared inputs ---------------------------------------------------------------------------
+    def raw_object_world(self) -> np.ndarray:
+        """The object's raw points (evenly strided to ``approach_hull_max_points``) in the world."""
+        index = self.trace.acquisition.object_point_index
+        index = index[::max(1, len(index) // self.params.approach_hull_max_points)]
+        return to_world(self.points.reshape(-1, 3)[index].astype(float), self.T)
+
+    def obstacles_with_back(self) -> np.ndarray:
+        """What the hand must not touch (world): the observed voxels near the object, the unseen
+        space behind other objects (the occlusion shadow) and the object's modelled back."""
+        p, acq, t = self.params, self.trace.acquisition, self.trace
+        sizes = np.bincount(acq.cluster_labels) if len(acq.cluster_labels) else np.zeros(0, int)
+        big = sizes[acq.cluster_labels] >= p.obstacle_min_points
+        others = to_world(acq.scene_voxels[big & (acq.cluster_labels != acq.object_label)], self.T)
+        extent = float(np.max(np.linalg.norm(t.object_world - t.frame.origin, axis=1)))
+        reach = extent + hand_reach_m(p.gripper, p.max_opening_m, p.approach_distance_m)
+        others = near_points(others, t.frame.origin, reach)
+        shadow = occlusion_shadow(others, self.T[:3, 3], p.occlusion_depth_m, p.occlusion_samples)
+        return np.concatenate([t.object_world, self.back, others, shadow])
+
+    # -- one approach: steps D-G and the pose -------------------------------------------------
+    def scan(self, approach: Approach) -> list[Grasp]:
+        """Steps D-G in ``approach``'s frame: the sound grasps found, rejections kept in the trace."""
+        p, frame = self.params, approach.frame
+        with self.clock("contour"):
+            contour = concave_hull(frame.to_object(self.outline)[:, :2], p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
+        with self.clock("graspable_zone"):
+            zone = graspable_zone(contour.segments, p.scan_step_m, p.max_graspable_width_m)
+        with self.clock("force_balance_xoy"):
+            curve = force_balance_xoy(zone, float(p.hand_width_m), p.scan_step_m)
+            ranking = rank_rectangles(curve, p.xoy_angle_tie_rad, p.approach_max_candidates)
+        if len(curve) == 0:
+            why = "E: no graspable zone" if not zone.graspable.any() else "F: zone narrower than the hand width"
+            self.trace.candidates.append(Candidate(-1, np.nan, np.nan, why, approach=approach.name))
+            return []
+        observed = frame.to_object(self.trace.object_world)
+        obstacles_y = frame.to_object(self.obstacles_world)[:, 1]
+        found, tried_y = [], []
+        for i in (int(i) for i in ranking):
+            y_c = float(curve.y_centre[i])
+            if any(abs(y_c - y) < p.candidate_min_spacing_m for y in tried_y):
+                continue
+            tried_y.append(y_c)
+            grasp = self.try_rectangle(approach, observed, contour, curve, zone, i, obstacles_y)
+            if grasp is not None:
+                found.append(grasp)
+        return found
+
+    def try_rectangle(self, approach: Approach, observed: np.ndarray, contour, curve, zone, i: int,
+                      obstacles_y: np.ndarray) -> Grasp | None:
+        """Steps G, pose, antipodality and score of rectangle ``i``; None (and why, in the trace) if unsound."""
+        p, frame = self.params, approach.frame
+        delta = float(curve.delta[i])
+        with self.clock("force_balance_xoz"):
+            xoz = shared_xoz(force_balance_xoz(observed, curve, i, p.scan_step_m, p.xoz_boundary_band_m))
+        reject = lambda why, depth=None: self.trace.candidates.append(  # noqa: E731
+            Candidate(i, delta, xoz.diff, why, depth, approach=approach.name))
+        if not xoz.diff < p.xoz_diff_max_m:
+            return reject("G: |Z1-Z2| too large")
+        with self.clock("grasp_pose"):
+            found = collision_free_grasp(frame, curve, zone, i, xoz, self.obstacles_world, obstacles_y,
+                                         self.trace.table_world, p, sliding_depths(xoz, p))
+        if isinstance(found, str):
+            return reject(f"collision: {found}")
+        with self.clock("antipodality"):
+            closing = found.T_world_tcp[:3, 1]
+            mu, how = grasp_friction(self.normals, frame.to_world(xoz.left_points), frame.to_world(xoz.right_points),
+                                     closing, delta, p)
+        if mu > p.max_friction_mu:
+            return reject(f"friction: mu {mu:.2f} needed > {p.max_friction_mu:.2f} ({how})", found.depth_z_m)
+        com = distance_to_line(self.com, found.T_world_tcp[:3, 3], closing)
+        found.approach = approach.name
+        found.score_parts = score_parts(delta, xoz.diff, mu, found.collision.table_gap_m, com,
+                                        approach.tilt_from_view_rad, p)
+        found.score = score(found.score_parts)
+        self.intermediates[id(found)] = (frame, contour, zone, curve, xoz)
+        self.trace.candidates.append(Candidate(i, delta, xoz.diff, "sound", found.depth_z_m, approach=approach.name))
+        return found
+
+    # -- answers ------------------------------------------------------------------------------
+    def grasp_result(self, ranked: list[Grasp], n_sound: int) -> PlanResult:
+        """The plan: the ranked grasps, the best one's intermediates in the trace for the log."""
+        t, best = self.trace, ranked[0]
+        t.frame, t.contour, t.zone, t.curve, t.xoz = self.intermediates[id(best)]
+        t.best_rectangle = best.rectangle
+        t.object_points = t.frame.to_object(t.object_world)
+        t.contour_points = t.frame.to_object(self.outline)[:, :2]
+        reason = (f"{len(ranked)} ranked grasps of {n_sound} sound; best from {best.approach}: score "
+                  f"{best.score:.3f}, delta = {best.xoy_angle_rad:.4g} rad, |Z1-Z2| = {best.xoz_diff_m * 1000:.2f} mm, "
+                  f"width {best.width_m * 1000:.1f} mm")
+        result = self.result("grasp", reason, grasp=best)
+        result.grasps = ranked
+        return result
+
+    def no_sound_grasp(self, n_sound: int) -> PlanResult:
+        """No sound grasp from any approach: ranked next views, or no grasp on the last view."""
+        p, t = self.params, self.trace
+        counts: dict[str, int] = {}
+        for c in t.candidates:
+            key = c.outcome.split(":")[0]
+            counts[key] = counts.get(key, 0) + 1
+        summary = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+        step = max(counts, key=counts.get) if counts else "E"
+        why = (f"{step}: no sound grasp from any approach ({summary})" if not self.alternative else
+               f"alternative: no grasp left after the {self.alternative} the caller could not execute "
+               f"({n_sound} sound)")
+        if self.alternative:
+            step = "alternative"
+        if t.view_index + 1 >= p.max_views:
+            return self.result("no_grasp", f"{why} (view {t.view_index + 1} of {p.max_views})", failed=step)
+        with self.clock("next_view"):
+            views = ranked_next_views(t.object_points, t.frame, self.T, t.table_world, p, why)
+        if not views:
+            return self.result("no_grasp", f"H: no next view above the table (after {why})", failed="H")
+        t.next_view = views[0]
+        result = self.result("next_view", views[0].reason, view=views[0], failed=step)
+        result.next_views = views
+        return result
+
+
+def plan_multi_approach(points: np.ndarray, T_world_sensor: np.ndarray, params: PlannerParams | None = None,
+                        view_index: int = 0, alternative: int = 0) -> PlanResult:
+    """Plan ranked grasps from one cloud (module docstring); same inputs and result as
+    :func:`services.planner.pipeline.plan`, with ``result.grasps`` (best first, ``top_k``) or
+    ``result.next_views`` (best first). ``alternative`` = k drops the first k ranked grasps."""
+    return MultiApproachPlanner(points, T_world_sensor, params or PlannerParams(), view_index, alternative).run()

@@ -1,0 +1,80 @@
+"""Ranked candidate next views (``multi_approach``): the paper's step H views first, then an orbit.
+
+The executive tries them in order until the arm reaches one. First the views of the paper's step H
+(:func:`services.planner.next_view.plan_next_view`: the rotation toward the main plane's
+direction, the other way round, then nearer), then sensor poses on an orbit about the table
+normal through Oc: each rotation of ``view_rotations_rad`` from the current azimuth, at each
+elevation of ``view_elevations_rad`` above the table, at the current distance and at
+``next_view_near_distance_m``, looking at Oc. Orbit views are ranked by how much of the unseen
+side they face (a rotation near 90 degrees first), then nearer to the current distance first.
+Every view stays ``next_view_min_height_m`` above the table and at least the sensor's minimum
+range from Oc. Pure numpy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from common.geometry import look_at, rotation_about_axis
+from services.planner.frames import ObjectFrame
+from services.planner.next_view import NextView, plan_next_view
+from services.planner.params import PlannerParams
+from services.planner.plane import Plane
+
+MAX_PAPER_VIEWS = 4   # step H gives at most two directions x two distances
+
+
+def paper_views(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane,
+                params: PlannerParams, why: str) -> list[NextView]:
+    """Every distinct view of the paper's step H, in its own order."""
+    views = []
+    for k in range(MAX_PAPER_VIEWS):
+        view = plan_next_view(points_object, frame, T_world_sensor, table, params, why, k)
+        if isinstance(view, str):
+            break
+        views.append(view)
+    return views
+
+
+def orbit_view(origin: np.ndarray, up: np.ndarray, azimuth_dir: np.ndarray, rotation_rad: float,
+               elevation_rad: float, distance_m: float) -> np.ndarray:
+    """T_world_sensor on the orbit about ``up`` through ``origin``: the horizontal ``azimuth_dir``
+    rotated by ``rotation_rad``, raised by ``elevation_rad``, at ``distance_m``, looking at the origin."""
+    horizontal = rotation_about_axis(up, rotation_rad) @ azimuth_dir
+    eye = origin + distance_m * (np.cos(elevation_rad) * horizontal + np.sin(elevation_rad) * up)
+    return look_at(eye, origin, up)
+
+
+def orbit_views(frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane, params: PlannerParams,
+                why: str) -> list[NextView]:
+    """The orbit candidates (module docstring), ranked."""
+    up, origin = table.normal, frame.origin
+    to_sensor = np.asarray(T_world_sensor)[:3, 3] - origin
+    current = float(np.linalg.norm(to_sensor))
+    horizontal = to_sensor - (to_sensor @ up) * up
+    if np.linalg.norm(horizontal) < 1e-6:              # the sensor straight above: any azimuth
+        horizontal = np.cross(up, frame.rotation[:, 0])
+    horizontal /= np.linalg.norm(horizontal)
+    distances = sorted({max(current, params.sensor_min_range_m),
+                        max(min(current, params.next_view_near_distance_m), params.sensor_min_range_m)},
+                       key=lambda d: abs(d - current))
+    ranked = []
+    for rotation in params.view_rotations_rad:
+        for elevation in params.view_elevations_rad:
+            for rank_d, distance in enumerate(distances):
+                T = orbit_view(origin, up, horizontal, rotation, elevation, distance)
+                if float(table.signed_distance(T[None, :3, 3])[0]) < params.next_view_min_height_m:
+                    continue
+                key = (abs(abs(rotation) - 0.5 * np.pi), rank_d, abs(elevation - 0.5))
+                reason = (f"{why}; orbit view: rotate {np.degrees(rotation):+.0f} deg about the table normal, "
+                          f"elevation {np.degrees(elevation):.0f} deg, {distance:.2f} m from Oc")
+                ranked.append((key, NextView(T, abs(rotation), rotation, "orbit", None, distance, reason)))
+    return [view for _, view in sorted(ranked, key=lambda kv: kv[0])]
+
+
+def ranked_next_views(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane,
+                      params: PlannerParams, why: str) -> list[NextView]:
+    """Candidate next sensor poses, best first, at most ``view_max_candidates``."""
+    views = paper_views(points_object, frame, T_world_sensor, table, params, why)
+    views += orbit_views(frame, T_world_sensor, table, params, why)
+    return views[:params.view_max_candidates]
