@@ -17,7 +17,7 @@ class EpisodeRequest(Message):
     seed: int = 0
     max_views: int = Field(default=2, ge=1, le=5)
     episode_id: str | None = None
-    planner: str = "force_balance"
+    planner: str = "multi_approach"
     runs_dir: str | None = None
 
 

@@ -30,6 +30,26 @@ FLIP_ABOUT_APPROACH = make_transform(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
 GROUND_TRUTH_TIMEOUT_S = 5.0
 
 
+def ranked_plans(reply: GraspPlan) -> list[GraspPlan]:
+    """Every ranked grasp of a plan as its own GraspPlan, best first (the reply itself when it
+    carries no ranked list: the paper's planner and the baselines)."""
+    if not reply.grasps:
+        return [reply]
+    return [reply.model_copy(update={"T_world_tcp": g.T_world_tcp, "width": g.width, "opening": g.opening,
+                                     "xoy_angle": g.xoy_angle, "xoz_diff": g.xoz_diff,
+                                     "reason": f"ranked grasp {k + 1} of {len(reply.grasps)} ({g.approach}, score "
+                                               f"{g.score:.3f}): {reply.reason}"})
+            for k, g in enumerate(reply.grasps)]
+
+
+def ranked_views(reply: NextView) -> list[NextView]:
+    """Every ranked candidate view of a next-view reply as its own NextView, best first."""
+    if not reply.candidates:
+        return [reply]
+    return [reply.model_copy(update={"T_world_sensor": c.T_world_sensor, "beta": c.beta, "reason": c.reason})
+            for c in reply.candidates]
+
+
 class EpisodeFailed(Exception):
     def __init__(self, phase: str, reason: str):
         super().__init__(f"{phase}: {reason}")
@@ -141,26 +161,34 @@ class Episode:
 
     def _answer_from_view(self, seq: int, view: int, max_views: int, refusals: list[str]) -> bool:
         """Act on the planner's answers for one cloud: True once a grasp is reached or the sensor
-        is at the next view; False when every alternative was refused."""
+        is at the next view; False when every answer was refused. The ranked grasps of one reply
+        are tried in order with the arm's feedback, then the ranked next views until the arm
+        reaches one; only then is the planner asked for its next answer (``alternative`` = how
+        many answers the arm has refused so far)."""
         p = self.ctx.params
         self._reached = None
-        for alternative in range(p.max_alternatives + 1):
+        alternative = 0
+        for _ in range(p.max_alternatives + 1):
             reply = self._timed("plan", lambda: self._plan(seq, view, max_views, alternative))
             if isinstance(reply, NoGrasp) or (isinstance(reply, NextView) and view + 1 == max_views):
                 raise EpisodeFailed("plan", reply.reason + (f" (after the arm refused: {'; '.join(refusals)})" if refusals else ""))
             if isinstance(reply, GraspPlan):
-                self.plan = reply
-                self._timed("open", lambda: self._gripper(GripperCommand(action="open", width_m=reply.opening)))
-                self._reached = self._reach_grasp(np.asarray(reply.T_world_tcp), refusals)
-                if self._reached is not None:
-                    return True
+                for ranked in ranked_plans(reply):
+                    alternative += 1
+                    self._timed("open", lambda: self._gripper(GripperCommand(action="open", width_m=ranked.opening)))
+                    self._reached = self._reach_grasp(np.asarray(ranked.T_world_tcp), refusals)
+                    if self._reached is not None:
+                        self.plan = ranked
+                        return True
                 continue
-            self._event("next_view", f"beta={reply.beta:.3f} rad: {reply.reason}")
-            moved = self._timed("next_view", lambda: self._move(np.asarray(reply.T_world_sensor), "sensor", "free",
-                                                                p.free_speed_scale, raise_on_fail=False))
-            if moved.ok:
-                return True
-            refusals.append(f"next view {moved.code}: {moved.reason}")
+            for candidate in ranked_views(reply):
+                alternative += 1
+                self._event("next_view", f"beta={candidate.beta:.3f} rad: {candidate.reason}")
+                moved = self._timed("next_view", lambda: self._move(np.asarray(candidate.T_world_sensor), "sensor", "free",
+                                                                    p.free_speed_scale, raise_on_fail=False))
+                if moved.ok:
+                    return True
+                refusals.append(f"next view {moved.code}: {moved.reason}")
         return False
 
     def _plan(self, seq: int, view: int, max_views: int, alternative: int = 0):

@@ -82,13 +82,13 @@ def distinct(grasp: Grasp, kept: list[Grasp], params: PlannerParams) -> bool:
     return True
 
 
-def top_grasps(sound: list[Grasp], params: PlannerParams) -> list[Grasp]:
-    """The ``top_k`` best distinct sound grasps, highest score first."""
+def top_grasps(sound: list[Grasp], params: PlannerParams, count: int) -> list[Grasp]:
+    """The ``count`` best distinct sound grasps, highest score first."""
     kept: list[Grasp] = []
     for g in sorted(sound, key=lambda g: -g.score):
         if distinct(g, kept, params):
             kept.append(g)
-        if len(kept) == params.top_k:
+        if len(kept) == count:
             break
     return kept
 
@@ -115,7 +115,7 @@ class MultiApproachPlanner(_Planner):
             sound += self.scan(approach)
             if len(sound) >= p.enough_sound_grasps:
                 break
-        ranked = top_grasps(sound, p)[self.alternative:]
+        ranked = top_grasps(sound, p, p.top_k + self.alternative)[self.alternative:]
         if ranked:
             return self.grasp_result(ranked, len(sound))
         return self.no_sound_grasp(len(sound))
