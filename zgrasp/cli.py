@@ -21,6 +21,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("zgrasp.replay", "open an episode's recording in the Rerun viewer"),
     "demo": ("zgrasp.demo", "start the stack, run one episode, print the verdict and recording"),
     "bench": ("zgrasp.bench", "evaluate success rate, views and latency over the object library"),
+    "certs": ("zgrasp.certs", "make a small CA and per-service certificates + Zenoh configs for mTLS"),
     "calibrate": ("zgrasp.calibrate", "import a hand-eye calibration (4x4 or easy_handeye YAML) into config/robot.toml"),
     "record": ("zgrasp.record", "record the camera's clouds and the arm's joint states to MCAP (ROS 2 messages)"),
 }
