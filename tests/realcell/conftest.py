@@ -23,5 +23,5 @@ def router():
 
 def run_grasp(args: list[str], router: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess:
     env = dict(os.environ, **{ROUTER_ENV: router, "PYTHONPATH": str(REPO)})
-    return subprocess.run([sys.executable, "-m", "zgrasp.cli", *args], cwd=REPO, env=env, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "zgrasp.cli", *args], check=False, cwd=REPO, env=env, capture_output=True,
                           text=True, timeout=timeout_s)

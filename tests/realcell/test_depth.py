@@ -6,7 +6,14 @@ import pytest
 
 from common.messages.sensing import CameraIntrinsics
 from services.camera.depth import (
-    DepthFilters, DepthPipeline, TemporalFilter, decimate, deproject, fill_holes, raw_to_metres, spatial_filter,
+    DepthFilters,
+    DepthPipeline,
+    TemporalFilter,
+    decimate,
+    deproject,
+    fill_holes,
+    raw_to_metres,
+    spatial_filter,
 )
 from services.camera.frames import R_BODY_OPTICAL, body_to_optical
 

@@ -19,7 +19,7 @@ from common.messages import ExecutionResult, JointState, JointTrajectory
 from common.robot_model import RobotModel
 from services.arm.backends.base import ArmContext
 from services.arm.params import ArmParams
-from services.arm.trajectory import joint_limits
+from services.arm.trajectory import finite_differences, joint_limits
 from services.camera.backends.registry import BackendError, import_sdk
 
 
@@ -34,8 +34,9 @@ class URRtdeConfig(BaseModel):
 
 
 def servo_commands(traj: JointTrajectory, period_s: float) -> np.ndarray:
-    """Joint targets (M, 6) rad, one per controller period, linearly resampled from ``traj``;
-    the last is exactly the trajectory's end."""
+    """Joint targets (M, 6) rad, one per controller period, linearly between the samples of
+    ``traj`` (so no joint is ever faster than between two samples; servoJ's lookahead filter
+    smooths the velocity steps at the samples); the last is exactly the trajectory's end."""
     times, Q = np.asarray(traj.times, float), np.asarray(traj.positions, float)
     n = max(1, int(np.ceil((times[-1] - times[0]) / period_s - 1e-9)))
     t = times[0] + np.minimum(np.arange(n + 1) * period_s, times[-1] - times[0])
@@ -44,11 +45,13 @@ def servo_commands(traj: JointTrajectory, period_s: float) -> np.ndarray:
     return out
 
 
-def servo_violation(commands: np.ndarray, period_s: float, model: RobotModel, params: ArmParams) -> str:
-    """Why the servo stream breaks the joint velocity / acceleration caps of ``config/arm.toml``, or ""."""
+def servo_violation(traj: JointTrajectory, commands: np.ndarray, period_s: float, model: RobotModel,
+                    params: ArmParams) -> str:
+    """Why the servo stream breaks the caps of ``config/arm.toml``, or "": joint velocities at
+    the controller period, accelerations at the trajectory's own samples."""
     vmax, amax = joint_limits(model, params)
     vel = np.diff(commands, axis=0) / period_s
-    acc = np.diff(np.vstack([np.zeros((1, vel.shape[1])), vel, np.zeros((1, vel.shape[1]))]), axis=0) / period_s
+    _, acc = finite_differences(np.asarray(traj.times, float), np.asarray(traj.positions, float))
     for name, values, cap in (("velocity", vel, vmax), ("acceleration", acc, amax)):
         over = np.abs(values) > cap * (1 + 1e-6)
         if over.any():
@@ -108,7 +111,7 @@ class URRtdeBackend:
         t0 = time.monotonic()
         q_start = np.asarray(self.receive.getActualQ(), float)
         commands = servo_commands(traj, self.config.control_period_s)
-        why = servo_violation(commands, self.config.control_period_s, self.model, self.params)
+        why = servo_violation(traj, commands, self.config.control_period_s, self.model, self.params)
         off = float(np.max(np.abs(q_start - commands[0])))
         if not why and off > self.config.start_tolerance_rad:
             why = f"the arm is {off:.3f} rad from the trajectory's start (moved since planning?)"
