@@ -1,7 +1,9 @@
 """A whole zgrasp stack as local processes: the Zenoh router plus every service, one config.
 
 Used by ``grasp up``, ``grasp run`` (when no stack is running), ``grasp demo``, the tests and the
-benchmark's workers. Each child's output is prefixed with its name.
+benchmark's workers. Each child's output is prefixed with its name. With ``zenoh_config`` every
+process gets its own Zenoh config file (``{name}`` in the path is the process name: the secure
+profile's per-service certificates); the stack's own sessions use the ``operator`` one.
 """
 
 from __future__ import annotations
@@ -18,9 +20,10 @@ from pathlib import Path
 from typing import TextIO
 
 from common.keys import SERVICES, Keys
-from common.transport import ROUTER_ENV, open_session, wait_alive
+from common.transport import ROUTER_ENV, ZENOH_CONFIG_ENV, open_session, wait_alive
 
 START_ORDER = ("sim", "arm", "gripper", "camera", "planner", "executive")
+OPERATOR = "operator"  # the name the stack's own sessions (and grasp run) use in a per-name Zenoh config
 
 
 def free_loopback_endpoint() -> str:
@@ -30,11 +33,11 @@ def free_loopback_endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
-def service_command(name: str, robot: str, router: str) -> list[str]:
+def service_command(name: str, robot: str, router: str, extra: list[str] | tuple[str, ...] = ()) -> list[str]:
     """The command that starts one process (the same one docker-compose.yml runs)."""
     if name == "router":
-        return [sys.executable, "-m", "zgrasp.cli", "serve", "router", "--listen", router]
-    return [sys.executable, "-m", "zgrasp.cli", "serve", name, "--robot", robot, "--router", router]
+        return [sys.executable, "-m", "zgrasp.cli", "serve", "router", "--listen", router, *extra]
+    return [sys.executable, "-m", "zgrasp.cli", "serve", name, "--robot", robot, "--router", router, *extra]
 
 
 @dataclass
@@ -46,7 +49,13 @@ class Stack:
     log: TextIO | None = None
     log_dir: Path | None = None
     extra_env: dict[str, str] = field(default_factory=dict)
+    zenoh_config: str | None = None
+    service_args: dict[str, list[str]] = field(default_factory=dict)
     processes: dict[str, subprocess.Popen] = field(default_factory=dict)
+
+    def config_for(self, name: str) -> str | None:
+        """The Zenoh config file of process ``name`` (``{name}`` in ``zenoh_config`` replaced)."""
+        return self.zenoh_config.replace("{name}", name) if self.zenoh_config else None
 
     def start(self, ready_timeout_s: float = 180.0) -> "Stack":
         """Start the router and the services; return once every service holds its liveliness token."""
@@ -66,8 +75,11 @@ class Stack:
 
     def _spawn(self, name: str) -> None:
         env = {**os.environ, ROUTER_ENV: self.router, "PYTHONUNBUFFERED": "1", **self.extra_env}
-        proc = subprocess.Popen(service_command(name, self.robot, self.router), env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        if self.zenoh_config:
+            env[ZENOH_CONFIG_ENV] = self.config_for(name)
+        command = service_command(name, self.robot, self.router, self.service_args.get(name, ()))
+        proc = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                start_new_session=True)
         self.processes[name] = proc
         threading.Thread(target=self._pump, args=(name, proc), daemon=True).start()
 
@@ -86,7 +98,7 @@ class Stack:
 
     def _wait_ready(self, timeout_s: float) -> None:
         keys = Keys(self.robot)
-        session = open_session(self.router)
+        session = open_session(self.router, config_file=self.config_for(OPERATOR))
         try:
             deadline = time.monotonic() + timeout_s
             missing = [keys.alive(s) for s in self.services]
@@ -106,18 +118,28 @@ class Stack:
         """Names of processes that have exited."""
         return [n for n, p in self.processes.items() if p.poll() is not None]
 
+    def restart(self, name: str) -> int:
+        """Start process ``name`` again (after it exited); its new pid."""
+        self.processes[name].wait()
+        self._spawn(name)
+        return self.processes[name].pid
+
     def stop(self, timeout_s: float = 10.0) -> None:
-        """SIGTERM every process (services first, router last), then SIGKILL what remains."""
-        order = [n for n in reversed(list(self.processes)) if n != "router"] + (["router"] if "router" in self.processes else [])
-        for name in order:
-            proc = self.processes[name]
-            if proc.poll() is None:
+        """SIGTERM the services, then the executive (so it can still answer the episode it is
+        finishing), then the router; SIGKILL whatever is left after ``timeout_s`` at each step."""
+        services = [n for n in reversed(list(self.processes)) if n not in ("router", "executive")]
+        for group in (services, ["executive"], ["router"]):
+            self._terminate([n for n in group if n in self.processes], timeout_s)
+
+    def _terminate(self, names: list[str], timeout_s: float) -> None:
+        for name in names:
+            if self.processes[name].poll() is None:
                 try:
-                    os.killpg(proc.pid, signal.SIGTERM)
+                    os.killpg(self.processes[name].pid, signal.SIGTERM)
                 except ProcessLookupError:
                     pass
         deadline = time.monotonic() + timeout_s
-        for name in order:
+        for name in names:
             proc = self.processes[name]
             try:
                 proc.wait(timeout=max(0.1, deadline - time.monotonic()))

@@ -1,0 +1,114 @@
+"""The secure profile: mTLS on loopback and access control by certificate common name.
+
+Certificates from the real ``grasp certs``; a real router and real planner, arm and gripper
+processes started with their own per-service configs (``config/zenoh/secure-*.json5``); clients
+with the executive's, the operator's and an unlisted ("visitor") certificate, all signed by the CA.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zenoh
+
+from common.keys import Keys
+from common.messages import GripperCommand, Message, MoveRequest, PointCloud
+from common.messages.codec import encode
+from common.transport import RemoteError, open_session, request, wait_alive
+from zgrasp.stack import Stack, free_loopback_endpoint
+
+SERVED = ("planner", "arm", "gripper")
+NAMES = ("router", *SERVED, "executive", "operator", "visitor")
+READY_TIMEOUT_S = 240.0
+QUERY_TIMEOUT_S = 5.0
+FAR_AWAY = np.array([[1, 0, 0, 5.0], [0, 1, 0, 5.0], [0, 0, 1, 5.0], [0, 0, 0, 1]]).tolist()  # unreachable: no motion
+
+
+@pytest.fixture(scope="module")
+def certs(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("certs")
+    subprocess.run([sys.executable, "-m", "zgrasp.cli", "certs", "--out", str(out), "--names", ",".join(NAMES)],
+                   check=True, capture_output=True, text=True)
+    return out
+
+
+@pytest.fixture(scope="module")
+def secure_stack(certs, tmp_path_factory):
+    router = free_loopback_endpoint().replace("tcp/", "tls/")
+    stack = Stack(robot=f"tls{os.getpid()}", router=router, services=SERVED, zenoh_config=str(certs / "{name}.json5"),
+                  log_dir=tmp_path_factory.mktemp("logs"), log=sys.stdout)
+    stack.start(READY_TIMEOUT_S)
+    yield stack
+    stack.stop()
+
+
+@pytest.fixture(scope="module")
+def as_(certs, secure_stack):
+    """``as_(name)``: a client session with ``name``'s certificate (closed at the end)."""
+    opened: list[zenoh.Session] = []
+
+    def session(name: str) -> zenoh.Session:
+        opened.append(open_session(secure_stack.router, config_file=str(certs / f"{name}.json5")))
+        return opened[-1]
+
+    yield session
+    for s in opened:
+        s.close()
+
+
+def replies(session: zenoh.Session, key: str, msg: Message) -> int:
+    """How many replies (answers or error replies) a query gets: 0 when the router drops it."""
+    payload, attachment = encode(msg)
+    return len(list(session.get(key, payload=payload, attachment=attachment, timeout=QUERY_TIMEOUT_S)))
+
+
+def commands(keys: Keys) -> dict[str, tuple[str, Message]]:
+    return {
+        "planner": (keys.planner_plan, PointCloud(points=np.zeros((0, 3), np.float32), seq=987654)),
+        "arm": (keys.arm_move, MoveRequest(target=FAR_AWAY)),
+        "gripper": (keys.gripper_command, GripperCommand(action="open")),
+    }
+
+
+def test_the_executive_queries_the_planner_and_commands_the_arm_and_gripper(as_, secure_stack):
+    session = as_("executive")
+    for service, (key, msg) in commands(Keys(secure_stack.robot)).items():
+        assert replies(session, key, msg) == 1, service
+
+
+def test_an_unlisted_client_is_connected_but_refused(as_, secure_stack):
+    keys = Keys(secure_stack.robot)
+    visitor = as_("visitor")
+    assert wait_alive(visitor, [keys.alive(s) for s in SERVED], READY_TIMEOUT_S) == []  # authenticated, connected
+    for service, (key, msg) in commands(keys).items():
+        assert replies(visitor, key, msg) == 0, service
+    with pytest.raises(RemoteError) as refused:
+        request(visitor, keys.arm_move, MoveRequest(target=FAR_AWAY), Message, timeout_s=QUERY_TIMEOUT_S)
+    assert refused.value.code == "no_reply"
+
+
+def test_the_operator_runs_episodes_but_does_not_drive_the_arm(as_, secure_stack):
+    operator = as_("operator")
+    key, msg = commands(Keys(secure_stack.robot))["arm"]
+    assert replies(operator, key, msg) == 0
+
+
+def test_a_client_without_a_certificate_cannot_connect(certs, secure_stack, tmp_path):
+    anonymous = tmp_path / "anonymous.json5"
+    anonymous.write_text('{ transport: { link: { tls: { root_ca_certificate: "%s" } } } }' % (certs / "ca.pem"))
+    with pytest.raises(RemoteError) as refused:
+        open_session(secure_stack.router, wait_for_router=False, config_file=str(anonymous)).close()
+    assert refused.value.code == "no_router"
+
+
+def test_a_certificate_from_another_ca_is_refused(secure_stack, tmp_path):
+    other = tmp_path / "other"
+    subprocess.run([sys.executable, "-m", "zgrasp.cli", "certs", "--out", str(other), "--names", "executive"],
+                   check=True, capture_output=True, text=True)
+    with pytest.raises(RemoteError):
+        open_session(secure_stack.router, wait_for_router=False, config_file=str(other / "executive.json5")).close()

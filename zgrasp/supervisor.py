@@ -1,0 +1,132 @@
+"""The supervisor of ``grasp up``: what happens when a process of the stack dies.
+
+``restart`` (default): the dead process is started again after a back-off (doubling from
+``restart_backoff_initial_s`` up to ``restart_backoff_max_s``, back to the start once it ran
+``restart_backoff_reset_after_s``), and the log says so; the executive keeps running, so the
+episode that was in progress fails with the phase it was in and still writes its result, index
+line and recording, and the next episode runs on the restarted service. Clients reconnect to a
+restarted router by themselves.
+
+``stop``: the stack stops, but only once the episode in progress (if any) has its result on disk
+(at most ``episode_grace_s``): the other services stop first, the executive last.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from common.keys import Keys
+from common.messages import EpisodeEvent
+from common.transport import open_session, subscribe
+from zgrasp.stack import OPERATOR, Stack
+
+
+class SupervisorParams(BaseModel):
+    """``grasp up``'s reaction to a process that dies (``config/supervisor.toml``, ``--set``)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    on_service_death: Literal["restart", "stop"] = Field("restart", description="restart the dead process, or stop the stack")
+    restart_backoff_initial_s: float = Field(1.0, gt=0, description="wait before the first restart")
+    restart_backoff_max_s: float = Field(30.0, gt=0, description="the back-off doubles per restart up to this")
+    restart_backoff_reset_after_s: float = Field(60.0, gt=0, description="a process that ran this long restarts with the initial back-off")
+    max_restarts: int = Field(10, ge=0, description="give up (and stop the stack) after this many restarts in a row")
+    episode_grace_s: float = Field(120.0, gt=0, description="stop mode: how long the episode in progress may take to write its result")
+    poll_interval_s: float = Field(0.2, gt=0, description="how often the processes are checked")
+
+
+@dataclass
+class _Restarts:
+    count: int = 0
+    due_s: float | None = None  # monotonic time of the pending restart
+    started_s: float = 0.0
+
+
+class EpisodeWatch:
+    """The episode the executive is running, from its events; done once its result is on disk."""
+
+    def __init__(self, stack: Stack, runs_dir: Path):
+        self.runs_dir = runs_dir
+        self.episode_id = ""
+        self._session = open_session(stack.router, config_file=stack.config_for(OPERATOR))
+        self._sub = subscribe(self._session, Keys(stack.robot).executive_events, EpisodeEvent, self._on_event)
+
+    def _on_event(self, ev: EpisodeEvent) -> None:
+        if ev.phase == "begin":
+            self.episode_id = ev.episode_id
+
+    def in_progress(self) -> bool:
+        eid = self.episode_id
+        return bool(eid) and not (self.runs_dir / eid / "result.json").exists()
+
+    def close(self) -> None:
+        self._session.close()
+
+
+class Supervisor:
+    """Watches a started :class:`Stack` until ``stop_requested()``; returns the exit status."""
+
+    def __init__(self, stack: Stack, params: SupervisorParams, runs_dir: Path, say: Callable[[str], None]):
+        self.stack, self.params, self.say = stack, params, say
+        now = time.monotonic()
+        self.restarts = {name: _Restarts(started_s=now) for name in stack.processes}
+        self.watch = EpisodeWatch(stack, runs_dir)
+
+    def run(self, stop_requested: Callable[[float], bool]) -> int:
+        """Supervise; 0 after a requested stop, 1 after stopping because a process died."""
+        try:
+            while not stop_requested(self.params.poll_interval_s):
+                if not self._tick(time.monotonic()):
+                    self._stop_after_episode()
+                    return 1
+            return 0
+        finally:
+            self.watch.close()
+
+    def _tick(self, now: float) -> bool:
+        """Handle deaths and due restarts; False when the stack must stop."""
+        for name in self.stack.dead():
+            state = self.restarts[name]
+            if state.due_s is None:
+                if not self._schedule(name, state, now):
+                    return False
+            elif now >= state.due_s:
+                pid = self.stack.restart(name)
+                state.due_s, state.started_s = None, now
+                self.say(f"{name} restarted (pid {pid}, restart {state.count})")
+        return True
+
+    def _schedule(self, name: str, state: _Restarts, now: float) -> bool:
+        code = self.stack.processes[name].returncode
+        died = f"{name} died ({_exit(code)})"
+        if self.params.on_service_death == "stop":
+            self.say(f"{died}; stopping the stack once the episode in progress has its result")
+            return False
+        if now - state.started_s >= self.params.restart_backoff_reset_after_s:
+            state.count = 0
+        if state.count >= self.params.max_restarts:
+            self.say(f"{died}; gave up after {state.count} restarts in a row: stopping the stack")
+            return False
+        delay = min(self.params.restart_backoff_initial_s * 2 ** state.count, self.params.restart_backoff_max_s)
+        state.count += 1
+        state.due_s = now + delay
+        self.say(f"{died}; restarting it in {delay:.1f} s (restart {state.count} of at most {self.params.max_restarts})")
+        return True
+
+    def _stop_after_episode(self) -> None:
+        deadline = time.monotonic() + self.params.episode_grace_s
+        if self.watch.in_progress():
+            self.say(f"waiting up to {self.params.episode_grace_s:.0f} s for episode {self.watch.episode_id} to write its result")
+        while self.watch.in_progress() and time.monotonic() < deadline:
+            time.sleep(self.params.poll_interval_s)
+        if self.watch.in_progress():
+            self.say(f"episode {self.watch.episode_id} wrote no result within {self.params.episode_grace_s:.0f} s")
+
+
+def _exit(code: int | None) -> str:
+    return f"killed by signal {-code}" if code is not None and code < 0 else f"exit status {code}"
