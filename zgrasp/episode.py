@@ -34,7 +34,8 @@ def describe(result: EpisodeResult) -> str:
 
 
 def add_episode_flags(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--object", default="water_bottle", help="library object name")
+    parser.add_argument("--object", default="water_bottle",
+                        help="library object name, procedural name (proc-heldout-0007) or a watertight mesh file in metres")
     parser.add_argument("--seed", type=int, default=0, help="seed of the object's random pose")
     parser.add_argument("--max-views", type=int, default=2)
     parser.add_argument("--planner", default="force_balance")
@@ -44,9 +45,21 @@ def add_episode_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
+def object_name(text: str) -> str:
+    """The name to send for ``--object``: a mesh file is checked and registered with the sim here, on
+    the client, by content hash (``services.sim.mesh_object``); the request carries only its name."""
+    from services.sim import mesh_object
+
+    if not mesh_object.looks_like_mesh_path(text):
+        return text
+    from services.sim.params import load_sim_params
+
+    return mesh_object.register_mesh_file(text, load_sim_params())
+
+
 def run_with_stack(args: argparse.Namespace) -> EpisodeResult:
     """Use the running stack if there is one, else start one for this episode."""
-    req = EpisodeRequest(object=args.object, seed=args.seed, max_views=args.max_views, planner=args.planner,
+    req = EpisodeRequest(object=object_name(args.object), seed=args.seed, max_views=args.max_views, planner=args.planner,
                          runs_dir=str(Path(args.runs_dir).resolve()))
     router = args.router or router_endpoint()
     if "executive" in live_services(router).get(args.robot, []):
@@ -64,7 +77,7 @@ def main(argv: list[str]) -> int:
     Path(args.runs_dir).mkdir(parents=True, exist_ok=True)
     try:
         result = run_with_stack(args)
-    except (RemoteError, RuntimeError, TimeoutError) as e:
+    except (RemoteError, RuntimeError, TimeoutError, ValueError) as e:
         print(f"grasp run: {e}", file=sys.stderr)
         return 2
     print(json.dumps(result.header_fields(), indent=2) if args.json else describe(result))

@@ -1,0 +1,123 @@
+"""The planner-only evaluator: its judge on hand-made grasps with known answers, and repeatable runs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from common.gripper import load_gripper_spec
+from zgrasp.bench.grasp_check import VERDICTS, TrueObject, score_grasp
+from zgrasp.bench.offline import run, summarize
+
+REPO = Path(__file__).resolve().parents[2]
+SPEC = load_gripper_spec()
+APPROACH_M = 0.10
+MU_MAX = 0.4
+
+
+def top_down(x: float, y: float, z: float, closing_yaw_rad: float = 0.0) -> np.ndarray:
+    """TCP pose approaching straight down (TCP z = world -z), closing along world (cos yaw, sin yaw, 0)."""
+    c, s = np.cos(closing_yaw_rad), np.sin(closing_yaw_rad)
+    yaxis, zaxis = np.array([c, s, 0.0]), np.array([0.0, 0.0, -1.0])
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([np.cross(yaxis, zaxis), yaxis, zaxis])
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def standing(mesh: trimesh.Trimesh) -> TrueObject:
+    mesh = mesh.copy()
+    mesh.apply_translation([0.0, 0.0, -mesh.bounds[0, 2]])
+    return TrueObject.from_mesh(mesh, np.eye(4), samples=20000)
+
+
+def judge(obj: TrueObject, T: np.ndarray, opening_m: float = 0.08):
+    return score_grasp(T, opening_m, obj, 0.0, SPEC, APPROACH_M, MU_MAX)
+
+
+@pytest.fixture(scope="module")
+def can():
+    return standing(trimesh.creation.cylinder(radius=0.03, height=0.12, sections=96))
+
+
+def test_a_top_down_grasp_across_a_can_is_sound(can):
+    score = judge(can, top_down(0.0, 0.0, 0.10))
+    assert score.verdict == "sound" and score.mu_needed < 0.05
+
+
+def test_fingers_below_the_table_top_are_unsound():
+    puck = standing(trimesh.creation.box((0.05, 0.05, 0.03)))
+    score = judge(puck, top_down(0.0, 0.0, 0.012))        # pad tips 20 mm below the TCP: 8 mm under the table
+    assert score.verdict == "hand below the table top" and score.detail.startswith("8.0 mm")
+
+
+def test_a_finger_inside_the_object_is_unsound(can):
+    assert judge(can, top_down(0.03, 0.0, 0.10), opening_m=0.07).verdict == "hand hits the object at the grasp"
+
+
+def _box(size, centre) -> trimesh.Trimesh:
+    box = trimesh.creation.box(size)
+    box.apply_translation(centre)
+    return box
+
+
+def test_a_hand_that_must_pass_through_an_overhang_is_unsound():
+    # a block to grasp, a post beside the hand and a beam over it, 80 mm above the palm at the grasp
+    block = _box((0.03, 0.03, 0.04), (0, 0, 0.02))
+    post = _box((0.02, 0.02, 0.18), (0, 0.08, 0.09))
+    beam = _box((0.12, 0.15, 0.01), (0, 0.015, 0.175))
+    gantry = standing(trimesh.util.concatenate([block, post, beam]))
+    assert judge(gantry, top_down(0.0, 0.0, 0.03)).verdict == "hand hits the object on the approach"
+    without_beam = standing(trimesh.util.concatenate([block, post]))
+    assert judge(without_beam, top_down(0.0, 0.0, 0.03)).verdict == "sound"
+
+
+def test_pads_on_a_steep_cone_need_the_slope_as_friction():
+    # frustum r 0.04 -> 0.01 over 0.05 m: the pads touch its flank, tilted atan(0.03 / 0.05) from vertical
+    cone = standing(trimesh.creation.revolve(np.array([(0, 0), (0.04, 0), (0.01, 0.05), (0, 0.05)]), sections=128))
+    score = judge(cone, top_down(0.0, 0.0, 0.045), opening_m=0.085)
+    assert score.verdict == "needs more friction"
+    assert score.mu_needed == pytest.approx(0.03 / 0.05, abs=0.05)
+
+
+def test_closing_on_nothing_is_unsound(can):
+    assert judge(can, top_down(0.2, 0.0, 0.10)).verdict == "a pad closes on nothing"
+
+
+def _without_timing(records: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "plan_ms"} for r in records]
+
+
+def test_runs_repeat_exactly_with_one_or_two_workers():
+    objects, planners = ["proc-heldout-0000", "proc-train-0003", "cylinder"], ["force_balance", "centroid"]
+    one = run(objects, planners, poses=2, bench_seed=5, max_views=2, workers=1)
+    two = run(objects, planners, poses=2, bench_seed=5, max_views=2, workers=2)
+    assert _without_timing(one) == _without_timing(two)
+    assert len(one) == len(objects) * 2 * len(planners)
+    assert all(r["verdict"] in VERDICTS or r["verdict"].startswith(("no grasp", "asked for")) for r in one)
+    s = summarize(one)
+    for p in planners:
+        mine = [r for r in one if r["planner"] == p]
+        assert s[p]["success"] == sum(r["success"] for r in mine)
+        assert s[p]["first_view_success_rate"] == sum(r["success"] and r["views"] == 1 for r in mine) / len(mine)
+
+
+def test_command_line_writes_report_and_summary(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "zgrasp.cli", "bench", "--offline", "--objects", "procedural:heldout:2",
+                           "--planner", "min_width", "--workers", "1", "--id", "t", "--runs-dir", str(tmp_path)],
+                          cwd=REPO, capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "offline-t"
+    summary = json.loads((out / "summary.json").read_text())
+    lines = (out / "episodes.jsonl").read_text().splitlines()
+    assert summary["planners"]["min_width"]["episodes"] == len(lines) == 2
+    assert "| min_width | 2 |" in (out / "report.md").read_text()
+    bad = subprocess.run([sys.executable, "-m", "zgrasp.bench.offline", "--planner", "nonsense"], cwd=REPO,
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert bad.returncode == 2 and bad.stderr.strip().startswith("grasp bench --offline: unknown planner(s) nonsense")
