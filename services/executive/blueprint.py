@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
+from common.blueprint import planner_views
+
 
 def episode_blueprint() -> rrb.Blueprint:
     """World view beside the planner's panels (Fig. 2 object frame and XOY, Fig. 5 search), the
@@ -13,11 +15,7 @@ def episode_blueprint() -> rrb.Blueprint:
             rrb.Spatial3DView(name="world: scene, cloud, grasp, arm path", origin="/",
                               contents=["+ /**", "- /planner/object_frame/**"]),
             rrb.Vertical(
-                rrb.Horizontal(
-                    rrb.Spatial3DView(name="planner: object frame (Fig. 2d)", origin="/planner/object_frame"),
-                    rrb.Spatial2DView(name="planner: XOY hull, zone, best region (Fig. 2f-h, 6)", origin="/planner/xoy"),
-                ),
-                rrb.BarChartView(name="planner: XOY force balance δ per rectangle (Fig. 5)", origin="/planner/force_balance/curve"),
+                *planner_views(),
                 rrb.TimeSeriesView(name="gripper width (m)", origin="/gripper/width_m"),
                 rrb.TextLogView(name="episode events", origin="/", contents=["+ /executive/**", "+ /sim/verdict"]),
                 row_shares=[3, 2, 1, 2],

@@ -60,10 +60,12 @@ def summary(result) -> str:
 
 def write_recording(result, path: str) -> None:
     """Log ``result`` to a new Rerun recording at ``path``."""
+    from common.blueprint import plan_blueprint
     from common.recording import open_recording
     from services.planner.rerun_log import log_plan
 
     rec = open_recording("zgrasp_plan", str(uuid.uuid4()), path)
+    rec.send_blueprint(plan_blueprint())
     log_plan(rec, result)
     rec.flush()
 
