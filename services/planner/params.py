@@ -171,7 +171,7 @@ class PlannerParams(BaseModel):
     score_com_scale_m: PositiveFloat = Field(
         0.03, description="Score: distance from the closing line to the centre-of-mass estimate in units of this.")
     score_approach_cost: NonNegativeFloat = Field(
-        0.15, description="Score: cost of an approach other than the line of sight per radian away from it "
+        3.0, description="Score: cost of an approach other than the line of sight per radian away from it "
                           "(the arm reaches along the view more easily).")
     grasp_min_separation_m: PositiveFloat = Field(
         0.006, description="Ranking: a grasp whose TCP is this close to a better one with a similar axis is a duplicate.")
