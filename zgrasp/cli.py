@@ -5,7 +5,6 @@ from __future__ import annotations
 import importlib
 import os
 import sys
-from importlib.metadata import PackageNotFoundError, version
 
 ENDPOINT_FLAGS = ("--router", "--listen")
 OFFLINE = ("plan", "doctor", "replay")  # never open a Zenoh session: no endpoint to check, no zenoh to import
@@ -35,6 +34,8 @@ def usage() -> str:
 
 
 def package_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version  # ~70 ms: only for --version
+
     try:
         return version("zgrasp")
     except PackageNotFoundError:  # run from a source tree that was never installed
