@@ -12,7 +12,12 @@ import threading
 from pathlib import Path
 
 from common.config import ConfigError, add_param_flags, service_params
-from common.transport import ZENOH_CONFIG_ENV, insecure_listen_warning, router_endpoint, session_config
+from common.transport import (
+    ZENOH_CONFIG_ENV,
+    insecure_listen_warning,
+    router_endpoint,
+    session_config,
+)
 from zgrasp.stack import START_ORDER, Stack
 from zgrasp.supervisor import Supervisor, SupervisorParams
 

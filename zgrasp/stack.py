@@ -8,6 +8,7 @@ profile's per-service certificates); the stack's own sessions use the ``operator
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -17,7 +18,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import Self, TextIO
 
 from common.keys import SERVICES, Keys
 from common.transport import ROUTER_ENV, ZENOH_CONFIG_ENV, open_session, wait_alive
@@ -57,7 +58,7 @@ class Stack:
         """The Zenoh config file of process ``name`` (``{name}`` in ``zenoh_config`` replaced)."""
         return self.zenoh_config.replace("{name}", name) if self.zenoh_config else None
 
-    def start(self, ready_timeout_s: float = 180.0) -> "Stack":
+    def start(self, ready_timeout_s: float = 180.0) -> Self:
         """Start the router and the services; return once every service holds its liveliness token."""
         self.spawn()
         self._wait_ready(ready_timeout_s)
@@ -84,17 +85,16 @@ class Stack:
         threading.Thread(target=self._pump, args=(name, proc), daemon=True).start()
 
     def _pump(self, name: str, proc: subprocess.Popen) -> None:
-        sink = open(self.log_dir / f"{self.robot}-{name}.log", "a") if self.log_dir else None
-        prefix = f"[{self.robot}/{name}] "
-        for line in proc.stdout:
-            if self.log is not None:
-                self.log.write(prefix + line)
-                self.log.flush()
-            if sink:
-                sink.write(line)
-                sink.flush()
-        if sink:
-            sink.close()
+        log_file = self.log_dir / f"{self.robot}-{name}.log" if self.log_dir else None
+        with open(log_file, "a") if log_file else contextlib.nullcontext() as sink:
+            prefix = f"[{self.robot}/{name}] "
+            for line in proc.stdout:
+                if self.log is not None:
+                    self.log.write(prefix + line)
+                    self.log.flush()
+                if sink:
+                    sink.write(line)
+                    sink.flush()
 
     def _wait_ready(self, timeout_s: float) -> None:
         keys = Keys(self.robot)
@@ -147,7 +147,7 @@ class Stack:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
 
-    def __enter__(self) -> "Stack":
+    def __enter__(self) -> Self:
         return self.start()
 
     def __exit__(self, *exc) -> None:

@@ -1,0 +1,114 @@
+"""``grasp up``: configuration errors in one line, the Zenoh config file merged under zgrasp's
+defaults, the insecure-listen warning, and the stop policy keeping the failing episode's record."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+
+import pytest
+
+from common.config import ConfigError
+from common.transport import ZENOH_CONFIG_ENV, insecure_listen_warning, session_config
+from tests.zgrasp.up import Up, assert_recorded, kill_mid_episode
+from zgrasp.stack import free_loopback_endpoint
+
+
+def grasp_up(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    env = {**{k: v for k, v in os.environ.items() if k != ZENOH_CONFIG_ENV}, **(env or {})}
+    return subprocess.run([sys.executable, "-m", "zgrasp.cli", "up", *args], check=False, capture_output=True,
+                          text=True, env=env, timeout=120)
+
+
+def assert_one_line_error(done: subprocess.CompletedProcess, *words: str) -> None:
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def test_a_tls_endpoint_without_certificates_is_a_one_line_error():
+    tls = free_loopback_endpoint().replace("tcp/", "tls/")
+    done = grasp_up("--router", tls, "--robot", "nocerts")
+    assert_one_line_error(done, tls, "needs TLS certificates", "listen_certificate", "grasp certs")
+
+
+def test_a_missing_zenoh_config_file_is_a_one_line_error(tmp_path):
+    missing = tmp_path / "nowhere.json5"
+    assert_one_line_error(grasp_up("--router", free_loopback_endpoint(), "--zenoh-config", str(missing)), str(missing))
+    assert_one_line_error(grasp_up("--router", free_loopback_endpoint(), env={ZENOH_CONFIG_ENV: str(missing)}),
+                          str(missing))
+
+
+def test_a_bad_supervisor_parameter_is_refused_before_anything_starts():
+    done = grasp_up("--router", free_loopback_endpoint(), "--set", "on_service_death=explode")
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    assert done.stderr.startswith("grasp up: bad parameters for SupervisorParams") and "on_service_death" in done.stderr
+    assert "ready" not in done.stdout
+
+
+def test_the_file_is_merged_under_zgrasps_endpoints_and_scouting_stays_off(tmp_path):
+    conf_file = tmp_path / "z.json5"
+    conf_file.write_text("""{
+      // comments and unquoted keys: JSON5
+      mode: "peer", connect: { endpoints: ["tcp/192.0.2.1:7447"] },
+      transport: { unicast: { max_links: 3, }, },
+    }""")
+    conf = session_config("client", connect=["tcp/127.0.0.1:7001"], config_file=str(conf_file))
+    assert json.loads(conf.get_json("transport/unicast/max_links")) == 3  # from the file
+    assert json.loads(conf.get_json("mode")) == "client"  # zgrasp's role and endpoint win
+    assert json.loads(conf.get_json("connect/endpoints")) == ["tcp/127.0.0.1:7001"]
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
+
+
+def test_scouting_follows_the_file_when_it_says_so(tmp_path):
+    conf_file = tmp_path / "scout.json5"
+    conf_file.write_text('{ "scouting": { multicast: { enabled: true } } }')
+    conf = session_config("client", connect=["tcp/127.0.0.1:7001"], config_file=str(conf_file))
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is True
+
+
+def test_the_environment_names_the_file(tmp_path, monkeypatch):
+    conf_file = tmp_path / "env.json5"
+    conf_file.write_text("{ transport: { unicast: { max_links: 2 } } }")
+    monkeypatch.setenv(ZENOH_CONFIG_ENV, str(conf_file))
+    assert json.loads(session_config("client", connect=["tcp/127.0.0.1:7001"]).get_json("transport/unicast/max_links")) == 2
+
+
+def test_a_file_zenoh_rejects_is_a_config_error_naming_it(tmp_path):
+    conf_file = tmp_path / "bad.json5"
+    conf_file.write_text('{ mode: 3 }')
+    with pytest.raises(ConfigError, match=re.escape(str(conf_file))):
+        session_config("client", connect=["tcp/127.0.0.1:7001"], config_file=str(conf_file))
+
+
+@pytest.mark.parametrize("endpoint, loud", [
+    ("tcp/0.0.0.0:7447", True), ("tcp/192.0.2.7:7447", True), ("tcp/router:7447", True), ("tcp/[::]:7447", True),
+    ("tcp/127.0.0.1:7447", False), ("tcp/localhost:7447", False), ("tcp/[::1]:7447", False),
+    ("tls/0.0.0.0:7447", False),
+])
+def test_listening_off_loopback_without_tls_is_warned_in_one_line(endpoint, loud):
+    warning = insecure_listen_warning(endpoint)
+    assert (warning is not None) == loud
+    if loud:
+        assert "WARNING" in warning and endpoint in warning and "\n" not in warning
+
+
+def test_stop_policy_stops_the_stack_only_after_the_failing_episode_is_recorded(tmp_path):
+    up = Up(tmp_path, "--set", "on_service_death=stop")
+    try:
+        up.wait_ready()
+        run, result = kill_mid_episode(up, "arm", "pregrasp")
+        assert run.returncode == 1 and result["failure_phase"] == "pregrasp"
+        assert re.search(r"\barm\b", result["failure_reason"]), result["failure_reason"]
+        assert_recorded(up, result)
+        assert up.proc.wait(timeout=120) == 1
+        log = up.log_path.read_text()
+        assert "[supervisor] arm died (killed by signal 9); stopping the stack once the episode" in log, log[-2000:]
+        assert not [line for line in log.splitlines() if "restarted" in line]
+    finally:
+        up.close()
