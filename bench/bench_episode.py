@@ -1,6 +1,7 @@
 """Episode wall time per phase: a real stack on loopback, a few library objects x seeds.
 
-Prints a markdown table (p50 / p90 seconds per phase) and writes bench/results/episode.md.
+Prints a markdown table (p50 / p90 seconds per phase) and writes bench/out/episode.md (bench/results/ with
+UPDATE_REFERENCE=1).
 The full evaluation (success rates, baselines, failure taxonomy) is `grasp bench`.
 """
 
@@ -10,7 +11,6 @@ import sys
 import tempfile
 import time
 from collections import defaultdict
-from pathlib import Path
 
 import numpy as np
 
@@ -18,9 +18,11 @@ from common.messages import EpisodeRequest
 from zgrasp.episode import run_episode
 from zgrasp.stack import Stack, free_loopback_endpoint
 
+from report_path import report_path  # bench/, beside this script
+
 OBJECTS = ("water_bottle", "box", "mug", "flat_box", "spray_bottle")
 SEEDS = (0, 1)
-OUT = Path(__file__).parent / "results" / "episode.md"
+OUT = report_path("episode.md")
 
 
 def main() -> int:

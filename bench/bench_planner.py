@@ -7,7 +7,7 @@ the rigid transform of every point to the world), the least any planner must spe
 ratio is planner p50 / floor p50. The Table-I-style table gives the paper's two balance values
 (XOY angle in rad, |Z1 - Z2| in mm) for our versions of the paper's objects, beside the paper's.
 
-Prints markdown and writes it to ``bench/results/planner.md``.
+Prints markdown and writes it to ``bench/out/planner.md`` (``bench/results/`` with UPDATE_REFERENCE=1).
 """
 
 from __future__ import annotations
@@ -29,9 +29,11 @@ from services.planner.params import PlannerParams  # noqa: E402
 from services.planner.pipeline import STEPS, plan  # noqa: E402
 from tests.planner import scenes as S  # noqa: E402
 
+from report_path import report_path  # noqa: E402  (bench/, beside this script)
+
 RUNS = 20
 TABLE = 0.75
-RESULTS = ROOT / "bench" / "results" / "planner.md"
+RESULTS = report_path("planner.md")
 
 # (name, mesh factory, look-at height above the table) for the timing set
 TIMING_OBJECTS = [

@@ -1,7 +1,7 @@
 """Benchmark of the simulated world: depth frame time, physics real-time factor, start-up and first frame.
 
 Run from the repository root: ``python bench/bench_sim.py``; prints a markdown table and writes
-``bench/results/sim.md``.
+``bench/out/sim.md`` (``bench/results/`` with UPDATE_REFERENCE=1).
 """
 
 from __future__ import annotations
@@ -16,6 +16,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
+
+from report_path import report_path  # noqa: E402  (bench/, beside this script)
+
+OUT = report_path("sim.md")
 
 FRAMES = 20
 
@@ -102,9 +106,8 @@ def main() -> int:
     lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
     text = "\n".join(lines) + "\n"
     print(text)
-    out_path = ROOT / "bench" / "results" / "sim.md"
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    out_path.write_text(text)
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(text)
     ok = d640 <= 60 and d320 <= 15 and rtf >= 10
     return 0 if ok else 0  # report, never fail `make bench` on a slow machine
 

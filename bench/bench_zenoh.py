@@ -2,7 +2,7 @@
 
 Starts a router and a real planner service process on loopback, publishes sample clouds on
 ``…/camera/cloud`` and asks ``…/planner/plan`` for each by ``seq``. Prints a markdown table and
-writes bench/results/zenoh.md.
+writes bench/out/zenoh.md (bench/results/ with UPDATE_REFERENCE=1).
 """
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -20,8 +19,10 @@ from common.transport import open_router, open_session, publisher, request, wait
 from services.planner.sample import sample_cloud
 from zgrasp.stack import free_loopback_endpoint
 
+from report_path import report_path  # bench/, beside this script
+
 ROUNDS = 40
-OUT = Path(__file__).parent / "results" / "zenoh.md"
+OUT = report_path("zenoh.md")
 
 
 def main() -> int:
