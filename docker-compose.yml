@@ -15,6 +15,9 @@ services:
     build: .
     image: zgrasp:latest
     command: ["grasp", "serve", "router", "--listen", "tcp/0.0.0.0:7447"]
+    # Reachable from this host only (loopback), on ZGRASP_ROUTER_PORT. Other machines: use the
+    # mTLS + ACL profile instead of publishing this plain-TCP port (README "Secure multi-host").
+    ports: ["127.0.0.1:${ZGRASP_ROUTER_PORT:-7447}:7447"]
   sim:
     <<: *service
     command: ["grasp", "serve", "sim", "--robot", "sim0", "--router", "tcp/router:7447"]
