@@ -10,6 +10,7 @@ import ipaddress
 import json
 import logging
 import os
+import queue
 import re
 import threading
 import time
@@ -17,14 +18,23 @@ from pathlib import Path
 from typing import Callable, TypeVar
 
 import zenoh
+from pydantic import ValidationError
 
 from common.config import ConfigError
 from common.messages.codec import ErrorReply, Message, MessageError, decode, decode_error, encode, encode_error
+from common.messages.lease import (
+    NO_CREDENTIAL, Credential, LeaseGuard, acting_under, publication_credential, read_credential, request_credential,
+)
+from common.messages.selectors import SELECTORS
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 ROUTER_ENV = "ZGRASP_ROUTER"
 ZENOH_CONFIG_ENV = "ZGRASP_ZENOH_CONFIG"  # a Zenoh config file (JSON5) merged under zgrasp's defaults
 log = logging.getLogger("zgrasp.transport")
+SERVE_WORKERS = 2   # handler threads per queryable
+SERVE_BACKLOG = 2   # queries waiting for a handler before the queryable answers `busy`
+NO_REPLY_AT_ONCE = 0.5  # a query that ends this fraction of its timeout early was not waited for
+ZENOH_TIMEOUT = ("error", "Timeout")  # the error reply Zenoh itself gives when a queryable never answered
 
 M = TypeVar("M", bound=Message)
 R = TypeVar("R", bound=Message)
@@ -174,28 +184,37 @@ def _first_line(error: Exception) -> str:
 
 
 def publisher(session: zenoh.Session, key: str, bulky: bool = False) -> Callable[[Message], None]:
-    """A function that publishes a message on ``key``; bulky data (clouds) blocks instead of dropping."""
+    """A function that publishes a message on ``key``; bulky data (clouds) blocks instead of dropping.
+
+    The executive's ``begin``/``end`` events carry its episode lease (``common/messages/lease.py``)."""
     cc = zenoh.CongestionControl.BLOCK if bulky else zenoh.CongestionControl.DROP
     pub = session.declare_publisher(key, congestion_control=cc)
 
     def put(msg: Message) -> None:
-        payload, attachment = encode(msg)
+        payload, attachment = encode(msg, publication_credential(msg))
         pub.put(payload, attachment=attachment)
 
     put.publisher = pub  # keep it alive with the function
     return put
 
 
-def subscribe(session: zenoh.Session, key: str, model: type[M], on_message: Callable[[M], None]) -> zenoh.Subscriber:
-    """Call ``on_message`` with each decoded message; malformed ones are logged and skipped."""
+def subscribe(session: zenoh.Session, key: str, model: type[M], on_message: Callable[..., None],
+              with_credential: bool = False) -> zenoh.Subscriber:
+    """Call ``on_message`` with each decoded message (and its lease :class:`Credential` with
+    ``with_credential``); a malformed message, or one the callback fails on, is logged in one line
+    and dropped."""
 
     def handler(sample: zenoh.Sample) -> None:
+        attachment = _bytes(sample.attachment)
         try:
-            msg = decode(_bytes(sample.payload), _bytes(sample.attachment), model)
+            msg = decode(_bytes(sample.payload), attachment, model)
         except MessageError as e:
             log.warning("dropped malformed message on %s: %s", key, e)
             return
-        on_message(msg)
+        try:
+            on_message(msg, _credential(attachment)) if with_credential else on_message(msg)
+        except Exception as e:  # one bad message must not spill tracebacks or stop the subscriber
+            log.warning("dropped message on %s: %s: %s", key, type(e).__name__, e)
 
     return session.declare_subscriber(key, handler)
 
@@ -230,6 +249,43 @@ class Latest:
             return self._count
 
 
+_guards: dict[int, LeaseGuard] = {}
+
+
+def guard_session(session: zenoh.Session, guard: LeaseGuard) -> None:
+    """Make every queryable served on ``session`` refuse robot commands outside the held lease."""
+    _guards[id(session)] = guard
+
+
+def unguard_session(session: zenoh.Session) -> None:
+    _guards.pop(id(session), None)
+
+
+class _Workers:
+    """A fixed set of daemon threads and a bounded backlog for one queryable (no thread per query)."""
+
+    def __init__(self, name: str, workers: int, backlog: int):
+        self._slots = threading.BoundedSemaphore(workers + backlog)
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        for i in range(workers):
+            threading.Thread(target=self._run, name=f"serve:{name}:{i}", daemon=True).start()
+
+    def submit(self, fn: Callable[[zenoh.Query], None], query: zenoh.Query) -> bool:
+        """Queue ``fn(query)``; False, with nothing queued, when every worker and backlog slot is taken."""
+        if not self._slots.acquire(blocking=False):
+            return False
+        self._jobs.put((fn, query))
+        return True
+
+    def _run(self) -> None:
+        while True:
+            fn, query = self._jobs.get()
+            try:
+                fn(query)
+            finally:
+                self._slots.release()
+
+
 def serve(
     session: zenoh.Session,
     key: str,
@@ -237,43 +293,67 @@ def serve(
     handler: Callable[..., Message],
     name: str = "",
     with_parameters: bool = False,
+    workers: int = SERVE_WORKERS,
+    backlog: int = SERVE_BACKLOG,
 ) -> zenoh.Queryable:
     """Answer queries on ``key``: decode, call ``handler``, reply; any failure gets an error reply.
 
     With ``with_parameters`` the handler also gets the selector's parameters as a dict
-    (``key?view_index=1;planner=centroid``). A malformed request or an exception in the handler
+    (``key?view_index=1;planner=centroid``), checked first against the key's model in
+    ``common/messages/selectors.py``. ``workers`` threads run the handler; ``backlog`` more queries
+    wait, and any beyond get a ``busy`` reply at once. On a session under a :class:`LeaseGuard`,
+    robot commands from outside the episode's lease get ``lease_held``; the handler's own requests
+    carry the lease of the query it answers. A malformed request or an exception in the handler
     never takes the service down.
     """
+    label = name or key
+    pool = _Workers(label, workers, backlog)
 
     def on_query(query: zenoh.Query) -> None:
         # Handle off Zenoh's receive thread: a long handler (an episode, a trajectory) must not
         # hold up delivery of other messages on this session.
-        threading.Thread(target=answer, args=(query,), name=f"serve:{name or key}", daemon=True).start()
+        if not pool.submit(answer, query):
+            _reply_error(query, "busy", f"{label} is busy ({workers} requests running, {backlog} waiting): retry later")
+            query.drop()
 
     def answer(query: zenoh.Query) -> None:
         try:
             _answer(query)
+        except Exception as e:  # a reply that cannot be sent: the caller sees no reply, we keep serving
+            log.warning("%s: could not reply: %s: %s", label, type(e).__name__, e)
         finally:
             query.drop()  # the final reply now, not when the garbage collector gets to it
 
     def _answer(query: zenoh.Query) -> None:
+        attachment = _bytes(query.attachment)
         try:
-            request = decode(_bytes(query.payload), _bytes(query.attachment), request_model)
+            request = decode(_bytes(query.payload), attachment, request_model)
+            parameters = _checked_parameters(key, query) if with_parameters else {}
         except MessageError as e:
-            query.reply_err(encode_error(ErrorReply(code="bad_request", message=str(e))))
+            _reply_error(query, "bad_request", str(e))
             return
-        try:
-            reply = handler(request, _parameters(query)) if with_parameters else handler(request)
-        except RemoteError as e:
-            reply = ErrorReply(code=e.code, message=e.message)
-        except Exception as e:  # the reply names the problem; the service keeps serving
-            log.exception("%s handler failed", name or key)
-            reply = ErrorReply(code="internal", message=f"{type(e).__name__}: {e}")
+        credential = _credential(attachment)
+        guard = _guards.get(id(session))
+        refusal = guard.refusal(_relative_key(key), credential) if guard else None
+        if refusal:
+            _reply_error(query, "lease_held", refusal)
+            return
+        with acting_under(credential.key or None):
+            reply = _handle(request, parameters)
         if isinstance(reply, ErrorReply):
             query.reply_err(encode_error(reply))
         else:
-            payload, attachment = encode(reply)
-            query.reply(query.key_expr, payload, attachment=attachment)
+            payload, reply_attachment = encode(reply)
+            query.reply(query.key_expr, payload, attachment=reply_attachment)
+
+    def _handle(request: Message, parameters: dict[str, str]) -> Message:
+        try:
+            return handler(request, parameters) if with_parameters else handler(request)
+        except RemoteError as e:
+            return ErrorReply(code=e.code, message=e.message)
+        except Exception as e:  # the reply names the problem; the service keeps serving
+            log.exception("%s handler failed", label)
+            return ErrorReply(code="internal", message=f"{type(e).__name__}: {e}")
 
     return session.declare_queryable(key, on_query)
 
@@ -288,21 +368,49 @@ def request(
 ) -> Message:
     """Query ``key`` with ``msg`` and decode the first reply as one of ``reply_models``.
 
-    Raises :class:`RemoteError` on an error reply (its code) or on no reply (code ``no_reply``).
+    Raises :class:`RemoteError` on an error reply (its code), on a reply it cannot read
+    (``bad_reply``) or on no reply (``no_reply``: at once when nothing serves the key, or after
+    ``timeout_s``). The query carries the episode lease this thread acts under, if any.
     """
     models = reply_models if isinstance(reply_models, tuple) else (reply_models,)
-    payload, attachment = encode(msg)
+    payload, attachment = encode(msg, request_credential())
     selector = key + ("?" + ";".join(f"{k}={v}" for k, v in parameters.items()) if parameters else "")
+    started = time.monotonic()
     replies = session.get(
         selector, payload=payload, attachment=attachment, timeout=timeout_s,
         congestion_control=zenoh.CongestionControl.BLOCK,
     )
     for reply in replies:
-        if reply.ok is None:
-            err = decode_error(_bytes(reply.err.payload))
+        if reply.ok is not None:
+            return _decode_any(reply.ok, models)
+        err = decode_error(_bytes(reply.err.payload))
+        if (err.code, err.message) != ZENOH_TIMEOUT:
             raise RemoteError(err.code, err.message)
-        return _decode_any(reply.ok, models)
-    raise RemoteError("no_reply", f"no reply on {key} within {timeout_s:.1f} s (is the service running?)")
+    if time.monotonic() - started < NO_REPLY_AT_ONCE * timeout_s:
+        raise RemoteError("no_reply", f"no reply on {key}: the {_service_of(key)} is not running / returned nothing")
+    raise RemoteError("no_reply", f"no reply on {key} within {timeout_s:.1f} s")
+
+
+def _reply_error(query: zenoh.Query, code: str, message: str) -> None:
+    query.reply_err(encode_error(ErrorReply(code=code, message=message)))
+
+
+def _credential(attachment: bytes | None) -> Credential:
+    """The lease credential of a message already decoded (so its header is known to be sound)."""
+    try:
+        return read_credential(json.loads(attachment)) if attachment else NO_CREDENTIAL
+    except (ValueError, RecursionError):
+        return NO_CREDENTIAL
+
+
+def _relative_key(key: str) -> str:
+    """``zgrasp/<robot>/arm/move`` -> ``arm/move``."""
+    parts = key.split("/", 2)
+    return parts[2] if len(parts) == 3 else key
+
+
+def _service_of(key: str) -> str:
+    return _relative_key(key).split("/", 1)[0] or key
 
 
 def _parameters(query: zenoh.Query) -> dict[str, str]:
@@ -310,12 +418,29 @@ def _parameters(query: zenoh.Query) -> dict[str, str]:
     return dict(p.split("=", 1) if "=" in p else (p, "") for p in text.split(";") if p)
 
 
+def _checked_parameters(key: str, query: zenoh.Query) -> dict[str, str]:
+    """The selector's parameters, validated against the key's model (``bad_request`` if they fail)."""
+    parameters = _parameters(query)
+    model = SELECTORS.get(_relative_key(key))
+    if model is not None:
+        try:
+            model.model_validate(parameters)
+        except ValidationError as e:
+            first = e.errors()[0]
+            where = ".".join(map(str, first["loc"])) or "selector"
+            raise MessageError(f"selector parameter {where}: {first['msg']}") from None
+    return parameters
+
+
 def _decode_any(sample: zenoh.Sample, models: tuple[type[Message], ...]) -> Message:
     attachment = _bytes(sample.attachment)
-    schema = json.loads(attachment).get("schema") if attachment else None
-    for model in models:
-        if model.SCHEMA == schema:
-            return decode(_bytes(sample.payload), attachment, model)
+    try:
+        schema = json.loads(attachment).get("schema") if attachment else None
+        for model in models:
+            if model.SCHEMA == schema:
+                return decode(_bytes(sample.payload), attachment, model)
+    except (MessageError, ValueError, AttributeError, RecursionError) as e:
+        raise RemoteError("bad_reply", f"unreadable reply: {e}") from None
     raise RemoteError("bad_reply", f"unexpected reply schema {schema!r}")
 
 

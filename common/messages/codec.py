@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
 
@@ -11,6 +12,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
 MAX_PAYLOAD_BYTES = 64 * 1024 * 1024
 MAX_ATTACHMENT_BYTES = 1024 * 1024
+MAX_ARRAY_DIMS = 8
 ALLOWED_DTYPES = ("float32", "float64", "uint8", "uint16", "int32", "int64", "bool")
 
 M = TypeVar("M", bound="Message")
@@ -71,8 +73,9 @@ class ErrorReply(Message):
     message: str
 
 
-def encode(msg: Message) -> tuple[bytes, bytes]:
-    """``(payload, attachment)`` for a message: arrays' bytes back to back, and the JSON header."""
+def encode(msg: Message, lease: dict[str, Any] | None = None) -> tuple[bytes, bytes]:
+    """``(payload, attachment)`` for a message: arrays' bytes back to back, and the JSON header
+    (with the sender's episode-lease credential, ``common/messages/lease.py``, when it has one)."""
     chunks, specs, offset = [], [], 0
     for name in msg.ARRAYS:
         a = np.ascontiguousarray(getattr(msg, name))
@@ -81,13 +84,25 @@ def encode(msg: Message) -> tuple[bytes, bytes]:
         chunks.append(a.tobytes())
         offset += a.nbytes
     header = {"schema": msg.SCHEMA, "version": msg.VERSION, "fields": msg.header_fields(), "arrays": specs}
+    if lease:
+        header["lease"] = lease
     return b"".join(chunks), json.dumps(header, separators=(",", ":")).encode()
 
 
 def decode(payload: bytes | None, attachment: bytes | None, model: type[M]) -> M:
     """Rebuild a ``model`` message; every malformed input raises :class:`MessageError` with one line."""
-    payload = payload or b""
-    header = _parse_header(attachment, model)
+    try:
+        return _decode(payload or b"", attachment, model)
+    except MessageError:
+        raise
+    except RecursionError:
+        raise MessageError(f"{model.SCHEMA}: header nested too deeply") from None
+    except Exception as e:  # anything a hostile header can still provoke is a malformed message
+        raise MessageError(f"{model.SCHEMA}: malformed message ({type(e).__name__}: {_one_line(e)})") from None
+
+
+def _decode(payload: bytes, attachment: bytes | None, model: type[M]) -> M:
+    header = parse_header(attachment, model)
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise MessageError(f"payload of {len(payload)} bytes is over the cap of {MAX_PAYLOAD_BYTES}")
     arrays = _unpack_arrays(payload, header.get("arrays", []), model)
@@ -99,7 +114,12 @@ def decode(payload: bytes | None, attachment: bytes | None, model: type[M]) -> M
     except ValidationError as e:
         first = e.errors()[0]
         where = ".".join(map(str, first["loc"])) or "message"
-        raise MessageError(f"{model.SCHEMA}: {where}: {first['msg']}") from e
+        raise MessageError(f"{model.SCHEMA}: {where}: {_one_line(first['msg'])}") from None
+
+
+def _one_line(text: object, limit: int = 200) -> str:
+    line = " ".join(str(text).split())
+    return line if len(line) <= limit else line[:limit] + "…"
 
 
 def decode_error(payload: bytes | None) -> ErrorReply:
@@ -107,16 +127,17 @@ def decode_error(payload: bytes | None) -> ErrorReply:
     text = (payload or b"").decode(errors="replace")
     try:
         data = json.loads(text)
-        return ErrorReply(code=str(data.get("code", "error")), message=str(data.get("message", text)))
-    except (json.JSONDecodeError, AttributeError):
-        return ErrorReply(code="error", message=text)
+        return ErrorReply(code=_one_line(data.get("code", "error"), 64), message=_one_line(data.get("message", text)))
+    except (json.JSONDecodeError, AttributeError, RecursionError):
+        return ErrorReply(code="error", message=_one_line(text))
 
 
 def encode_error(err: ErrorReply) -> bytes:
     return json.dumps(err.header_fields()).encode()
 
 
-def _parse_header(attachment: bytes | None, model: type[Message]) -> dict[str, Any]:
+def parse_header(attachment: bytes | None, model: type[Message]) -> dict[str, Any]:
+    """The JSON header of a ``model`` message, its size, schema and version checked."""
     if not attachment:
         raise MessageError(f"missing header attachment (expected {model.SCHEMA})")
     if len(attachment) > MAX_ATTACHMENT_BYTES:
@@ -124,7 +145,9 @@ def _parse_header(attachment: bytes | None, model: type[Message]) -> dict[str, A
     try:
         header = json.loads(attachment)
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise MessageError(f"header is not JSON: {e}") from e
+        raise MessageError(f"header is not JSON: {e}") from None
+    except RecursionError:
+        raise MessageError("header is nested too deeply") from None
     if not isinstance(header, dict):
         raise MessageError("header must be a JSON object")
     if header.get("schema") != model.SCHEMA:
@@ -135,15 +158,12 @@ def _parse_header(attachment: bytes | None, model: type[Message]) -> dict[str, A
 
 
 def _unpack_arrays(payload: bytes, specs: Any, model: type[Message]) -> dict[str, np.ndarray]:
-    if not isinstance(specs, list):
-        raise MessageError("header 'arrays' must be a list")
-    names = {s.get("name") for s in specs if isinstance(s, dict)}
-    if names != set(model.ARRAYS):
-        raise MessageError(f"{model.SCHEMA}: arrays must be {sorted(model.ARRAYS)}, got {sorted(map(str, names))}")
-    out = {}
-    for spec in specs:
-        out[spec["name"]] = _unpack_one(payload, spec)
-    return out
+    if not isinstance(specs, list) or not all(isinstance(s, dict) for s in specs):
+        raise MessageError("header 'arrays' must be a list of objects")
+    names = [s.get("name") for s in specs]
+    if sorted(map(str, names)) != sorted(model.ARRAYS) or not all(isinstance(n, str) for n in names):
+        raise MessageError(f"{model.SCHEMA}: arrays must be {sorted(model.ARRAYS)}, got {_one_line(names)}")
+    return {spec["name"]: _unpack_one(payload, spec) for spec in specs}
 
 
 def _unpack_one(payload: bytes, spec: dict[str, Any]) -> np.ndarray:
@@ -151,13 +171,19 @@ def _unpack_one(payload: bytes, spec: dict[str, Any]) -> np.ndarray:
     offset, nbytes = spec.get("offset"), spec.get("nbytes")
     if dtype not in ALLOWED_DTYPES:
         raise MessageError(f"array {name!r}: dtype {dtype!r} not allowed")
-    if not (isinstance(shape, list) and all(isinstance(d, int) and d >= 0 for d in shape)):
-        raise MessageError(f"array {name!r}: bad shape {shape!r}")
-    if not (isinstance(offset, int) and isinstance(nbytes, int) and offset >= 0 and nbytes >= 0):
+    if not (isinstance(shape, list) and len(shape) <= MAX_ARRAY_DIMS and all(_is_count(d) for d in shape)):
+        raise MessageError(f"array {name!r}: bad shape {_one_line(shape)}")
+    if not (_is_count(offset) and _is_count(nbytes)):
         raise MessageError(f"array {name!r}: bad offset/nbytes")
     dt = np.dtype(dtype).newbyteorder("<")
-    if int(np.prod(shape, dtype=np.int64)) * dt.itemsize != nbytes:
+    if nbytes > MAX_PAYLOAD_BYTES:
+        raise MessageError(f"array {name!r}: {nbytes} bytes is over the cap of {MAX_PAYLOAD_BYTES}")
+    if math.prod(shape) * dt.itemsize != nbytes:  # exact integers: no overflow from a hostile shape
         raise MessageError(f"array {name!r}: shape {shape} of {dtype} is not {nbytes} bytes")
     if offset + nbytes > len(payload):
         raise MessageError(f"array {name!r}: runs past the end of the {len(payload)}-byte payload")
     return np.frombuffer(payload, dtype=dt, count=nbytes // dt.itemsize, offset=offset).reshape(shape).astype(dtype, copy=False)
+
+
+def _is_count(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
