@@ -3,16 +3,26 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from collections import defaultdict
 
+from common.config import ConfigError
 from common.keys import ALL_ROBOTS_ALIVE, SERVICES
-from common.transport import RemoteError, alive_keys, open_session, router_endpoint
+from common.transport import (
+    ZENOH_CONFIG_ENV,
+    RemoteError,
+    alive_keys,
+    open_session,
+    router_endpoint,
+)
 
 
-def live_services(router: str | None = None, timeout_s: float = 1.0) -> dict[str, list[str]]:
-    """``{robot: [service, ...]}`` for every live token under ``zgrasp/*/alive/*``."""
+def live_services(router: str | None = None, timeout_s: float = 1.0,
+                  zenoh_config: str | None = None) -> dict[str, list[str]]:
+    """``{robot: [service, ...]}`` for every live token under ``zgrasp/*/alive/*`` (none when no
+    router answers)."""
     try:
-        session = open_session(router, wait_for_router=False)
+        session = open_session(router, wait_for_router=False, config_file=zenoh_config)
     except RemoteError:
         return {}
     try:
@@ -28,8 +38,14 @@ def live_services(router: str | None = None, timeout_s: float = 1.0) -> dict[str
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="grasp status", description=__doc__)
     parser.add_argument("--router", default=None)
+    parser.add_argument("--zenoh-config", default=None, metavar="FILE",
+                        help=f"Zenoh config (JSON5), e.g. certs/operator.json5 (default ${ZENOH_CONFIG_ENV})")
     args = parser.parse_args(argv)
-    live = live_services(args.router)
+    try:
+        live = live_services(args.router, zenoh_config=args.zenoh_config)
+    except ConfigError as e:
+        print(f"grasp status: {e}", file=sys.stderr)
+        return 2
     if not live:
         print(f"no zgrasp services on {args.router or router_endpoint()} (start them with `grasp up`)")
         return 1
