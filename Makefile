@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.zgrasp-setup
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test lint bench clean
 
 setup: $(STAMP)
 
@@ -22,8 +22,12 @@ demo: setup
 test: setup
 	$(PY) -m pytest tests
 
+lint: setup
+	$(VENV)/bin/ruff check .
+
+# Reports go to bench/out/ (untracked); `make bench UPDATE_REFERENCE=1` rewrites bench/results/.
 bench: setup
 	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) runs build *.egg-info
+	rm -rf $(VENV) runs build *.egg-info bench/out

@@ -88,7 +88,8 @@ def main() -> int:
     rtf = r.duration_s / wall
     rows.append((f"physics real-time factor, arm moving ({params.physics_hz:.0f} Hz, {r.duration_s:.1f} s sim)",
                  f"{rtf:.0f}x", f"goal >= 10x: {'ok' if rtf >= 10 else 'under'}"))
-    rows.append(("  per physics step (PD + gravity compensation + step)", f"{1e6 * wall / (r.duration_s * params.physics_hz):.0f} us", ""))
+    step_us = 1e6 * wall / (r.duration_s * params.physics_hz)
+    rows.append(("  per physics step (PD + gravity compensation + step)", f"{step_us:.0f} us", ""))
 
     # a whole hand-placed grasp cycle with an object in the hand (approach, close, lift, 2 s hold, verdict)
     phys.reset("beer_bottle", seed=3)

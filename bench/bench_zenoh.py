@@ -48,7 +48,8 @@ def main() -> int:
             planner_ms.append(reply.timing_ms.get("total", float("nan")))
         lat, own = np.array(latency[5:]), np.array(planner_ms[5:])
         table = "\n".join([
-            f"Cloud publication -> plan reply over Zenoh, 640x480 sample cloud ({points.nbytes / 1e6:.1f} MB), {len(lat)} rounds after 5 warm-up",
+            f"Cloud publication -> plan reply over Zenoh, 640x480 sample cloud ({points.nbytes / 1e6:.1f} MB), "
+            f"{len(lat)} rounds after 5 warm-up",
             "",
             "| | p50 ms | p90 ms |",
             "|---|---|---|",

@@ -17,8 +17,21 @@ from typing import Callable, TypeVar
 
 from common.keys import Keys
 from common.messages import (
-    DepthFrame, ExecutionResult, FrameRequest, GripperDrive, GripperState, GroundTruth, GroundTruthRequest,
-    JointState, JointTrajectory, Message, SceneInfo, SceneReset, StateRequest, Verdict, VerdictRequest,
+    DepthFrame,
+    ExecutionResult,
+    FrameRequest,
+    GripperDrive,
+    GripperState,
+    GroundTruth,
+    GroundTruthRequest,
+    JointState,
+    JointTrajectory,
+    Message,
+    SceneInfo,
+    SceneReset,
+    StateRequest,
+    Verdict,
+    VerdictRequest,
 )
 from common.messages.fields import as_array
 from common.recording import EpisodeRecorder

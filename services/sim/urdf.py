@@ -192,7 +192,8 @@ def make_urdf(robot: RobotModel, gripper: GripperSpec, params: SimParams, visual
         limits = (robot.joint_lower_rad[i], robot.joint_upper_rad[i], robot.joint_max_velocity_rad_s[i],
                   params.arm_force_limit_nm[i])
         body.append(_joint(robot.joint_names[i], "revolute", ARM_LINKS[i], ARM_LINKS[i + 1], origin, limits=limits))
-    body.append(_joint("flange_joint", "fixed", ARM_LINKS[-1], FLANGE, _dh_const(robot.dh_d_m[-1], robot.dh_a_m[-1], robot.dh_alpha_rad[-1])))
+    last_link = _dh_const(robot.dh_d_m[-1], robot.dh_a_m[-1], robot.dh_alpha_rad[-1])
+    body.append(_joint("flange_joint", "fixed", ARM_LINKS[-1], FLANGE, last_link))
     body.append(_joint("tcp_joint", "fixed", FLANGE, TCP, T_flange_tcp))
     body.append(_joint("camera_joint", "fixed", FLANGE, CAMERA, T_flange_sensor))
     half = gripper.max_opening_m / 2

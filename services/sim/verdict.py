@@ -42,7 +42,8 @@ def pose_drift(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
 def _on_pads(points: np.ndarray, gripper: GripperSpec, margin: float) -> bool:
     if len(points) == 0:
         return False
-    inside = (np.abs(points[:, 0]) <= gripper.pad_width_m / 2 + margin) & (np.abs(points[:, 2]) <= gripper.pad_length_m / 2 + margin)
+    inside = ((np.abs(points[:, 0]) <= gripper.pad_width_m / 2 + margin)
+              & (np.abs(points[:, 2]) <= gripper.pad_length_m / 2 + margin))
     return bool(np.any(inside))
 
 

@@ -8,7 +8,6 @@ import selectors
 import shlex
 import signal
 import subprocess
-import sys
 import time
 import urllib.request
 from pathlib import Path
