@@ -117,11 +117,13 @@ class RosBridge:
                         timeout_s=self.p.plan_timeout_s)
         p, stamp = self.p, cloud.stamp
         if isinstance(reply, GraspPlan):
-            self.topics.publish(p.grasp_pose_topic, ros2.POSE_STAMPED, ros2.pose_stamped(reply.T_world_tcp, stamp, p.world_frame))
+            pose = ros2.pose_stamped(reply.T_world_tcp, stamp, p.world_frame)
+            self.topics.publish(p.grasp_pose_topic, ros2.POSE_STAMPED, pose)
             self.topics.publish(p.grasp_width_topic, ros2.FLOAT64, ros2.float64(reply.width))
             self.topics.publish(p.grasp_opening_topic, ros2.FLOAT64, ros2.float64(reply.opening))
         elif isinstance(reply, NextView):
-            self.topics.publish(p.next_view_topic, ros2.POSE_STAMPED, ros2.pose_stamped(reply.T_world_sensor, stamp, p.world_frame))
+            view = ros2.pose_stamped(reply.T_world_sensor, stamp, p.world_frame)
+            self.topics.publish(p.next_view_topic, ros2.POSE_STAMPED, view)
         else:
             log.info("no grasp for the cloud at %.3f s: %s", stamp, reply.reason)
 

@@ -26,8 +26,9 @@ def cloud_msg(points, t, frame):
 
 
 def static_tf(parent, child, xyz, quat):
-    tr = T_["geometry_msgs/msg/Transform"](translation=T_["geometry_msgs/msg/Vector3"](x=xyz[0], y=xyz[1], z=xyz[2]),
-                                           rotation=T_["geometry_msgs/msg/Quaternion"](x=quat[0], y=quat[1], z=quat[2], w=quat[3]))
+    translation = T_["geometry_msgs/msg/Vector3"](x=xyz[0], y=xyz[1], z=xyz[2])
+    rotation = T_["geometry_msgs/msg/Quaternion"](x=quat[0], y=quat[1], z=quat[2], w=quat[3])
+    tr = T_["geometry_msgs/msg/Transform"](translation=translation, rotation=rotation)
     ts = T_["geometry_msgs/msg/TransformStamped"](header=T_["std_msgs/msg/Header"](stamp=stamp(0), frame_id=parent),
                                                   child_frame_id=child, transform=tr)
     return T_["tf2_msgs/msg/TFMessage"](transforms=[ts])
