@@ -1,12 +1,14 @@
 """The secure profile: mTLS on loopback and access control by certificate common name.
 
-Certificates from the real ``grasp certs``; a real router and real planner, arm and gripper
-processes started with their own per-service configs (``config/zenoh/secure-*.json5``); clients
-with the executive's, the operator's and an unlisted ("visitor") certificate, all signed by the CA.
+Certificates from the real ``grasp certs``; a real router and the six services started with their
+own per-service configs (``config/zenoh/secure-*.json5``); clients with the executive's, the
+operator's and an unlisted ("visitor") certificate, all signed by the CA; the real ``grasp run``
+and ``grasp status`` with the operator's and the visitor's.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -17,13 +19,19 @@ import pytest
 import zenoh
 
 from common.keys import Keys
-from common.messages import GripperCommand, Message, MoveRequest, PointCloud
-from common.messages.codec import encode
-from common.transport import RemoteError, open_session, request, wait_alive
+from common.messages import Message, MoveRequest
+from common.transport import (
+    ZENOH_CONFIG_ENV,
+    RemoteError,
+    open_session,
+    request,
+    wait_alive,
+)
+from zgrasp.certs import DEFAULT_NAMES
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 SERVED = ("planner", "arm", "gripper")
-NAMES = ("router", *SERVED, "executive", "operator", "visitor")
+NAMES = (*DEFAULT_NAMES, "visitor")
 READY_TIMEOUT_S = 240.0
 QUERY_TIMEOUT_S = 5.0
 FAR_AWAY = np.array([[1, 0, 0, 5.0], [0, 1, 0, 5.0], [0, 0, 1, 5.0], [0, 0, 0, 1]]).tolist()  # unreachable: no motion
@@ -40,7 +48,7 @@ def certs(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def secure_stack(certs, tmp_path_factory):
     router = free_loopback_endpoint().replace("tcp/", "tls/")
-    stack = Stack(robot=f"tls{os.getpid()}", router=router, services=SERVED, zenoh_config=str(certs / "{name}.json5"),
+    stack = Stack(robot=f"tls{os.getpid()}", router=router, zenoh_config=str(certs / "{name}.json5"),
                   log_dir=tmp_path_factory.mktemp("logs"), log=sys.stdout)
     stack.start(READY_TIMEOUT_S)
     yield stack
@@ -61,32 +69,29 @@ def as_(certs, secure_stack):
         s.close()
 
 
-def replies(session: zenoh.Session, key: str, msg: Message) -> int:
-    """How many replies (answers or error replies) a query gets: 0 when the router drops it."""
-    payload, attachment = encode(msg)
-    return len(list(session.get(key, payload=payload, attachment=attachment, timeout=QUERY_TIMEOUT_S)))
+def replies(session: zenoh.Session, key: str) -> int:
+    """How many replies a query gets: a malformed request is answered at once with a ``bad_request``
+    error reply when it reaches the service, and gets none when the router drops it."""
+    return len(list(session.get(key, payload=b"not a message", timeout=QUERY_TIMEOUT_S)))
 
 
-def commands(keys: Keys) -> dict[str, tuple[str, Message]]:
-    return {
-        "planner": (keys.planner_plan, PointCloud(points=np.zeros((0, 3), np.float32), seq=987654)),
-        "arm": (keys.arm_move, MoveRequest(target=FAR_AWAY)),
-        "gripper": (keys.gripper_command, GripperCommand(action="open")),
-    }
+def commands(keys: Keys) -> dict[str, str]:
+    return {"planner": keys.planner_plan, "arm": keys.arm_move, "gripper": keys.gripper_command,
+            "sim": keys.sim("reset"), "camera": keys.camera_capture}
 
 
-def test_the_executive_queries_the_planner_and_commands_the_arm_and_gripper(as_, secure_stack):
+def test_the_executive_queries_the_planner_and_commands_the_robot(as_, secure_stack):
     session = as_("executive")
-    for service, (key, msg) in commands(Keys(secure_stack.robot)).items():
-        assert replies(session, key, msg) == 1, service
+    for service, key in commands(Keys(secure_stack.robot)).items():
+        assert replies(session, key) == 1, service
 
 
 def test_an_unlisted_client_is_connected_but_refused(as_, secure_stack):
     keys = Keys(secure_stack.robot)
     visitor = as_("visitor")
     assert wait_alive(visitor, [keys.alive(s) for s in SERVED], READY_TIMEOUT_S) == []  # authenticated, connected
-    for service, (key, msg) in commands(keys).items():
-        assert replies(visitor, key, msg) == 0, service
+    for service, key in commands(keys).items():
+        assert replies(visitor, key) == 0, service
     with pytest.raises(RemoteError) as refused:
         request(visitor, keys.arm_move, MoveRequest(target=FAR_AWAY), Message, timeout_s=QUERY_TIMEOUT_S)
     assert refused.value.code == "no_reply"
@@ -94,8 +99,9 @@ def test_an_unlisted_client_is_connected_but_refused(as_, secure_stack):
 
 def test_the_operator_runs_episodes_but_does_not_drive_the_arm(as_, secure_stack):
     operator = as_("operator")
-    key, msg = commands(Keys(secure_stack.robot))["arm"]
-    assert replies(operator, key, msg) == 0
+    keys = Keys(secure_stack.robot)
+    assert replies(operator, keys.arm_move) == 0
+    assert replies(operator, keys.executive_run) == 1
 
 
 def test_a_client_without_a_certificate_cannot_connect(certs, secure_stack, tmp_path):
@@ -112,3 +118,25 @@ def test_a_certificate_from_another_ca_is_refused(secure_stack, tmp_path):
                    check=True, capture_output=True, text=True)
     with pytest.raises(RemoteError):
         open_session(secure_stack.router, wait_for_router=False, config_file=str(other / "executive.json5")).close()
+
+
+def grasp_as(name: str, certs: Path, stack: Stack, *args: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, ZENOH_CONFIG_ENV: str(certs / f"{name}.json5")}
+    return subprocess.run([sys.executable, "-m", "zgrasp.cli", *args, "--router", stack.router], check=False,
+                          capture_output=True, text=True, env=env, timeout=300)
+
+
+def test_the_operator_runs_a_whole_episode_over_mtls(certs, secure_stack, tmp_path):
+    status = grasp_as("operator", certs, secure_stack, "status")
+    assert status.returncode == 0 and secure_stack.robot in status.stdout and "missing" not in status.stdout, status
+    done = grasp_as("operator", certs, secure_stack, "run", "--robot", secure_stack.robot, "--json",
+                    "--runs-dir", str(tmp_path / "runs"), "--object", "water_bottle", "--seed", "0")
+    result = json.loads(done.stdout)
+    assert result["success"], f"{result['failure_phase']}: {result['failure_reason']}"
+
+
+def test_an_unlisted_client_cannot_start_an_episode(certs, secure_stack, tmp_path):
+    done = grasp_as("visitor", certs, secure_stack, "run", "--robot", secure_stack.robot,
+                    "--runs-dir", str(tmp_path / "runs"))
+    assert done.returncode == 2 and "no reply" in done.stderr, done.stderr
+    assert not (tmp_path / "runs" / "index.jsonl").exists()
