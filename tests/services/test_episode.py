@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import threading
 import zlib
 
 import numpy as np
@@ -13,6 +12,7 @@ from rerun.chunk import RrdReader
 from common.keys import Keys
 from common.messages import EpisodeRequest, EpisodeResult, FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud
 from common.transport import RemoteError, request, subscribe
+from tests.common.inbox import Inbox
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 EPISODE_TIMEOUT_S = 300.0
@@ -104,15 +104,17 @@ def test_recorded_cloud_sizes_and_grasp_match_the_messages(water_bottle):
 def test_cloud_reaches_the_planner_intact(client, stack):
     """Bytes (crc32), seq and stamp the planner reports equal what the camera published."""
     keys = Keys(stack.robot)
-    got: list[PointCloud] = []
-    arrived = threading.Event()
-    sub = subscribe(client, keys.camera_cloud, PointCloud, lambda c: (got.append(c), arrived.set()))
+    clouds = Inbox(client, keys.camera_cloud, PointCloud)
+    headers: list[PointCloud] = []
     try:
-        header = request(client, keys.camera_capture, FrameRequest(), PointCloud, timeout_s=30.0)
-        assert arrived.wait(10.0)
+        # a capture published before the subscription reached the router is missed: capture again
+        clouds.wait_until_live(lambda: headers.append(
+            request(client, keys.camera_capture, FrameRequest(), PointCloud, timeout_s=30.0)), timeout_s=120.0, retry_s=5.0)
+        header = headers[-1]
+        cloud = clouds.wait_for(lambda c: c.seq == header.seq, timeout_s=30.0)
     finally:
-        sub.undeclare()
-    cloud = next(c for c in got if c.seq == header.seq)
+        clouds.close()
+    assert cloud is not None, f"cloud {header.seq} never arrived (got {[c.seq for c in clouds.messages]})"
     assert cloud.points.shape == (480, 640, 3) and cloud.points.dtype == np.float32
     assert header.T_world_sensor == cloud.T_world_sensor and header.stamp == cloud.stamp
     reply = request(client, keys.planner_plan, PointCloud(points=np.zeros((0, 3), np.float32), seq=header.seq),
