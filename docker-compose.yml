@@ -36,3 +36,41 @@ services:
   executive:
     <<: *service
     command: ["grasp", "serve", "executive", "--robot", "sim0", "--router", "tcp/router:7447"]
+
+  # --- real cell (profile "real-cell"): robot id cell0, real backends, no simulator --------------
+  # docker compose --profile real-cell up router planner-cell executive-cell camera-cell arm-cell gripper-cell ros-bridge-cell
+  # Set ZGRASP_UR_IP (the UR controller, also running the Robotiq URCap) and ZGRASP_CAMERA_SERIAL.
+  # The image needs the drivers: the build argument EXTRAS (realsense,orbbec,ur) of the Dockerfile.
+  camera-cell:
+    <<: *service
+    profiles: ["real-cell"]
+    build: {context: ., args: {EXTRAS: "realsense,orbbec,ur"}}
+    image: zgrasp:real-cell
+    devices: ["/dev/bus/usb:/dev/bus/usb"]
+    command: ["grasp", "serve", "camera", "--robot", "cell0", "--router", "tcp/router:7447",
+              "--set", "backend=realsense", "--set", "backends.realsense.serial=${ZGRASP_CAMERA_SERIAL:-}"]
+  arm-cell:
+    <<: *service
+    profiles: ["real-cell"]
+    build: {context: ., args: {EXTRAS: "realsense,orbbec,ur"}}
+    image: zgrasp:real-cell
+    command: ["grasp", "serve", "arm", "--robot", "cell0", "--router", "tcp/router:7447",
+              "--set", "backend=ur_rtde", "--set", "backends.ur_rtde.robot_ip=${ZGRASP_UR_IP:-}"]
+  gripper-cell:
+    <<: *service
+    profiles: ["real-cell"]
+    image: zgrasp:real-cell
+    command: ["grasp", "serve", "gripper", "--robot", "cell0", "--router", "tcp/router:7447",
+              "--set", "backend=robotiq_2f85", "--set", "backends.robotiq_2f85.host=${ZGRASP_UR_IP:-}"]
+  planner-cell:
+    <<: *service
+    profiles: ["real-cell"]
+    command: ["grasp", "serve", "planner", "--robot", "cell0", "--router", "tcp/router:7447"]
+  executive-cell:
+    <<: *service
+    profiles: ["real-cell"]
+    command: ["grasp", "serve", "executive", "--robot", "cell0", "--router", "tcp/router:7447"]
+  ros-bridge-cell:
+    <<: *service
+    profiles: ["real-cell"]
+    command: ["python", "-m", "services.ros_bridge.service", "--robot", "cell0", "--router", "tcp/router:7447"]
