@@ -12,7 +12,7 @@ GRIPPER_TOML = CONFIG_DIR / "gripper_spec.toml"
 
 
 class GripperSpec(BaseModel):
-    """Parallel-jaw gripper geometry in the TCP frame of DESIGN.md (z approach, y closing).
+    """Parallel-jaw gripper geometry in the TCP frame of docs/DESIGN.md (z approach, y closing).
 
     The TCP sits between the pads, at the middle of their length.
     """

@@ -38,7 +38,7 @@ class ViewCandidate(BaseModel):
 
 
 class GraspPlan(Message):
-    """A grasp: TCP pose (DESIGN.md TCP frame), object width and finger opening (m), balance numbers.
+    """A grasp: TCP pose (docs/DESIGN.md TCP frame), object width and finger opening (m), balance numbers.
 
     The top-level fields are the best grasp; ``grasps`` is every ranked grasp, best first (the
     first equals the top-level fields)."""

@@ -1,4 +1,4 @@
-"""``grasp plan``: plan a grasp from one point cloud file, offline (the DESIGN.md CLI contract).
+"""``grasp plan``: plan a grasp from one point cloud file, offline (the docs/DESIGN.md CLI contract).
 
     grasp plan CLOUD [--sensor-pose POSE.json] [--params PARAMS.toml] [--set k=v] --json [--rrd OUT.rrd]
 
@@ -33,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("cloud", metavar="CLOUD", help=".npz (points + T_world_sensor), .ply or .pcd, metres")
     parser.add_argument("--sensor-pose", metavar="POSE.json", help="T_world_sensor as a JSON 4x4 list")
     add_param_flags(parser)
-    parser.add_argument("--json", action="store_true", help="print the plan as JSON (the DESIGN.md contract)")
+    parser.add_argument("--json", action="store_true", help="print the plan as JSON (the docs/DESIGN.md contract)")
     parser.add_argument("--rrd", metavar="OUT.rrd", help="write every step to this Rerun recording")
     parser.add_argument("--view-index", type=int, default=0, metavar="N",
                         help="views already used for this object (0: a failure asks for a next view)")

@@ -1,6 +1,6 @@
 """The grasp of the paper's Fig. 2(j) as a TCP pose, width and opening.
 
-TCP frame (DESIGN.md): origin between the pads at the middle of their length, z = approach (from
+TCP frame (docs/DESIGN.md): origin between the pads at the middle of their length, z = approach (from
 the hand toward the object), y = closing, x = y x z. Here z is the object frame's Z (from the
 sensor side into the object), y is perpendicular to the mean direction of the two fitted sides in
 XOY (object X when the sides are parallel to Y), and the origin sits at the rectangle's centre,

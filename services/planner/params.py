@@ -1,6 +1,6 @@
 """Planner parameters: one pydantic model, units in every name, the paper's meaning in each description.
 
-Defaults are for the DESIGN.md gripper (``config/gripper_spec.toml``, read through
+Defaults are for the docs/DESIGN.md gripper (``config/gripper_spec.toml``, read through
 :func:`common.gripper.load_gripper_spec`) and a Kinect/Xtion-class depth sensor.
 Load with :func:`common.config.load_params` (TOML file, then ``--set name=value`` overrides).
 """
@@ -26,7 +26,7 @@ class PlannerParams(BaseModel):
                                       "multi_approach (ranked, several approaches) or force_balance (the paper's).")
 
     # --- the hand (the paper's grasping range and hand width come from the one gripper spec) ---
-    gripper: GripperSpec = Field(default_factory=load_gripper_spec, description="Gripper geometry (DESIGN.md TCP frame).")
+    gripper: GripperSpec = Field(default_factory=load_gripper_spec, description="Gripper geometry (docs/DESIGN.md TCP frame).")
     grasp_range_m: PositiveFloat | None = Field(
         None, description="Paper's grasping range (steps E, H): the largest graspable width. None: the gripper's max opening.")
     hand_width_m: PositiveFloat | None = Field(

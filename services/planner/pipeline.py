@@ -72,7 +72,7 @@ class Candidate:
 
 @dataclass
 class Grasp:
-    """The chosen grasp (DESIGN.md TCP frame) and the paper's two balance values."""
+    """The chosen grasp (docs/DESIGN.md TCP frame) and the paper's two balance values."""
 
     T_world_tcp: np.ndarray
     width_m: float
@@ -147,7 +147,7 @@ class PlanResult:
         return self.next_views or ([self.next_view] if self.next_view is not None else [])
 
     def to_dict(self) -> dict[str, Any]:
-        """The DESIGN.md JSON contract (absent parts are null), plus the ranked ``grasps`` and
+        """The docs/DESIGN.md JSON contract (absent parts are null), plus the ranked ``grasps`` and
         ``next_views`` lists."""
         grasp = None if self.grasp is None else {k: v for k, v in self.grasp.to_dict().items()
                                                  if k in ("T_world_tcp", "width", "opening", "xoy_angle", "xoz_diff")}

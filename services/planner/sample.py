@@ -2,7 +2,7 @@
 
 ``python -m services.planner.sample OUT.npz`` (or :func:`write_sample_cloud`) writes ``points``
 (480x640x3 float32, sensor optical frame, NaN where no return) and ``T_world_sensor`` in the
-DESIGN.md .npz format, with Kinect-like depth noise.
+docs/DESIGN.md .npz format, with Kinect-like depth noise.
 """
 
 from __future__ import annotations

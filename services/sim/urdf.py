@@ -3,7 +3,7 @@
 Kinematics are the model's standard DH parameters, exactly: URDF link ``L_i`` is DH frame ``i-1``
 turned by ``q_i`` about its z axis, so joint ``i``'s origin is the constant part of DH link ``i-1``,
 ``Tz(d) Tx(a) Rx(alpha)`` (xyz = (a, 0, d), rpy = (alpha, 0, 0)). ``flange`` is DH frame 6,
-``tcp_link`` is the DESIGN.md TCP frame (z approach, y closing) at ``T_flange_tcp`` and
+``tcp_link`` is the docs/DESIGN.md TCP frame (z approach, y closing) at ``T_flange_tcp`` and
 ``camera_link`` the sensor optical frame (z forward, x right, y down) at ``T_flange_sensor``.
 
 Shapes are simple and UR5-sized (cylinders and boxes); masses are the published UR5 link masses,

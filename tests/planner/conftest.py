@@ -25,7 +25,7 @@ def spec():
 
 def hand_sample_points(T_world_tcp: np.ndarray, opening: float, spec, approach: float = 0.10,
                        step: float = 0.002) -> np.ndarray:
-    """World points filling the open hand (fingers + palm, per DESIGN.md) at the grasp and along a
+    """World points filling the open hand (fingers + palm, per docs/DESIGN.md) at the grasp and along a
     straight approach of ``approach`` along TCP z: the tests' own model of the gripper."""
     half = opening / 2
     palm_face = -(spec.pad_length_m / 2 + spec.palm_gap_m)

@@ -1,6 +1,6 @@
 """Analytic grasp quality on the true mesh: the friction a two-contact grasp needs for force closure.
 
-For a planned grasp (TCP pose and opening, DESIGN.md TCP frame: z approach, y closing) and the
+For a planned grasp (TCP pose and opening, docs/DESIGN.md TCP frame: z approach, y closing) and the
 object's true mesh at its true pose, each pad is closed inward along the TCP y axis from the open
 position: rays are cast from a grid of points over the pad's face (the centre ray passes through
 the TCP line). The pad touches first where its ray is shortest; everything it meets within

@@ -1,6 +1,6 @@
 """Is a planned grasp sound on the TRUE mesh? The planner-only evaluator's judge (no physics).
 
-A grasp (TCP pose, DESIGN.md TCP frame: z approach, y closing; and the opening) is sound when
+A grasp (TCP pose, docs/DESIGN.md TCP frame: z approach, y closing; and the opening) is sound when
 
 1. the open hand's boxes (``services.planner.collision.gripper_boxes``, built from
    ``common/gripper.py``), swept back along the approach by the executive's pre-grasp distance,
