@@ -59,9 +59,11 @@ def decimate(depth_m: np.ndarray, intrinsics: CameraIntrinsics, factor: int) -> 
         return depth_m, intrinsics
     h, w = (s // factor for s in depth_m.shape)
     blocks = depth_m[:h * factor, :w * factor].reshape(h, factor, w, factor).transpose(0, 2, 1, 3).reshape(h, w, -1)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN blocks stay NaN
-        out = np.nanmedian(blocks, axis=-1).astype(np.float32)
+    blocks = np.sort(blocks, axis=-1)  # NaN sort last: the valid values come first
+    n = np.count_nonzero(~np.isnan(blocks), axis=-1)[..., None]
+    lo = np.take_along_axis(blocks, np.maximum(n - 1, 0) // 2, axis=-1)  # median of the n valid values
+    hi = np.take_along_axis(blocks, np.minimum(n // 2, blocks.shape[-1] - 1), axis=-1)
+    out = (0.5 * (lo + hi))[..., 0].astype(np.float32)  # NaN where the block has no valid pixel
     scaled = intrinsics.model_copy(update={
         "width_px": w, "height_px": h, "fx": intrinsics.fx / factor, "fy": intrinsics.fy / factor,
         "cx": (intrinsics.cx + 0.5) / factor - 0.5, "cy": (intrinsics.cy + 0.5) / factor - 0.5})
@@ -73,19 +75,23 @@ def spatial_filter(depth_m: np.ndarray, alpha: float, delta_m: float, iterations
     ways, that stops at jumps larger than ``delta_m`` and never crosses a hole."""
     out = depth_m.astype(np.float32, copy=True)
     for _ in range(iterations):
-        for axis in (1, 0):
-            view = out if axis == 1 else out.T
-            _recursive_pass(view, alpha, delta_m, range(1, view.shape[1]), -1)
-            _recursive_pass(view, alpha, delta_m, range(view.shape[1] - 2, -1, -1), +1)
+        cols = np.ascontiguousarray(out.T)  # along each row: the image's columns are contiguous rows here
+        _recursive_pass(cols, alpha, delta_m)
+        out = np.ascontiguousarray(cols.T)
+        _recursive_pass(out, alpha, delta_m)  # along each column
     return out
 
 
-def _recursive_pass(a: np.ndarray, alpha: float, delta_m: float, columns: range, step: int) -> None:
-    for j in columns:
-        prev, cur = a[:, j + step], a[:, j]
-        with np.errstate(invalid="ignore"):
-            near = np.abs(cur - prev) < delta_m  # False where either is NaN
-        a[:, j] = np.where(near, alpha * cur + (1 - alpha) * prev, cur)
+def _recursive_pass(a: np.ndarray, alpha: float, delta_m: float) -> None:
+    """Forward then backward exponential averaging over the rows of ``a`` (in place)."""
+    a32 = np.float32(alpha)
+    with np.errstate(invalid="ignore"):
+        for order in (range(1, len(a)), range(len(a) - 2, -1, -1)):
+            step = -1 if order.step == 1 else 1
+            for j in order:
+                prev, cur = a[j + step], a[j]
+                near = np.abs(cur - prev) < delta_m  # False where either is NaN
+                np.copyto(cur, cur * a32 + prev * (1 - a32), where=near)
 
 
 class TemporalFilter:
