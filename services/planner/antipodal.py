@@ -78,6 +78,7 @@ def grasp_friction(field: NormalField, minus_world: np.ndarray, plus_world: np.n
     sides = []
     for pts, sign in ((minus_world, -1.0), (plus_world, 1.0)):
         contact = pts[outermost(pts @ closing, params.contact_outer_share, sign)] if len(pts) else pts
+        contact = contact[::max(1, len(contact) // params.contact_max_points)]
         sides.append(side_normal(field, contact, sign * closing, params.contact_normal_min_cos))
     n_minus, n_plus = sides
     if n_minus is None and n_plus is None:

@@ -20,6 +20,9 @@ from services.planner.frames import ObjectFrame, axis_across_view
 from services.planner.params import PlannerParams
 
 
+PAPER_APPROACH = "line_of_sight"   # the paper's own frame of eq. (1)
+
+
 @dataclass(frozen=True)
 class Approach:
     """One object frame to run steps D-G in, and its name (``line_of_sight``, ``down``, ``tilt_k``...)."""
@@ -76,7 +79,7 @@ def approach_family(points_world: np.ndarray, paper_frame: ObjectFrame, sensor_p
     view_dir = origin - sensor_position
     view_dir /= np.linalg.norm(view_dir)
     paper_y, paper_z = paper_frame.rotation[:, 1], paper_frame.rotation[:, 2]
-    family = [Approach("line_of_sight", paper_frame, 0.0),
+    family = [Approach(PAPER_APPROACH, paper_frame, 0.0),
               Approach("line_of_sight_across", frame_from_axes(origin, paper_z, np.cross(paper_z, paper_y)), 0.0)]
     for name, z in approach_directions(view_dir, up, params)[1:]:
         y = axis_across_view(points_world, z)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from services.planner.antipodal import NormalField, grasp_friction, score, score_parts
-from services.planner.approaches import Approach, approach_family
+from services.planner.approaches import PAPER_APPROACH, Approach, approach_family
 from services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
 from services.planner.collision import hand_reach_m, near_points, occlusion_shadow
 from services.planner.contour import concave_hull
@@ -112,7 +112,7 @@ class MultiApproachPlanner(_Planner):
         sound: list[Grasp] = []
         self.intermediates: dict[int, tuple] = {}   # id(grasp) -> (frame, contour, zone, curve, xoz), for the log
         for approach in approach_family(t.object_world, t.frame, self.T[:3, 3], t.table_world.normal, p):
-            sound += self.scan(approach)
+            sound += self.scan(approach, p.enough_sound_grasps - len(sound))
             if len(sound) >= p.enough_sound_grasps:
                 break
         ranked = top_grasps(sound, p, p.top_k + self.alternative)[self.alternative:]
@@ -141,11 +141,12 @@ class MultiApproachPlanner(_Planner):
         return np.concatenate([t.object_world, self.back, others, shadow])
 
     # -- one approach: steps D-G and the pose -------------------------------------------------
-    def scan(self, approach: Approach) -> list[Grasp]:
-        """Steps D-G in ``approach``'s frame: the sound grasps found, rejections kept in the trace."""
+    def scan(self, approach: Approach, wanted: int) -> list[Grasp]:
+        """Steps D-G in ``approach``'s frame: the sound grasps found (at most ``wanted``), rejections
+        kept in the trace."""
         p, frame = self.params, approach.frame
         with self.clock("contour"):
-            contour = concave_hull(frame.to_object(self.outline)[:, :2], p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
+            contour = concave_hull(self.outline_xoy(approach), p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
         with self.clock("graspable_zone"):
             zone = graspable_zone(contour.segments, p.scan_step_m, p.max_graspable_width_m)
         with self.clock("force_balance_xoy"):
@@ -166,7 +167,17 @@ class MultiApproachPlanner(_Planner):
             grasp = self.try_rectangle(approach, observed, contour, curve, zone, i, obstacles_y)
             if grasp is not None:
                 found.append(grasp)
+                if len(found) >= wanted:
+                    break
         return found
+
+    def outline_xoy(self, approach: Approach) -> np.ndarray:
+        """Step D's input on ``approach``'s XOY: in the paper's own frame exactly the paper's (the
+        object's raw points; the hidden back lies behind them along Z), else the raw points and the
+        modelled hidden back."""
+        if approach.name == PAPER_APPROACH:
+            return self.raw_object_xoy()
+        return approach.frame.to_object(self.outline)[:, :2]
 
     def try_rectangle(self, approach: Approach, observed: np.ndarray, contour, curve, zone, i: int,
                       obstacles_y: np.ndarray) -> Grasp | None:
@@ -174,9 +185,13 @@ class MultiApproachPlanner(_Planner):
         p, frame = self.params, approach.frame
         delta = float(curve.delta[i])
         with self.clock("force_balance_xoz"):
-            xoz = shared_xoz(force_balance_xoz(observed, curve, i, p.scan_step_m, p.xoz_boundary_band_m))
+            xoz = force_balance_xoz(observed, curve, i, p.scan_step_m, p.xoz_boundary_band_m)
+            if approach.name != PAPER_APPROACH:      # the paper's own G in its own frame
+                xoz = shared_xoz(xoz)
         reject = lambda why, depth=None: self.trace.candidates.append(  # noqa: E731
             Candidate(i, delta, xoz.diff, why, depth, approach=approach.name))
+        if approach.name != PAPER_APPROACH and delta > p.approach_max_xoy_angle_rad:
+            return reject(f"F: delta {delta:.3f} rad > {p.approach_max_xoy_angle_rad:.3f} rad off the paper's frame")
         if not xoz.diff < p.xoz_diff_max_m:
             return reject("G: |Z1-Z2| too large")
         with self.clock("grasp_pose"):

@@ -107,6 +107,31 @@ def rotated_sensor(frame: ObjectFrame, T_world_sensor: np.ndarray, angle_rad: fl
     return look_at(position, frame.origin, up)
 
 
+def next_views_above_table(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor: np.ndarray,
+                           table_world: Plane, params: PlannerParams, why: str) -> list[NextView] | str:
+    """Step H: every candidate viewpoint above the table in the paper's order (the rotation toward
+    the main plane's direction, the other way round, then both nearer at
+    ``next_view_near_distance_m``), or a one-line reason why there is none."""
+    plane = main_plane(points_object, params)
+    if plane is None:
+        return f"H: no main plane in the object cloud (after {why})"
+    line = project_main_plane(points_object, plane, params.main_plane_threshold_m)
+    rule, beta, target = beta_rule(line, float(params.grasp_range_m))
+    current = float(np.linalg.norm(np.asarray(T_world_sensor)[:3, 3] - frame.origin))
+    distances = [None] + ([params.next_view_near_distance_m] if params.next_view_near_distance_m < current else [])
+    views = []
+    for distance, direction in ((d, t) for d in distances for t in (target, -target)):
+        angle = rotation_toward(direction)
+        T_next = rotated_sensor(frame, T_world_sensor, angle, params.sensor_min_range_m, distance)
+        if float(table_world.signed_distance(T_next[None, :3, 3])[0]) >= params.next_view_min_height_m:
+            reason = (f"{why}; main plane d = {line.length_m * 1000:.1f} mm "
+                      f"{'>' if rule == 'tangent' else '<='} range -> {rule} view, "
+                      f"alpha = {np.degrees(line.alpha_rad):.1f} deg, rotate {np.degrees(angle):+.1f} deg about Y")
+            views.append(NextView(T_next, abs(angle), angle, rule, line,
+                                  float(np.linalg.norm(T_next[:3, 3] - frame.origin)), reason))
+    return views
+
+
 def plan_next_view(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor: np.ndarray, table_world: Plane,
                    params: PlannerParams, why: str, alternative: int = 0) -> NextView | str:
     """Step H: the next viewpoint, or a one-line reason why there is none.
@@ -114,27 +139,11 @@ def plan_next_view(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor
     The rotation toward the main plane's direction can go either way round, at the current distance
     or nearer (``next_view_near_distance_m``); ``alternative`` = k skips the first k of these views
     that are above the table (the arm could not reach them)."""
-    plane = main_plane(points_object, params)
-    if plane is None:
-        return f"H: no main plane in the object cloud (after {why})"
-    line = project_main_plane(points_object, plane, params.main_plane_threshold_m)
-    rule, beta, target = beta_rule(line, float(params.grasp_range_m))
-    valid = 0
-    current = float(np.linalg.norm(np.asarray(T_world_sensor)[:3, 3] - frame.origin))
-    # the other way round when the first is below the table (or out of the arm's reach), then nearer
-    distances = [None] + ([params.next_view_near_distance_m] if params.next_view_near_distance_m < current else [])
-    for distance, direction in ((d, t) for d in distances for t in (target, -target)):
-        angle = rotation_toward(direction)
-        T_next = rotated_sensor(frame, T_world_sensor, angle, params.sensor_min_range_m, distance)
-        if float(table_world.signed_distance(T_next[None, :3, 3])[0]) >= params.next_view_min_height_m:
-            valid += 1
-            if valid <= alternative:
-                continue
-            reason = (f"{why}; main plane d = {line.length_m * 1000:.1f} mm "
-                      f"{'>' if rule == 'tangent' else '<='} range -> {rule} view, "
-                      f"alpha = {np.degrees(line.alpha_rad):.1f} deg, rotate {np.degrees(angle):+.1f} deg about Y")
-            return NextView(T_next, abs(angle), angle, rule, line, float(np.linalg.norm(T_next[:3, 3] - frame.origin)),
-                            reason)
-    if valid:
+    views = next_views_above_table(points_object, frame, T_world_sensor, table_world, params, why)
+    if isinstance(views, str):
+        return views
+    if alternative < len(views):
+        return views[alternative]
+    if views:
         return f"H: no further next view above the table (alternative {alternative} asked, after {why})"
     return f"H: both next views would be below the table (after {why})"

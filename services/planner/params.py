@@ -136,7 +136,7 @@ class PlannerParams(BaseModel):
         2, ge=0, description="multi_approach: approaches tilted between the line of sight and straight down "
                              "(evenly spaced), besides those two.")
     approach_side_tilt_rad: NonNegativeFloat = Field(
-        0.5, description="multi_approach: straight down also tilted by this to either side across the view "
+        0.0, description="multi_approach: straight down also tilted by this to either side across the view "
                          "(0: none).")
     approach_min_separation_rad: NonNegativeFloat = Field(
         0.15, description="multi_approach: an approach within this of one already in the family is dropped.")
@@ -144,8 +144,11 @@ class PlannerParams(BaseModel):
         3000, description="multi_approach: raw object points (evenly strided) projected for each approach's hull.")
     approach_max_candidates: PositiveInt = Field(
         12, description="multi_approach: rectangles tried per approach and in-plane axis, in order of delta.")
+    approach_max_xoy_angle_rad: PositiveFloat = Field(
+        0.35, description="multi_approach: off the paper's own frame, a rectangle whose fitted sides meet at more "
+                          "than this (step F's delta) is rejected (the sides converge: the pads would slip).")
     enough_sound_grasps: PositiveInt = Field(
-        10, description="multi_approach: stop trying further approaches once this many sound grasps are found.")
+        5, description="multi_approach: stop trying further approaches once this many sound grasps are found.")
     hidden_back_depth_m: NonNegativeFloat = Field(
         0.05, description="multi_approach hidden back: unseen space behind each observed point along its ray counts "
                           "as object up to this depth, never below the table.")
@@ -155,14 +158,16 @@ class PlannerParams(BaseModel):
     hidden_back_samples: int = Field(5, ge=0, description="multi_approach hidden back: samples along each ray.")
     hidden_back_max_points: PositiveInt = Field(
         800, description="multi_approach hidden back: object voxels (evenly strided) whose rays are sampled.")
-    normal_neighbours: int = Field(12, ge=4, description="Antipodality: voxels in each surface-normal fit (PCA).")
+    normal_neighbours: int = Field(8, ge=4, description="Antipodality: voxels in each surface-normal fit (PCA).")
     contact_outer_share: float = Field(
         0.3, gt=0, le=1, description="Antipodality: the outermost share of a side's boundary points is its contact.")
+    contact_max_points: PositiveInt = Field(
+        8, description="Antipodality: at most this many contact points (evenly strided) per side get a normal fit.")
     contact_normal_min_cos: float = Field(
         0.5, ge=0, le=1, description="Antipodality: a contact point's normal counts when within acos(this) of the "
                                      "finger's outward direction (points on faces turned to the camera do not).")
     max_friction_mu: PositiveFloat = Field(
-        0.6, description="Antipodality: a grasp whose contacts need more friction than this (estimated from the "
+        0.45, description="Antipodality: a grasp whose contacts need more friction than this (estimated from the "
                          "cloud's normals) is rejected.")
     score_delta_scale_rad: PositiveFloat = Field(0.1, description="Score: XOY delta counted in units of this.")
     score_mu_scale: PositiveFloat = Field(0.4, description="Score: needed friction counted in units of this.")

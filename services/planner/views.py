@@ -17,23 +17,15 @@ import numpy as np
 
 from common.geometry import look_at, rotation_about_axis
 from services.planner.frames import ObjectFrame
-from services.planner.next_view import NextView, plan_next_view
+from services.planner.next_view import NextView, next_views_above_table
 from services.planner.params import PlannerParams
 from services.planner.plane import Plane
 
-MAX_PAPER_VIEWS = 4   # step H gives at most two directions x two distances
-
-
 def paper_views(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane,
                 params: PlannerParams, why: str) -> list[NextView]:
-    """Every distinct view of the paper's step H, in its own order."""
-    views = []
-    for k in range(MAX_PAPER_VIEWS):
-        view = plan_next_view(points_object, frame, T_world_sensor, table, params, why, k)
-        if isinstance(view, str):
-            break
-        views.append(view)
-    return views
+    """Every view of the paper's step H above the table, in its own order (none without a main plane)."""
+    views = next_views_above_table(points_object, frame, T_world_sensor, table, params, why)
+    return [] if isinstance(views, str) else views
 
 
 def orbit_view(origin: np.ndarray, up: np.ndarray, azimuth_dir: np.ndarray, rotation_rad: float,
