@@ -7,6 +7,7 @@ learn when an episode begins and ends from the executive's events.
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -20,6 +21,54 @@ import rerun as rr
 APP_ID = "zgrasp"
 EPISODE_TIMELINE = "episode_time"
 PARTS_DIR = "parts"
+# Episode ids, object names and the folders under a runs directory: letters, digits, '_', '-', '.',
+# not starting with '.', so no name is '..', hidden, absolute or holds a separator.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,127}")
+MAX_SUBDIR_DEPTH = 4
+
+
+class PathError(ValueError):
+    """A name or folder that would put an episode's files outside the runs directory."""
+
+
+def check_name(kind: str, value: object) -> str:
+    """``value`` if it is a safe file name (:data:`NAME_PATTERN`), else :class:`PathError` naming ``kind``."""
+    if isinstance(value, str) and NAME_PATTERN.fullmatch(value):
+        return value
+    raise PathError(f"{kind} {str(value)[:80]!r} is not allowed: use 1-128 letters, digits, '_', '-' or '.', "
+                    "not starting with '.'")
+
+
+def check_subdir(value: str) -> str:
+    """A folder relative to a runs directory: up to :data:`MAX_SUBDIR_DEPTH` safe names joined by '/'."""
+    if not value:
+        return ""
+    parts = value.split("/")
+    if len(parts) > MAX_SUBDIR_DEPTH:
+        raise PathError(f"runs folder {value[:80]!r} is more than {MAX_SUBDIR_DEPTH} levels deep")
+    for part in parts:
+        check_name("runs folder", part)
+    return value
+
+
+def subdir_within(runs_dir: str | Path, folder: str | Path) -> str:
+    """``folder`` (absolute, or relative to ``runs_dir``) as a checked subdir of ``runs_dir``;
+    :class:`PathError` when it resolves anywhere else."""
+    root = Path(runs_dir).resolve()
+    resolved = (root / folder).resolve()
+    if not resolved.is_relative_to(root):
+        raise PathError(f"runs_dir {str(folder)[:120]!r} is outside this executive's runs directory {root}")
+    relative = resolved.relative_to(root).as_posix()
+    return "" if relative == "." else check_subdir(relative)
+
+
+def episode_dir(runs_dir: str | Path, subdir: str, episode_id: str) -> Path:
+    """``runs_dir/subdir/episode_id`` from checked names, resolved and confined to ``runs_dir``."""
+    root = Path(runs_dir).resolve()
+    path = (root / check_subdir(subdir) / check_name("episode id", episode_id)).resolve()
+    if not path.is_relative_to(root):  # a symlink inside the runs directory pointing out of it
+        raise PathError(f"episode {episode_id!r} resolves outside the runs directory {root}")
+    return path
 
 
 def open_recording(app_id: str, recording_id: str, path: str | Path) -> rr.RecordingStream:
@@ -64,7 +113,8 @@ def merge_parts(episode_dir: str | Path, out_name: str = "episode.rrd") -> Path:
 class EpisodeRecorder:
     """A service's handle on the current episode's recording; logging is a no-op between episodes.
 
-    ``begin``/``end`` are driven by the executive's events (see ``follow_episodes``); each log call
+    ``begin``/``end`` are driven by the executive's events (``common/service_runtime.py``, which
+    derives ``episode_dir`` with :func:`episode_dir` from its own runs directory); each log call
     stamps the shared ``episode_time`` timeline (seconds since the episode began, wall clock).
     """
 

@@ -5,19 +5,26 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 import threading
+from pathlib import Path
 from typing import Callable, TypeVar
 
+import zenoh
 from pydantic import BaseModel
 
 from common.config import ConfigError, add_param_flags, service_params
 
 from common.keys import DEFAULT_ROBOT, Keys
 from common.messages import EpisodeEvent
-from common.recording import EpisodeRecorder
-from common.transport import declare_alive, open_session, subscribe
+from common.messages.lease import Credential, LeaseGuard
+from common.recording import EpisodeRecorder, PathError, episode_dir
+from common.transport import declare_alive, guard_session, open_session, subscribe, unguard_session
+
+RUNS_DIR_ENV = "ZGRASP_RUNS_DIR"
+DEFAULT_RUNS_DIR = "runs"
 
 
 P = TypeVar("P", bound=BaseModel)
@@ -27,6 +34,13 @@ def add_runtime_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", default=DEFAULT_ROBOT, help="robot id: keys live under zgrasp/<robot>/")
     parser.add_argument("--router", default=None, help="Zenoh router endpoint (default $ZGRASP_ROUTER or tcp/127.0.0.1:7447)")
     parser.add_argument("--log-level", default="INFO")
+    parser.add_argument("--runs-dir", default=None,
+                        help=f"this service's runs directory: episode recordings go under it (default ${RUNS_DIR_ENV} or runs)")
+
+
+def runs_dir_of(args: argparse.Namespace) -> Path:
+    """The service's own runs directory: ``--runs-dir``, else ``$ZGRASP_RUNS_DIR``, else ``runs``."""
+    return Path(getattr(args, "runs_dir", None) or os.environ.get(RUNS_DIR_ENV) or DEFAULT_RUNS_DIR).resolve()
 
 
 class ServiceRuntime:
@@ -39,19 +53,53 @@ class ServiceRuntime:
                             format=f"[{name}] %(levelname)s %(name)s: %(message)s")
         self.log = logging.getLogger(f"zgrasp.{name}")
         self.session = open_session(args.router)
+        self.runs_dir = runs_dir_of(args)
         self.recorder = EpisodeRecorder(name)
-        self._events = subscribe(self.session, self.keys.executive_events, EpisodeEvent, self._on_episode_event)
+        self.lease = LeaseGuard()
+        guard_session(self.session, self.lease)
+        self._recording_lock = threading.Lock()
+        self._recording_token = None
+        self._events = subscribe(self.session, self.keys.executive_events, EpisodeEvent, self._on_episode_event,
+                                 with_credential=True)
+        self._owner = self.session.liveliness().declare_subscriber(self.keys.alive("executive"), self._on_executive)
         self._stop = threading.Event()
         self._token = None
-        self._recording_token = None
 
-    def _on_episode_event(self, ev: EpisodeEvent) -> None:
-        # The recording token tells the executive this service's part is open (begin) or
-        # complete on disk (end), so it merges only finished parts.
-        if ev.phase == "begin" and ev.episode_dir:
-            self.recorder.begin(ev.episode_id, ev.recording_id, ev.episode_dir, ev.start_wall_s)
-            self._recording_token = declare_alive(self.session, self.keys.recording(self.name))
+    def _on_episode_event(self, ev: EpisodeEvent, cred: Credential) -> None:
+        # Only the executive holding the episode's lease opens and closes recordings; the part goes
+        # where this service's own runs directory and the checked names say, never where a message says.
+        if ev.phase == "begin":
+            if not self.lease.begin(ev.episode_id, cred):
+                self.log.warning("ignored 'begin' of %s: another episode holds the robot", ev.episode_id)
+                return
+            try:
+                where = episode_dir(self.runs_dir, ev.runs_subdir, ev.episode_id)
+            except PathError as e:
+                self.log.warning("not recording episode %s: %s", ev.episode_id, e)
+                return
+            self._open_part(ev, where)
         elif ev.phase == "end":
+            if not self.lease.end(cred):
+                self.log.warning("ignored 'end' of %s: not from the executive that owns the episode", ev.episode_id)
+                return
+            self._close_part()
+
+    def _on_executive(self, sample: zenoh.Sample) -> None:
+        """The executive's liveliness token went away: its episode's lease and recording end with it."""
+        if sample.kind == zenoh.SampleKind.DELETE and self.lease.release():
+            self.log.warning("the executive is gone: its episode's lease is released")
+            self._close_part()
+
+    # The recording token tells the executive this service's part is open (begin) or complete on
+    # disk (end), so it merges only finished parts.
+    def _open_part(self, ev: EpisodeEvent, where: Path) -> None:
+        with self._recording_lock:
+            self.recorder.begin(ev.episode_id, ev.recording_id, str(where), ev.start_wall_s)
+            if self._recording_token is None:
+                self._recording_token = declare_alive(self.session, self.keys.recording(self.name))
+
+    def _close_part(self) -> None:
+        with self._recording_lock:
             self.recorder.end()
             if self._recording_token is not None:
                 self._recording_token.undeclare()
@@ -76,6 +124,7 @@ class ServiceRuntime:
         self._stop.set()
 
     def __exit__(self, *exc) -> None:
+        unguard_session(self.session)
         self.recorder.end()
         if self._token is not None:
             self._token.undeclare()

@@ -7,30 +7,41 @@ from typing import ClassVar
 from pydantic import Field
 
 from common.messages.codec import Message
+from common.messages.selectors import MAX_VIEWS
+
+EPISODE_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$"  # the same set as common.recording.NAME_PATTERN
 
 
 class EpisodeRequest(Message):
-    """Run one grasp episode on ``object`` with a seeded pose; ``max_views`` planner views at most."""
+    """Run one grasp episode on ``object`` with a seeded pose; ``max_views`` planner views at most.
+
+    The executive checks every name before it makes a file (``services/executive/service.py``):
+    ``object`` and ``episode_id`` must be plain names, ``runs_dir`` a folder inside the executive's
+    own runs directory (absolute, or relative to it); anything else is a ``bad_request``."""
 
     SCHEMA: ClassVar[str] = "zgrasp/EpisodeRequest"
-    object: str
+    object: str = Field(max_length=128)
     seed: int = 0
-    max_views: int = Field(default=2, ge=1, le=5)
-    episode_id: str | None = None
+    max_views: int = Field(default=2, ge=1, le=MAX_VIEWS)
+    episode_id: str | None = Field(default=None, max_length=128)
     planner: str = "multi_approach"
-    runs_dir: str | None = None
+    runs_dir: str | None = Field(default=None, max_length=1024)
 
 
 class EpisodeEvent(Message):
-    """A phase change of the running episode."""
+    """A phase change of the running episode.
+
+    Events carry names, never paths: each service records ``begin`` … ``end`` into
+    ``<its own runs directory>/<runs_subdir>/<episode_id>/parts/`` (``common/recording.py``)."""
 
     SCHEMA: ClassVar[str] = "zgrasp/EpisodeEvent"
-    episode_id: str
-    phase: str
+    episode_id: str = Field(pattern=EPISODE_NAME)
+    phase: str = Field(max_length=64)
     detail: str = ""
     t_s: float = 0.0
-    recording_id: str = ""
-    episode_dir: str = ""
+    recording_id: str = Field(default="", pattern=r"^[A-Za-z0-9-]{0,64}$")
+    runs_subdir: str = Field(default="", max_length=4 * 129)
+    episode_dir: str = Field(default="", exclude=True)  # the executive's own path: never sent, never read
     start_wall_s: float = 0.0
 
 

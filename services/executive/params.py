@@ -4,13 +4,15 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from common.messages.selectors import MAX_ALTERNATIVES, MAX_VIEWS
+
 
 class ExecutiveParams(BaseModel):
     """One grasp episode: where to look first, how to approach, lift and judge."""
 
     model_config = ConfigDict(extra="forbid")
 
-    max_views: int = Field(2, ge=1, le=5, description="planner views per episode (the paper: at most two)")
+    max_views: int = Field(2, ge=1, le=MAX_VIEWS, description="planner views per episode (the paper: at most two)")
     survey_eye_m: list[float] = Field([0.22, 0.0, 0.58], description="first view: sensor position in the world (m)")
     survey_target_m: list[float] = Field([0.50, 0.0, 0.0], description="first view: point the sensor looks at (m)")
     survey_up_hint: list[float] = Field([0.0, 0.0, 1.0], description="world direction shown up in the image")
@@ -21,7 +23,8 @@ class ExecutiveParams(BaseModel):
     close_force_n: float = Field(40.0, gt=0)
     approach_speed_scale: float = Field(0.3, gt=0, le=1)
     free_speed_scale: float = Field(1.0, gt=0, le=1)
-    runs_dir: str = Field("runs", description="where episodes write result.json, episode.rrd and index.jsonl")
+    exclusive_robot: bool = Field(True, description="while an episode runs, the arm, gripper and sim refuse commands "
+                                  "from anyone else (false: allow manual jogging during episodes)")
     required_services: list[str] = Field(["sim", "camera", "planner", "arm", "gripper"])
     recorded_services: list[str] = Field(["sim", "camera", "planner", "arm", "gripper", "executive"])
     service_wait_s: float = Field(3.0, gt=0, description="how long to wait for required services at start")
@@ -30,5 +33,5 @@ class ExecutiveParams(BaseModel):
     capture_timeout_s: float = Field(30.0, gt=0)
     reset_timeout_s: float = Field(120.0, gt=0)
     ground_truth_timeout_s: float = Field(2.0, gt=0, description="evaluation only: wait this long for the sim's ground truth")
-    max_alternatives: int = Field(3, ge=0, description="when the arm refuses a grasp or a next view, ask the planner for the next best this many times")
+    max_alternatives: int = Field(3, ge=0, le=MAX_ALTERNATIVES, description="when the arm refuses a grasp or a next view, ask the planner for the next best this many times")
     recording_wait_s: float = Field(10.0, gt=0, description="how long to wait for services to open/close their parts")

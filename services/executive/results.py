@@ -9,18 +9,23 @@ import time
 from pathlib import Path
 
 from common.messages import EpisodeResult
+from common.recording import check_name, episode_dir
+
+OBJECT_IN_ID_CHARS = 64  # an episode id stays within the 128 characters of a name
 
 
 def new_episode_id(object_name: str, seed: int) -> str:
-    return f"{time.strftime('%Y%m%d-%H%M%S')}-{object_name}-s{seed}-{secrets.token_hex(2)}"
+    """A fresh episode id from a checked object name: ``<date>-<time>-<object>-s<seed>-<4 hex>``."""
+    return check_name("episode id", f"{time.strftime('%Y%m%d-%H%M%S')}-{object_name[:OBJECT_IN_ID_CHARS]}-s{seed}-"
+                                    f"{secrets.token_hex(2)}")
 
 
 def write_result(runs_dir: str | Path, result: EpisodeResult) -> Path:
     """Write the result file and append the index line (locked: several executives may share runs/)."""
     runs_dir = Path(runs_dir)
-    episode_dir = runs_dir / result.episode_id
-    episode_dir.mkdir(parents=True, exist_ok=True)
-    path = episode_dir / "result.json"
+    folder = episode_dir(runs_dir, "", result.episode_id)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "result.json"
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(result.header_fields(), indent=2))
     tmp.replace(path)

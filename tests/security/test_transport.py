@@ -10,7 +10,8 @@ import pytest
 
 from common.messages import EpisodeEvent, ErrorReply, GroundTruthRequest, decode_error, encode
 from common.transport import RemoteError, publisher, request, serve, subscribe
-from tests.security.conftest import wait_matched, wait_served
+from tests.common.inbox import wait_matching
+from tests.security.conftest import wait_served
 
 
 
@@ -106,7 +107,7 @@ def test_a_failing_subscriber_callback_logs_one_line_and_keeps_receiving(session
 
     sub = subscribe(server, key_prefix + "/executive/events", EpisodeEvent, on_event)
     put = publisher(client, key_prefix + "/executive/events")
-    wait_matched(put.publisher)
+    assert wait_matching(put.publisher, 10.0)
     with caplog.at_level(logging.WARNING, logger="zgrasp.transport"):
         put(EpisodeEvent(episode_id="e1", phase="first"))
         put(EpisodeEvent(episode_id="e1", phase="second"))
