@@ -42,18 +42,19 @@ def test_bad_parameters_exit_2_naming_the_problem_before_any_session(flags, need
 
 
 @pytest.fixture(scope="module")
-def running():
+def running(tmp_path_factory):
     endpoint = free_loopback_endpoint()
     router = open_router(endpoint)
     robot = f"rt{os.getpid()}"
-    proc = serve(robot=robot, router=endpoint)
+    runs = tmp_path_factory.mktemp("runs")
+    proc = serve("--runs-dir", str(runs), robot=robot, router=endpoint)
     session = open_session(endpoint)
     keys = Keys(robot)
     try:
         if wait_alive(session, [keys.alive(SERVICE)], READY_S):
             proc.kill()
             pytest.fail(f"{SERVICE} never came up: {proc.communicate(timeout=10)}")
-        yield proc, session, keys
+        yield proc, session, keys, runs
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -62,23 +63,25 @@ def running():
         router.close()
 
 
-def test_episode_events_open_and_close_the_services_recording_part(running, tmp_path):
-    proc, session, keys = running
+def test_episode_events_open_and_close_the_services_recording_part(running):
+    """The part goes under the service's own runs directory, in the event's folder and episode names."""
+    proc, session, keys, runs = running
     events = publisher(session, keys.executive_events)
     assert wait_matching(events.publisher, READY_S), "the service does not follow the executive's events"
     token = keys.recording(SERVICE)
-    events(EpisodeEvent(episode_id="ep", phase="begin", recording_id="rec-rt", episode_dir=str(tmp_path),
+    where = runs / "bench-x" / "ep"
+    events(EpisodeEvent(episode_id="ep", phase="begin", recording_id="rec-rt", runs_subdir="bench-x",
                         start_wall_s=time.time()))
     assert wait_alive(session, [token], READY_S) == [], "no recording token after the episode began"
-    assert part_path(tmp_path, SERVICE + ".partial").exists() and not part_path(tmp_path, SERVICE).exists()
+    assert part_path(where, SERVICE + ".partial").exists() and not part_path(where, SERVICE).exists()
     events(EpisodeEvent(episode_id="ep", phase="end"))
     assert wait_gone(session, [token], READY_S) == [], "recording token still held after the episode ended"
-    assert part_path(tmp_path, SERVICE).exists() and not part_path(tmp_path, SERVICE + ".partial").exists()
+    assert part_path(where, SERVICE).exists() and not part_path(where, SERVICE + ".partial").exists()
     assert proc.poll() is None
 
 
 def test_sigterm_withdraws_the_token_and_exits_cleanly(running):
-    proc, session, keys = running
+    proc, session, keys, _ = running
     proc.send_signal(signal.SIGTERM)
     assert wait_gone(session, [keys.alive(SERVICE)], READY_S) == []
     proc.wait(timeout=READY_S)
