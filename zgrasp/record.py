@@ -3,7 +3,9 @@
 Topics (names are flags): ``sensor_msgs/PointCloud2`` (each ``camera/cloud``, organised, in its
 optical frame), ``sensor_msgs/CameraInfo`` (when the cloud carries intrinsics),
 ``tf2_msgs/TFMessage`` (world -> the cloud's frame, the cloud's ``T_world_sensor`` at its stamp)
-and ``sensor_msgs/JointState`` (``arm/joint_states``). Messages are CDR-encoded with the ROS 2
+and ``sensor_msgs/JointState`` (``arm/joint_states``), and each cloud's ``T_world_sensor`` exactly
+(``std_msgs/Float64MultiArray``, 16 row-major values, stamped by its position in the file next to
+the cloud) so that a replay plans bit for bit what was planned live. Messages are CDR-encoded with the ROS 2
 Humble definitions, which the file carries as ``ros2msg`` schemas: ``ros2 bag info``, Foxglove,
 rosbags and the ``replay`` camera read it.
 
@@ -69,6 +71,7 @@ class Recorder:
         a, frame = self.args, c.frame_id
         self.out.write(a.tf_topic, ros2.TF_MESSAGE,
                        ros2.tf_message([ros2.transform_stamped(c.T_world_sensor, c.stamp, a.world_frame, frame)]), c.stamp)
+        self.out.write(a.pose_topic, ros2.FLOAT64_ARRAY, ros2.float64_array(c.T_world_sensor), c.stamp)
         if c.intrinsics is not None:
             self.out.write(a.camera_info_topic, ros2.CAMERA_INFO, ros2.camera_info(c.intrinsics, c.stamp, frame), c.stamp)
         self.out.write(a.cloud_topic, ros2.POINTCLOUD2, ros2.pointcloud2(c.points, c.stamp, frame), c.stamp)
@@ -102,6 +105,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--camera-info-topic", default="/camera/depth/camera_info")
     p.add_argument("--joint-states-topic", default="/joint_states")
     p.add_argument("--tf-topic", default="/tf")
+    p.add_argument("--pose-topic", default="/zgrasp/camera/T_world_sensor",
+                   help="each cloud's T_world_sensor as 16 float64 (row-major): the exact pose, TF's quaternion is not")
     p.add_argument("--world-frame", default="world")
     return p.parse_args(argv)
 

@@ -27,6 +27,7 @@ JOINT_STATE = "sensor_msgs/msg/JointState"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 FLOAT64 = "std_msgs/msg/Float64"
+FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
 _FLOAT32_FIELD = 7  # sensor_msgs/PointField.FLOAT32
 _NS_PER_S = 1_000_000_000
 
@@ -169,6 +170,21 @@ def joint_state(names: list[str], positions: np.ndarray, velocities: np.ndarray,
 
 def float64(value: float) -> Any:
     return msg_type(FLOAT64)(data=float(value))
+
+
+def float64_array(T: Any) -> Any:
+    """A 4x4 as ``std_msgs/Float64MultiArray`` (row-major, layout dims rows x cols): exact float64."""
+    dim = msg_type("std_msgs/msg/MultiArrayDimension")
+    layout = msg_type("std_msgs/msg/MultiArrayLayout")(dim=[dim(label="rows", size=4, stride=16),
+                                                          dim(label="cols", size=4, stride=4)], data_offset=0)
+    return msg_type(FLOAT64_ARRAY)(layout=layout, data=np.asarray(T, float).reshape(-1))
+
+
+def matrix_from_array(msg: Any) -> np.ndarray:
+    data = np.asarray(msg.data, float)
+    if data.shape != (16,):
+        raise ValueError(f"a pose array must hold 16 values, got {data.shape[0]}")
+    return data.reshape(4, 4)
 
 
 class TfBuffer:

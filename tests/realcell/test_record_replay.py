@@ -58,7 +58,8 @@ def test_the_mcap_has_ros2_types_frames_and_stamps(recorded):
         types = {c.topic: c.msgtype for c in reader.connections}
         assert types == {"/camera/depth/points": "sensor_msgs/msg/PointCloud2",
                          "/camera/depth/camera_info": "sensor_msgs/msg/CameraInfo",
-                         "/tf": "tf2_msgs/msg/TFMessage", "/joint_states": "sensor_msgs/msg/JointState"}
+                         "/tf": "tf2_msgs/msg/TFMessage", "/joint_states": "sensor_msgs/msg/JointState",
+                         "/zgrasp/camera/T_world_sensor": "std_msgs/msg/Float64MultiArray"}
         by_topic = {}
         for conn, t_ns, raw in reader.messages():
             by_topic.setdefault(conn.topic, []).append((t_ns, reader.deserialize(raw, conn.msgtype)))
@@ -92,15 +93,13 @@ def test_replaying_the_mcap_gives_the_same_clouds_poses_and_plans(recorded):
     for original, played in zip(clouds, got, strict=True):
         assert played.points.tobytes() == original.points.tobytes()
         assert abs(played.stamp - original.stamp) < 1e-9
-        np.testing.assert_allclose(played.T_world_sensor, original.T_world_sensor, atol=1e-12)
+        assert played.T_world_sensor == original.T_world_sensor  # exact: not through TF's quaternion
+        assert played.intrinsics == original.intrinsics
         assert played.sensor_model == "ros2 /camera/depth/points"
         a = request(client, keys.planner_plan, original, PLAN_REPLIES, timeout_s=60)
         b = request(client, keys.planner_plan, played.model_copy(update={"seq": original.seq}), PLAN_REPLIES, timeout_s=60)
         assert type(a) is type(b)
-        if isinstance(a, GraspPlan):
-            np.testing.assert_allclose(b.T_world_tcp, a.T_world_tcp, atol=1e-9)
-            assert b.width == pytest.approx(a.width, abs=1e-12)
-        elif isinstance(a, NextView):
-            np.testing.assert_allclose(b.T_world_sensor, a.T_world_sensor, atol=1e-9)
-        else:
-            assert b.reason == a.reason
+        print(f"cloud {original.seq}: {type(a).__name__} {getattr(a, 'reason', '')}")
+        assert abs(b.cloud_stamp - a.cloud_stamp) < 1e-9
+        same = {"timing_ms", "cloud_stamp"}
+        assert b.model_dump(exclude=same) == a.model_dump(exclude=same)  # bit-identical plans

@@ -3,9 +3,10 @@ folder in name order), or a ROS 2 recording (a rosbag2 folder, sqlite3 or MCAP, 
 ``.mcap`` file such as ``grasp record`` writes) with ``sensor_msgs/PointCloud2`` on
 ``cloud_topic``, or ``sensor_msgs/Image`` depth on ``depth_topic`` with ``CameraInfo``.
 
-From a ROS recording the cloud's pose comes from its TF (``world_frame`` -> the cloud's
-``frame_id``) when ``pose_from_tf``; else, and for ``.npz``, the service stamps it by forward
-kinematics as for a live sensor. Frames play in order and loop.
+From a ROS recording the cloud's pose comes, when ``pose_from_recording``, from the exact poses
+``grasp record`` writes on ``pose_topic`` (one per cloud, in order), else from its TF
+(``world_frame`` -> the cloud's ``frame_id``); otherwise, and for ``.npz``, the service stamps it
+by forward kinematics as for a live sensor. Frames play in order and loop.
 """
 
 from __future__ import annotations
@@ -31,7 +32,9 @@ class ReplayConfig(BaseModel):
     depth_scale_m: float = Field(0.001, gt=0, description="metres per count of a 16UC1 depth image")
     tf_topics: list[str] = Field(default_factory=lambda: ["/tf", "/tf_static"])
     world_frame: str = Field("world", description="TF frame the planner's world is")
-    pose_from_tf: bool = Field(True, description="take T_world_sensor from the recording's TF when it has it")
+    pose_topic: str = Field("/zgrasp/camera/T_world_sensor",
+                            description="exact poses written by grasp record (preferred over TF when present)")
+    pose_from_recording: bool = Field(True, description="take T_world_sensor from the recording (exact poses, else TF) when it has it")
     filters: DepthFilters = Field(default_factory=lambda: DepthFilters(min_range_m=0.0, max_range_m=1e3))
 
 
@@ -97,12 +100,16 @@ class RosSource:
         self.connection = topics[self.topic]
         self.tf = ros2.TfBuffer()
         self.info = None
+        self.poses: list[np.ndarray] = []  # exact poses, one per cloud in file order (grasp record)
         wanted = [topics[t] for t in config.tf_topics if t in topics]
-        info_conn = topics.get(config.camera_info_topic) if config.depth_topic else None
-        for conn, _, raw in self.reader.messages(connections=wanted + ([info_conn] if info_conn else [])):
+        info_conn, pose_conn = topics.get(config.camera_info_topic), topics.get(config.pose_topic)
+        extra = [c for c in (info_conn, pose_conn) if c is not None]
+        for conn, _, raw in self.reader.messages(connections=wanted + extra):
             msg = self.reader.deserialize(raw, conn.msgtype)
             if conn is info_conn:
                 self.info = self.info or msg
+            elif conn is pose_conn:
+                self.poses.append(ros2.matrix_from_array(msg))
             else:
                 self.tf.add(msg, static=conn.topic.endswith("_static"))
         if config.depth_topic and self.info is None:
@@ -111,11 +118,12 @@ class RosSource:
         self.pipeline = DepthPipeline(config.filters) if config.depth_topic else None
 
     def frames(self) -> Iterator[CameraFrame]:
-        for conn, _, raw in self.reader.messages(connections=[self.connection]):
+        messages = self.reader.messages(connections=[self.connection])
+        for k, (conn, _, raw) in enumerate(messages):
             msg = self.reader.deserialize(raw, conn.msgtype)
-            yield self._frame(msg)
+            yield self._frame(msg, k)
 
-    def _frame(self, msg) -> CameraFrame:
+    def _frame(self, msg, k: int) -> CameraFrame:
         ros2, cfg = self.ros2, self.config
         stamp = ros2.seconds(msg.header.stamp)
         intrinsics = None
@@ -125,8 +133,18 @@ class RosSource:
             points, intrinsics = self.pipeline(raw, intrinsics)
         else:
             points = ros2.points_from_pointcloud2(msg)
-        T = self.tf.lookup(cfg.world_frame, msg.header.frame_id, stamp) if cfg.pose_from_tf else None
+            if self.info is not None:
+                intrinsics = ros2.intrinsics_from_camera_info(self.info)
+        T = self._pose(msg, stamp, k)
         return CameraFrame(points, stamp, intrinsics, f"ros2 {self.topic}", T)
+
+    def _pose(self, msg, stamp: float, k: int) -> np.ndarray | None:
+        """The exact pose ``grasp record`` wrote for cloud ``k``, else the TF chain, else None."""
+        if not self.config.pose_from_recording:
+            return None
+        if len(self.poses) > k:
+            return self.poses[k]
+        return self.tf.lookup(self.config.world_frame, msg.header.frame_id, stamp)
 
     def close(self) -> None:
         self.reader.close()
