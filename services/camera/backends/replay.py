@@ -34,7 +34,7 @@ class ReplayConfig(BaseModel):
     world_frame: str = Field("world", description="TF frame the planner's world is")
     pose_topic: str = Field("/zgrasp/camera/T_world_sensor",
                             description="exact poses written by grasp record (preferred over TF when present)")
-    pose_from_recording: bool = Field(True, description="take T_world_sensor from the recording (exact poses, else TF) when it has it")
+    pose_from_recording: bool = Field(True, description="T_world_sensor from the recording (exact poses, else TF)")
     filters: DepthFilters = Field(default_factory=lambda: DepthFilters(min_range_m=0.0, max_range_m=1e3))
 
 
