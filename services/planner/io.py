@@ -7,6 +7,7 @@ prints it and exits 2. Units are metres: clouds that look like millimetres are r
 from __future__ import annotations
 
 import json
+import math
 import os
 import zipfile
 from contextlib import contextmanager
@@ -17,6 +18,7 @@ from typing import Iterator
 import numpy as np
 
 from common.geometry import rigid_transform_error
+from common.messages.codec import MAX_PAYLOAD_BYTES
 
 # Kinect/Xtion-class sensors measure below ~10 m: a larger median depth means the cloud is in mm.
 MAX_PLAUSIBLE_DEPTH_M = 20.0
@@ -26,6 +28,12 @@ CLOUD_SUFFIXES = (".npz", ".ply", ".pcd")
 
 
 VALIDATION_STRIDE = 16
+# A cloud file may hold what one message may carry: size checks run on headers, before any allocation.
+MAX_CLOUD_BYTES = MAX_PAYLOAD_BYTES
+MAX_HEADER_LINES = 64
+MIN_ASCII_POINT_BYTES = 6  # "0 0 0\n": the shortest text line a point can take
+PLY_TYPE_BYTES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2, "uint16": 2,
+                  "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
 
 
 class CloudError(ValueError):
@@ -98,9 +106,28 @@ def read_pose_json(path: str | Path) -> np.ndarray:
     return validate_pose(data, str(path))
 
 
+def check_npz_sizes(path: Path) -> None:
+    """Refuse an .npz whose members would expand past :data:`MAX_CLOUD_BYTES`, from the zip directory
+    and each member's .npy header alone (a 1 MB file can hold a gigabyte of zeros)."""
+    with zipfile.ZipFile(path) as zf:
+        for info in zf.infolist():
+            if info.file_size > MAX_CLOUD_BYTES:
+                raise CloudError(f"{path}: member {info.filename} expands to {info.file_size} bytes, over the cap of "
+                                 f"{MAX_CLOUD_BYTES}")
+            with zf.open(info) as member:
+                version = np.lib.format.read_magic(member)
+                read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                shape, _, dtype = read_header(member)
+            declared = math.prod(shape) * dtype.itemsize
+            if declared > info.file_size:
+                raise CloudError(f"{path}: member {info.filename} declares {declared} bytes of {dtype} {shape} but "
+                                 f"holds {info.file_size}")
+
+
 def read_npz(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
-    """``points`` and (if present) ``T_world_sensor`` from an .npz file."""
+    """``points`` and (if present) ``T_world_sensor`` from an .npz file, sizes checked first."""
     try:
+        check_npz_sizes(path)
         with np.load(path, allow_pickle=False) as data:
             if "points" not in data.files:
                 raise CloudError(f"{path}: no 'points' array (found: {', '.join(data.files) or 'nothing'})")
@@ -146,8 +173,65 @@ def pcd_organization(path: Path) -> tuple[int, int] | None:
     return (height, width) if height > 1 else None
 
 
+def header_lines(path: Path, last: str) -> tuple[list[list[str]], int]:
+    """The split lines of a text header up to the line starting with ``last``, and the header's size."""
+    lines = []
+    with open(path, "rb") as f:
+        for _ in range(MAX_HEADER_LINES):
+            line = f.readline(1024)
+            words = line.decode("ascii", "replace").split()
+            if words:
+                lines.append(words)
+            if words and words[0].lower() == last or not line:
+                return lines, f.tell()
+    raise CloudError(f"{path}: no '{last}' within the first {MAX_HEADER_LINES} header lines")
+
+
+def declared_ply(path: Path) -> tuple[int, int, str]:
+    """(vertices, bytes per vertex, data kind: ascii | binary) from a PLY header."""
+    lines, _ = header_lines(path, "end_header")
+    binary = any(w[0] == "format" and len(w) > 1 and w[1].startswith("binary") for w in lines)
+    count, stride, in_vertex = 0, 0, False
+    for w in lines:
+        if w[0] == "element":
+            in_vertex = len(w) > 2 and w[1] == "vertex"
+            count = _count(path, w[2]) if in_vertex else count
+        elif w[0] == "property" and in_vertex and len(w) > 2 and w[1] != "list":
+            stride += PLY_TYPE_BYTES.get(w[1], 8)
+    return count, stride, "binary" if binary else "ascii"
+
+
+def declared_pcd(path: Path) -> tuple[int, int, str]:
+    """(points, bytes per point, data kind: ascii | binary | binary_compressed) from a PCD header."""
+    fields = {w[0].upper(): w[1:] for w in header_lines(path, "data")[0]}
+    count = _count(path, (fields.get("POINTS") or ["0"])[0])
+    sizes, counts = fields.get("SIZE", []), fields.get("COUNT", ["1"] * len(fields.get("SIZE", [])))
+    stride = sum(_count(path, s) * _count(path, c) for s, c in zip(sizes, counts))
+    return count, stride, (fields.get("DATA") or ["ascii"])[0].lower()
+
+
+def _count(path: Path, text: str) -> int:
+    if not text.isdigit():
+        raise CloudError(f"{path}: header count {text[:20]!r} is not a number")
+    return int(text)
+
+
+def check_ply_pcd_size(path: Path) -> None:
+    """Refuse a .ply/.pcd whose header declares more points than the cap or than the file can hold."""
+    count, stride, kind = (declared_pcd if path.suffix.lower() == ".pcd" else declared_ply)(path)
+    cap = MAX_CLOUD_BYTES // (3 * np.dtype(np.float64).itemsize)  # open3d reads points as float64 xyz
+    if count > cap:
+        raise CloudError(f"{path}: header declares {count} points, over the cap of {cap}")
+    size = path.stat().st_size
+    can_hold = {"ascii": size // MIN_ASCII_POINT_BYTES, "binary": size // max(stride, 1)}.get(kind, cap)
+    if count > can_hold:
+        raise CloudError(f"{path}: header declares {count} points but the {size}-byte file holds at most {can_hold}")
+
+
 def read_ply_pcd(path: Path) -> np.ndarray:
-    """Points of a .ply or .pcd file (organized PCDs come back as (H, W, 3)), NaNs kept."""
+    """Points of a .ply or .pcd file (organized PCDs come back as (H, W, 3)), NaNs kept; the header's
+    point count is checked against the cap and the file's size before anything is read."""
+    check_ply_pcd_size(path)
     import open3d as o3d  # heavy import, only for these formats
 
     with _quiet_native_output():
