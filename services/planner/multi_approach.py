@@ -203,7 +203,7 @@ class MultiApproachPlanner(_Planner):
             closing = found.T_world_tcp[:3, 1]
             mu, how = grasp_friction(self.normals, frame.to_world(xoz.left_points), frame.to_world(xoz.right_points),
                                      closing, delta, p)
-        if mu > p.max_friction_mu:
+        if mu > p.max_friction_mu and approach.name != PAPER_APPROACH:   # the paper's own grasps are only scored
             return reject(f"friction: mu {mu:.2f} needed > {p.max_friction_mu:.2f} ({how})", found.depth_z_m)
         com = distance_to_line(self.com, found.T_world_tcp[:3, 3], closing)
         found.approach = approach.name

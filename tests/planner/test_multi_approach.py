@@ -1,7 +1,8 @@
 """Issue 8's planner on ray-cast scenes, judged on the true mesh (``shapes.grasp_problems``).
 
-Each of these fails on the paper's planner (``ZGRASP_TEST_PLANNER=force_balance``) and passes on
-the default ``multi_approach``.
+Run on the paper's planner (``ZGRASP_TEST_PLANNER=force_balance``), the wide box, the top-k and the
+every-ranked-hand tests fail (no grasp from the first view, one answer); the short can and the ball
+pass there too (they guard the new planner against regressions).
 """
 
 from __future__ import annotations
@@ -36,10 +37,9 @@ def test_wide_box_seen_along_its_long_side_is_grasped_from_the_first_view(params
 
 
 KNOWN_BALL_FAILURE = pytest.mark.xfail(
-    strict=True, reason="open: on a ball the chosen pad still starts inside the true mesh's unseen back")
+    strict=True, reason="open: on a ball a lower-ranked pad still starts inside the true mesh's unseen back")
 
 
-@KNOWN_BALL_FAILURE
 @pytest.mark.parametrize("radius", [0.030, 0.038])
 def test_ball_is_grasped_across_its_equator(params, spec, radius):
     result, scene, _ = sound_first_grasp(lambda: P.ball_scene(radius), params, spec)
