@@ -11,11 +11,15 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
+from common.config import CONFIG_DIR, load_params
+from common.geometry import look_at
 from common.keys import Keys
-from common.messages import GraspPlan, NextView, NoGrasp
+from common.messages import GraspPlan, MoveRequest, MoveResult, NextView, NoGrasp
 from common.messages.sensing import PointCloud
+from common.messages.sim import SceneInfo, SceneReset
 from common.robot_model import load_robot_model
 from common.transport import open_session, request, subscribe, wait_alive
+from services.executive.params import ExecutiveParams
 from tests.realcell.conftest import capture, run_grasp, service_process
 from zgrasp.stack import Stack, free_loopback_endpoint
 
@@ -37,8 +41,10 @@ def recorded(tmp_path_factory):
         with lock:
             seen.append(cloud)
 
-    sub = subscribe(client, Keys(stack.robot).camera_cloud, PointCloud, keep)
+    keys = Keys(stack.robot)
+    sub = subscribe(client, keys.camera_cloud, PointCloud, keep)
     try:
+        look_at_an_object(client, keys)
         rec = run_grasp(["record", str(out), "--robot", stack.robot, "--router", stack.router,
                          "--capture", str(N_CLOUDS)], stack.router, timeout_s=300)
         assert rec.returncode == 0, rec.stderr
@@ -50,6 +56,16 @@ def recorded(tmp_path_factory):
     finally:
         client.close()
         stack.stop()
+
+
+def look_at_an_object(client, keys: Keys) -> None:
+    """A bottle on the table, the sensor at the executive's first view (config/executive.toml)."""
+    request(client, keys.sim("reset"), SceneReset(object="water_bottle", seed=0), SceneInfo, timeout_s=120)
+    p = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml")
+    view = look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
+    moved = request(client, keys.arm_move, MoveRequest(target=view.tolist(), frame="sensor", motion="free"),
+                    MoveResult, timeout_s=120)
+    assert moved.ok, moved.reason
 
 
 def test_the_mcap_has_ros2_types_frames_and_stamps(recorded):
@@ -99,7 +115,7 @@ def test_replaying_the_mcap_gives_the_same_clouds_poses_and_plans(recorded):
         a = request(client, keys.planner_plan, original, PLAN_REPLIES, timeout_s=60)
         b = request(client, keys.planner_plan, played.model_copy(update={"seq": original.seq}), PLAN_REPLIES, timeout_s=60)
         assert type(a) is type(b)
-        print(f"cloud {original.seq}: {type(a).__name__} {getattr(a, 'reason', '')}")
+        assert isinstance(a, GraspPlan | NextView), a  # a plan of the bottle, not of an empty table
         assert abs(b.cloud_stamp - a.cloud_stamp) < 1e-9
         same = {"timing_ms", "cloud_stamp"}
         assert b.model_dump(exclude=same) == a.model_dump(exclude=same)  # bit-identical plans
