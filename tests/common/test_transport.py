@@ -15,8 +15,9 @@ from common.messages import (
     GripperResult,
     PointCloud,
     decode_error,
+    encode,
 )
-from common.messages.codec import encode_error
+from common.messages.codec import MAX_ATTACHMENT_BYTES, MAX_PAYLOAD_BYTES, encode_error
 from common.transport import (
     Latest,
     RemoteError,
@@ -217,3 +218,33 @@ def test_error_reply_payload_round_trips():
     err = ErrorReply(code="bad_cloud", message="all NaN")
     assert decode_error(encode_error(err)) == err
     assert decode_error(b"plain text from a foreign peer") == ErrorReply(code="error", message="plain text from a foreign peer")
+
+
+def test_oversized_payloads_and_headers_are_refused_over_the_wire(a, b):
+    """The codec's caps hold for what arrives from the network: a payload over MAX_PAYLOAD_BYTES (its
+    array small, the rest trailing bytes) and a header over MAX_ATTACHMENT_BYTES (a huge string
+    field) are refused with bad_request, and the handler never sees them."""
+    key = f"{KEY}/caps"
+    handled: list[PointCloud] = []
+
+    def handler(cloud: PointCloud) -> GripperResult:
+        handled.append(cloud)
+        return GripperResult(ok=True, width_m=0.0, object_detected=False)
+
+    q, token = served(a, b, key, handler, model=PointCloud)
+    small = PointCloud(points=np.zeros((1, 3), np.float32))
+    payload, attachment = encode(small)
+    header = json.loads(attachment)
+    header["fields"]["frame_id"] = "x" * (MAX_ATTACHMENT_BYTES + 1)
+    try:
+        for body, head, needle in ((payload + bytes(MAX_PAYLOAD_BYTES), attachment, "payload of"),
+                                   (payload, json.dumps(header).encode(), "header of")):
+            replies = list(b.get(key, payload=body, attachment=head, timeout=READY_S))
+            assert len(replies) == 1 and replies[0].ok is None, needle
+            err = json.loads(replies[0].err.payload.to_bytes())
+            assert err["code"] == "bad_request" and needle in err["message"] and "over the cap" in err["message"], err
+        assert request(b, key, small, GripperResult).ok                    # a small one still goes through
+    finally:
+        token.undeclare()
+        q.undeclare()
+    assert len(handled) == 1
