@@ -1,12 +1,13 @@
-"""The Robotiq 2F-85 backend against a loopback TCP server that speaks the URCap's ASCII protocol
-(the test's stand-in for the gripper: its fingers close at a set rate and stop on an object)."""
+"""The Robotiq 2F-85 backend, and the gripper service running it, against a loopback TCP server
+that speaks the URCap's ASCII protocol (tests/realcell/urcap.py)."""
 
-import socket
-import threading
 from types import SimpleNamespace
 
 import pytest
 
+from common.keys import Keys
+from common.messages import GripperCommand, GripperResult
+from common.transport import open_session, request, wait_alive
 from services.camera.backends.registry import BackendError
 from services.gripper.robotiq_2f85 import (
     Robotiq2F85,
@@ -14,61 +15,8 @@ from services.gripper.robotiq_2f85 import (
     count_to_width,
     width_to_count,
 )
-
-OPEN_M = 0.085
-
-
-class FakeURCap:
-    """Position 0 = open (85 mm), 255 = closed; an object of ``object_m`` stops the fingers."""
-
-    def __init__(self, object_m: float | None):
-        self.vars = {"ACT": 0, "STA": 0, "GTO": 0, "POS": 0, "SPE": 0, "FOR": 0, "OBJ": 3, "FLT": 0}
-        self.target, self.now, self.object_m, self.log = 0, 0, object_m, []
-        self.server = socket.create_server(("127.0.0.1", 0))
-        self.port = self.server.getsockname()[1]
-        threading.Thread(target=self._serve, daemon=True).start()
-
-    def _serve(self):
-        conn, _ = self.server.accept()
-        with conn, conn.makefile("rwb") as f:
-            for raw in f:
-                f.write((self._answer(raw.decode().split()) + "\n").encode())
-                f.flush()
-
-    def _answer(self, words):
-        self.log.append(" ".join(words))
-        if words[0] == "SET" and len(words) == 3 and words[1] in self.vars:
-            self.vars[words[1]] = int(words[2])
-            if words[1] == "ACT":
-                self.vars["STA"] = 3
-            if words[1] == "POS":
-                self.target = int(words[2])
-            if words[1] == "GTO":
-                self.vars["OBJ"] = 0
-            return "ack"
-        if words[0] == "GET" and words[1] in self.vars:
-            if words[1] == "OBJ":
-                self._step()
-            value = self.now if words[1] == "POS" else self.vars[words[1]]  # where the fingers are
-            return f"{words[1]} {value}"
-        return "?"
-
-    def _step(self):  # each status read moves the fingers 40 counts towards the target
-        if self.vars["OBJ"] != 0:
-            return
-        pos, tgt = self.now, self.target
-        new = min(tgt, pos + 40) if tgt > pos else max(tgt, pos - 40)
-        blocked = self.object_m is not None and tgt > pos and (255 - new) / 255 * OPEN_M < self.object_m
-        if blocked:
-            new = round(255 - self.object_m / OPEN_M * 255)
-        self.now = new
-        if blocked:
-            self.vars["OBJ"] = 2
-        elif new == tgt:
-            self.vars["OBJ"] = 3
-
-    def close(self):
-        self.server.close()
+from tests.realcell.conftest import service_process
+from tests.realcell.urcap import OPEN_M, FakeURCap
 
 
 @pytest.fixture()
@@ -106,6 +54,22 @@ def test_opening_reaches_the_target_without_an_object(urcap):
     state = g.drive(OPEN_M, 20.0, settle_s=5.0)
     assert not state.object_detected and state.width_m == pytest.approx(OPEN_M)
     g.close()
+
+
+def test_the_gripper_service_closes_on_the_object_through_zenoh(router, urcap):
+    robot = "robotiq"
+    args = ["--set", "backend=robotiq_2f85", "--set", "backends.robotiq_2f85.host=127.0.0.1",
+            "--set", f"backends.robotiq_2f85.port={urcap.port}", "--set", "backends.robotiq_2f85.poll_period_s=0.001"]
+    client = open_session(router)
+    try:
+        with service_process("gripper", robot, router, args):
+            assert not wait_alive(client, [Keys(robot).alive("gripper")], timeout_s=60)
+            result = request(client, Keys(robot).gripper_command, GripperCommand(action="close", force_n=40.0),
+                             GripperResult, timeout_s=30)
+    finally:
+        client.close()
+    assert result.ok and result.object_detected
+    assert result.width_m == pytest.approx(0.040, abs=OPEN_M / 255)
 
 
 def test_a_move_that_never_settles_is_a_one_line_error(urcap):
