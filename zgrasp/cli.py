@@ -7,7 +7,7 @@ import os
 import sys
 
 ENDPOINT_FLAGS = ("--router", "--listen")
-OFFLINE = ("plan", "doctor", "replay")  # never open a Zenoh session: no endpoint to check, no zenoh to import
+OFFLINE = ("plan", "doctor", "replay", "certs", "calibrate")  # no Zenoh session: no endpoint to check
 
 # subcommand -> (module with a ``main(argv) -> int``, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
