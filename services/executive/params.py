@@ -33,5 +33,7 @@ class ExecutiveParams(BaseModel):
     capture_timeout_s: float = Field(30.0, gt=0)
     reset_timeout_s: float = Field(120.0, gt=0)
     ground_truth_timeout_s: float = Field(2.0, gt=0, description="evaluation only: wait this long for the sim's ground truth")
-    max_alternatives: int = Field(3, ge=0, le=MAX_ALTERNATIVES, description="when the arm refuses a grasp or a next view, ask the planner for the next best this many times")
+    max_alternatives: int = Field(3, ge=0, le=MAX_ALTERNATIVES,
+                                  description="when the arm refuses a grasp or a next view, ask the planner for the "
+                                              "next best this many times")
     recording_wait_s: float = Field(10.0, gt=0, description="how long to wait for services to open/close their parts")
