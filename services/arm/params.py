@@ -15,6 +15,7 @@ from pydantic import (
 )
 
 from common.config import CONFIG_DIR, load_params
+from common.gripper import load_gripper_spec
 from services.camera.backends.registry import fold_dotted_keys
 
 ARM_TOML = CONFIG_DIR / "arm.toml"
@@ -35,7 +36,8 @@ class ArmParams(BaseModel):
 
     # --- collision model ----------------------------------------------------------------------
     table_margin_m: float = Field(default=0.01, ge=0.0)  # every checked body stays this far above z = 0
-    finger_table_margin_m: float = Field(default=0.002, ge=0.0)  # the finger tips, when contact is allowed
+    finger_table_margin_m: float = Field(  # the finger tips, when contact is allowed: the planner's number too
+        default_factory=lambda: load_gripper_spec().finger_table_clearance_m, ge=0.0)
     self_collision_margin_m: float = Field(default=0.0, ge=0.0)
     obstacle_margin_m: float = Field(default=0.005, ge=0.0)
     base_radius_m: PositiveFloat = 0.075

@@ -82,15 +82,15 @@ def plan_centroid(points: np.ndarray, T_world_sensor: np.ndarray, params: Planne
         opening = params.max_opening_m                  # naive: open fully, descend, close
         heights = t.table_world.signed_distance(t.object_world)
         half = 0.5 * spec.pad_length_m
-        lowest = half + params.table_clearance_m                                    # pad tips above the table
-        palm_limit = float(heights.max()) + params.table_clearance_m - half - spec.palm_gap_m
+        lowest = half + params.table_gap_m                                    # pad tips above the table
+        palm_limit = float(heights.max()) + params.table_gap_m - half - spec.palm_gap_m
         start = max(float(t.table_world.signed_distance(centroid[None])[0]), palm_limit, lowest)
         tried = np.linspace(start, max(start, float(heights.max())), HEIGHT_SAMPLES)
         R = np.column_stack([np.cross(closing, approach), closing, approach])
         foot = centroid - float(t.table_world.signed_distance(centroid[None])[0]) * up
         T_low = make_transform(R, foot + start * up)
         reports = hand_collisions(T_low, tried - start, planner.obstacles(), t.table_world, spec, opening,
-                                  params.approach_distance_m, params.point_clearance_m, params.table_clearance_m)
+                                  params.approach_distance_m, params.point_clearance_m, params.table_gap_m)
         for h, report in zip(tried, reports):
             if report.free:
                 T = make_transform(R, foot + h * up)
@@ -151,7 +151,7 @@ def plan_min_width(points: np.ndarray, T_world_sensor: np.ndarray, params: Plann
         depths = depth_candidates(contact_z, params)
         T_deepest = tcp_pose(t.frame, geometry, float(depths[0]))
         reports = hand_collisions(T_deepest, depths[0] - depths, planner.obstacles(), t.table_world, params.gripper,
-                                  opening, params.approach_distance_m, params.point_clearance_m, params.table_clearance_m)
+                                  opening, params.approach_distance_m, params.point_clearance_m, params.table_gap_m)
         for depth, report in zip(depths, reports):
             if report.free:
                 grasp = Grasp(tcp_pose(t.frame, geometry, float(depth)), width, opening, 0.0, 0.0, 0, geometry,

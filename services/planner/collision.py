@@ -99,11 +99,27 @@ def hand_collisions(T_world_tcp: np.ndarray, backoffs_m: np.ndarray, obstacles_w
         z = local[(x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]), 2]
         shifted = z[None, :] + backoffs[:, None]
         hits += np.count_nonzero((shifted >= lo[2]) & (shifted <= hi[2]), axis=1)
-    corners = transform_points(T_world_tcp, box_corners(boxes).reshape(-1, 3))
-    lowest = float(np.min(table_world.signed_distance(corners)))
     climb = float(table_world.normal @ T_world_tcp[:3, 2])    # height change per metre along TCP z
-    gaps = lowest - backoffs * climb - table_clearance_m
+    gaps = lowest_above_table(T_world_tcp, boxes, spec, approach_m, table_world) - backoffs * climb - table_clearance_m
     return [CollisionReport(int(h), float(g)) for h, g in zip(hits, gaps)]
+
+
+def finger_capsule_points(spec: GripperSpec, approach_m: float) -> np.ndarray:
+    """(4, 3) TCP-frame end points of the fingers' capsule axes (the arm's model, at the widest
+    opening: ``GripperSpec.finger_capsules``) with the tips also swept back by the approach."""
+    ends = np.array(spec.finger_capsules(), float).reshape(-1, 3)
+    return np.concatenate([ends, ends - np.array([0.0, 0.0, approach_m])])
+
+
+def lowest_above_table(T_world_tcp: np.ndarray, boxes: np.ndarray, spec: GripperSpec, approach_m: float,
+                       table_world: Plane) -> float:
+    """Least height (m) above the table of the hand at ``T_world_tcp``: the corners of its boxes
+    and the fingers as the arm checks them (capsules at the widest opening), so a grasp the planner
+    keeps clear of the table is one the arm does not refuse for the same clearance."""
+    corners = transform_points(T_world_tcp, box_corners(boxes).reshape(-1, 3))
+    capsule = transform_points(T_world_tcp, finger_capsule_points(spec, approach_m))
+    return min(float(np.min(table_world.signed_distance(corners))),
+               float(np.min(table_world.signed_distance(capsule))) - spec.finger_capsule_radius_m)
 
 
 def check_grasp(T_world_tcp: np.ndarray, obstacles_world: np.ndarray, table_world: Plane, spec: GripperSpec,

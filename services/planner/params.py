@@ -110,7 +110,13 @@ class PlannerParams(BaseModel):
     pad_contact_margin_m: NonNegativeFloat = Field(
         0.006, description="TCP depth: the contact line stays at least this far inside the pad at either end.")
     depth_samples: PositiveInt = Field(8, description="TCP depths tried, deepest first, when the preferred one collides.")
-    table_clearance_m: NonNegativeFloat = Field(0.004, description="Collision: every gripper box stays this far above the table.")
+    table_clearance_m: NonNegativeFloat | None = Field(
+        None, description="Collision: every gripper box and finger capsule stays this far above the detected table, "
+                          "plus table_uncertainty_m. None: the gripper spec's finger_table_clearance_m, the number "
+                          "the arm refuses grasps below.")
+    table_uncertainty_m: NonNegativeFloat = Field(
+        0.002, description="Collision: how far the detected table plane may lie above the true one (added to the "
+                           "clearance, so the arm's check on the true table passes).")
     occlusion_depth_m: NonNegativeFloat = Field(
         0.04, description="Collision: the unseen space this far behind each observed point, along its sensor ray, "
                           "counts as occupied (the hand must not reach into what the sensor could not see).")
@@ -200,6 +206,8 @@ class PlannerParams(BaseModel):
             object.__setattr__(self, "grasp_range_m", self.gripper.max_opening_m)
         if self.hand_width_m is None:
             object.__setattr__(self, "hand_width_m", self.gripper.pad_width_m)
+        if self.table_clearance_m is None:
+            object.__setattr__(self, "table_clearance_m", self.gripper.finger_table_clearance_m)
         if self.sensor_max_range_m <= self.sensor_min_range_m:
             raise ValueError("sensor_max_range_m must exceed sensor_min_range_m")
         return self
@@ -208,6 +216,11 @@ class PlannerParams(BaseModel):
     def from_gripper(cls, spec: GripperSpec, **overrides: Any) -> "PlannerParams":
         """Parameters for ``spec``: grasping range = max opening, hand width = pad width."""
         return cls(gripper=spec, **overrides)
+
+    @property
+    def table_gap_m(self) -> float:
+        """What every part of the hand keeps above the detected table: the clearance and the plane's uncertainty."""
+        return float(self.table_clearance_m) + self.table_uncertainty_m
 
     @property
     def max_graspable_width_m(self) -> float:

@@ -340,7 +340,7 @@ def collision_free_grasp(frame: ObjectFrame, curve: SearchCurve, zone: Zone, i: 
     depths = depth_candidates(xoz.contact_z, p) if depths is None else depths
     T_deepest = tcp_pose(frame, geometry, float(depths[0]))
     reports = hand_collisions(T_deepest, depths[0] - depths, obstacles, table, p.gripper,
-                              geometry.opening_m, p.approach_distance_m, p.point_clearance_m, p.table_clearance_m)
+                              geometry.opening_m, p.approach_distance_m, p.point_clearance_m, p.table_gap_m)
     for depth, report in zip(depths, reports):
         if report.free:
             return Grasp(tcp_pose(frame, geometry, float(depth)), geometry.width_m, geometry.opening_m,
