@@ -1,0 +1,44 @@
+"""The repository stands on its own: its design doc is inside it and nothing points outside."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+
+import pytest
+
+from .conftest import REPO
+
+DESIGN_MENTION = re.compile(r"(?<![\w/.])(?:[\w./]*/)?DESIGN\.md")
+MARKDOWN_LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
+
+
+def tracked_text_files() -> list[str]:
+    if not (REPO / ".git").exists():
+        pytest.skip("not a git checkout")
+    names = subprocess.run(["git", "ls-files", "-z"], cwd=REPO, capture_output=True, check=True).stdout.decode()
+    return [n for n in names.split("\0") if n.endswith((".py", ".md", ".toml", ".yml", ".json5", ".sh"))
+            and (REPO / n).is_file()]
+
+
+def test_every_design_reference_is_the_one_in_docs():
+    wrong = []
+    for name in tracked_text_files():
+        for mention in DESIGN_MENTION.findall((REPO / name).read_text(errors="replace")):
+            if mention != "docs/DESIGN.md":
+                wrong.append(f"{name}: {mention}")
+    assert (REPO / "docs" / "DESIGN.md").is_file()
+    assert wrong == []
+
+
+def test_nothing_points_outside_the_repository():
+    outside = [name for name in tracked_text_files() if "../shared" in (REPO / name).read_text(errors="replace")]
+    assert outside == []
+
+
+@pytest.mark.parametrize("page", ["README.md", "docs/DESIGN.md"])
+def test_relative_links_resolve(page):
+    text = (REPO / page).read_text()
+    targets = [t for t in MARKDOWN_LINK.findall(text) if "://" not in t]
+    missing = [t for t in targets if not ((REPO / page).parent / t).exists()]
+    assert missing == []
