@@ -5,6 +5,8 @@ import socket
 
 import pytest
 
+from services.camera.backends.realsense import pick_serial
+from services.camera.backends.registry import BackendError
 from tests.realcell.conftest import run_grasp
 
 
@@ -46,3 +48,14 @@ def test_robotiq_with_no_urcap_listening_names_host_and_port(router):
                      "--set", "backends.robotiq_2f85.host=127.0.0.1", "--set", f"backends.robotiq_2f85.port={port}"], router)
     assert out.returncode == 1 and "Traceback" not in out.stderr
     assert f"no Robotiq URCap socket at 127.0.0.1:{port}" in out.stderr.strip().splitlines()[-1]
+
+
+def test_serial_selection_names_what_is_connected():
+    assert pick_serial(["111", "222"], "222", "RealSense") == "222"
+    assert pick_serial(["111"], "", "RealSense") == "111"
+    with pytest.raises(BackendError, match=r"no RealSense camera with serial 333 connected \(connected: 111, 222\)"):
+        pick_serial(["111", "222"], "333", "RealSense")
+    with pytest.raises(BackendError, match=r"2 Orbbec cameras connected \(111, 222\): set the serial"):
+        pick_serial(["111", "222"], "", "Orbbec")
+    with pytest.raises(BackendError, match="no Orbbec camera connected"):
+        pick_serial([], "", "Orbbec")
