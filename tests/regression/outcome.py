@@ -8,7 +8,8 @@ import numpy as np
 
 from common.gripper import GripperSpec
 from services.planner.params import PlannerParams
-from services.planner.pipeline import PlanResult, plan
+from services.planner.pipeline import PlanResult
+from services.planner.registry import get_planner
 from tests.planner import scenes as S
 from tests.planner.conftest import hand_sample_points, observed_points_in_hand
 from tests.regression.cases import Case
@@ -30,14 +31,25 @@ class Outcome:
     why: str
 
 
-def plan_within_two_views(case: Case, params: PlannerParams) -> tuple[PlanResult, np.ndarray, int]:
-    """The planner on the case's first cloud and, when it asks for one, on the next view's cloud."""
-    points, T = S.render(case.scene, case.camera, seed=case.render_seed)
-    result = plan(points, T, params, view_index=0)
+_FIRST_VIEWS: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def first_view(case: Case) -> tuple[np.ndarray, np.ndarray]:
+    """The case's first cloud, ray-cast once and shared by every planner checked."""
+    if case.name not in _FIRST_VIEWS:
+        _FIRST_VIEWS[case.name] = S.render(case.scene, case.camera, seed=case.render_seed)
+    return _FIRST_VIEWS[case.name]
+
+
+def plan_within_two_views(case: Case, planner: str, params: PlannerParams) -> tuple[PlanResult, np.ndarray, int]:
+    """The planner on the case's first cloud and, when it asks for one, on its next view's cloud."""
+    plan = get_planner(planner)
+    points, T = first_view(case)
+    result = plan(points, T, params, 0, 0)
     views = 1
     if result.kind == "next_view" and views < MAX_VIEWS:
         points, T = S.render(case.scene, result.next_view.T_world_sensor, seed=case.render_seed + 1000)
-        result = plan(points, T, params, view_index=1)
+        result = plan(points, T, params, 1, 0)
         views = 2
     return result, points, views
 
@@ -59,8 +71,9 @@ def true_mesh_problem(case: Case, result: PlanResult, points: np.ndarray, spec: 
     return ""
 
 
-def judge(case: Case, params: PlannerParams, spec: GripperSpec) -> Outcome:
-    result, points, views = plan_within_two_views(case, params)
+def judge(case: Case, planner: str, params: PlannerParams, spec: GripperSpec) -> Outcome:
+    """Plan the case with ``planner`` (a name of the planner registry) and judge its (best) grasp."""
+    result, points, views = plan_within_two_views(case, planner, params)
     if result.kind != "grasp":
         return Outcome(case.name, False, views, np.inf, f"{result.kind}: {result.reason}")
     problem = true_mesh_problem(case, result, points, spec)

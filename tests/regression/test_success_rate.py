@@ -14,23 +14,35 @@ import pytest
 from tests.regression.cases import all_cases
 from tests.regression.outcome import MU_MAX, Outcome, judge
 
-# Measured on main when this check was written: 61 of 68 cases (89.7 %). Raise as the planner improves.
-SUCCESS_FLOOR = 0.85
-# The cases that fail on main today (why, at the time): a failure outside this set is a regression.
+# The planners checked: the default and the paper's reference (services/planner/registry.py).
+PLANNERS = ("multi_approach", "force_balance")
+# Measured on main when this check was written (see KNOWN_FAILURES); raise as the planners improve.
+SUCCESS_FLOOR = {"multi_approach": 0.88, "force_balance": 0.85}
+# The cases that failed on main then (why, at the time): a failure outside these is a regression.
 KNOWN_FAILURES = {
-    "17-sport_water_bottle",   # no collision-free grasp in either view
-    "19-sport_water_bottle",   # no collision-free grasp in either view
-    "40-box_40x40x40",         # across the cube's corners: needs mu 0.92
-    "42-box_40x40x40",         # across the cube's corners: needs mu 0.94
-    "43-sport_water_bottle",   # no collision-free grasp in either view
-    "55-cylinder_r25-lying",   # lying low: every hand pose too close to the table
-    "59-box_60x50x150",        # one pad on an edge: needs mu 1.16
+    "multi_approach": {            # 63 of 68 (92.6 %)
+        "18-box_40x40x40",         # across the small cube's edges: needs mu 0.62
+        "19-sport_water_bottle",   # needs mu 0.68
+        "22-box_40x40x40",         # one pad on an edge: needs mu 0.92
+        "24-box_40x40x40",         # needs mu 0.79
+        "40-box_40x40x40",         # one pad on an edge: needs mu 0.98
+    },
+    "force_balance": {             # 61 of 68 (89.7 %)
+        "17-sport_water_bottle",   # no collision-free grasp in either view
+        "19-sport_water_bottle",   # no collision-free grasp in either view
+        "40-box_40x40x40",         # across the cube's corners: needs mu 0.92
+        "42-box_40x40x40",         # across the cube's corners: needs mu 0.94
+        "43-sport_water_bottle",   # no collision-free grasp in either view
+        "55-cylinder_r25-lying",   # lying low: every hand pose too close to the table
+        "59-box_60x50x150",        # one pad on an edge: needs mu 1.16
+    },
 }
 
 
-@pytest.fixture(scope="module")
-def outcomes(params, spec) -> dict[str, tuple[Outcome, bool]]:
-    return {case.name: (judge(case, params, spec), case.expects_two_views) for case in all_cases()}
+@pytest.fixture(scope="module", params=PLANNERS)
+def outcomes(request, params, spec) -> tuple[str, dict[str, tuple[Outcome, bool]]]:
+    planner = request.param
+    return planner, {case.name: (judge(case, planner, params, spec), case.expects_two_views) for case in all_cases()}
 
 
 def describe(failures: list[Outcome]) -> str:
@@ -38,23 +50,28 @@ def describe(failures: list[Outcome]) -> str:
 
 
 def test_success_rate_stays_above_the_floor(outcomes):
-    results = [o for o, _ in outcomes.values()]
+    planner, by_case = outcomes
+    results = [o for o, _ in by_case.values()]
     rate = sum(o.success for o in results) / len(results)
     failed = [o for o in results if not o.success]
-    regressed = [o for o in failed if o.name not in KNOWN_FAILURES]
-    fixed = sorted(KNOWN_FAILURES - {o.name for o in failed})
-    assert rate >= SUCCESS_FLOOR, (
-        f"success rate {rate:.1%} ({len(results) - len(failed)} of {len(results)}) is under the floor "
-        f"{SUCCESS_FLOOR:.0%} (mu <= {MU_MAX} on the true mesh)\nregressed (passed when the floor was set):\n"
-        f"{describe(regressed)}\nknown failures:\n{describe([o for o in failed if o.name in KNOWN_FAILURES])}"
+    known = KNOWN_FAILURES[planner]
+    regressed = [o for o in failed if o.name not in known]
+    fixed = sorted(known - {o.name for o in failed})
+    assert rate >= SUCCESS_FLOOR[planner], (
+        f"{planner}: success rate {rate:.1%} ({len(results) - len(failed)} of {len(results)}) is under the floor "
+        f"{SUCCESS_FLOOR[planner]:.0%} (mu <= {MU_MAX} on the true mesh)\nregressed (passed when the floor was set):\n"
+        f"{describe(regressed)}\nknown failures:\n{describe([o for o in failed if o.name in known])}"
         + (f"\nnow passing, once known failures: {fixed}" if fixed else ""))
 
 
-def test_two_view_cases_take_the_second_view_and_grasp(outcomes):
-    """Wide or rotated boxes: the first view has no balanced grasp, step H's view gives one."""
-    two_view = [o for o, expects in outcomes.values() if expects]
+def test_two_view_cases_grasp_within_two_views(outcomes):
+    """Wide or rotated boxes: the paper's planner has no balanced grasp in the first view and takes
+    step H's view; every planner must grasp them within two views."""
+    planner, by_case = outcomes
+    two_view = [o for o, expects in by_case.values() if expects]
     assert len(two_view) >= 6
-    one_view = [o.name for o in two_view if o.views != 2]
-    assert not one_view, f"grasped from the first view, where no balanced grasp exists: {one_view}"
+    if planner == "force_balance":
+        one_view = [o.name for o in two_view if o.views != 2]
+        assert not one_view, f"grasped from the first view, where no balanced grasp exists: {one_view}"
     failed = [o for o in two_view if not o.success]
-    assert not failed, f"two-view cases that regressed:\n{describe(failed)}"
+    assert not failed, f"{planner}: two-view cases that regressed:\n{describe(failed)}"
