@@ -6,6 +6,7 @@ import pytest
 
 from common.messages import JointTrajectory
 from common.robot_model import load_robot_model
+from services.arm.backends.jerk import jerk_limited_commands, planned_speed_fraction, straight_line
 from services.arm.backends.limits import trajectory_violation
 from services.arm.backends.ur_rtde import (
     URRtdeConfig,
@@ -117,3 +118,34 @@ def test_a_stop_or_disconnect_ends_the_move_as_a_failure_without_retrying(fault,
     assert not ok and why == message and c.stopped
     assert len(c.sent) == 10  # nothing sent after the stop
     assert controller_fault(c, c) == message
+
+
+def test_only_straight_joint_moves_count_as_straight():
+    assert straight_line(planned(0.3))
+    vmax, amax = joint_limits(MODEL, PARAMS)
+    corner = np.stack([HOME, HOME + [0.3, 0, 0, 0, 0, 0], HOME + [0.3, 0.3, 0, 0, 0, 0]])
+    assert not straight_line(time_parameterize(corner, vmax, amax, PARAMS.trajectory_dt_s))
+
+
+def test_jerk_limited_stream_keeps_the_path_and_every_limit():
+    pytest.importorskip("ruckig", reason="ruckig is not installed (the ur extra should pin it)")
+    traj = planned(0.4, speed_scale=0.5)
+    vmax, amax = joint_limits(MODEL, PARAMS)
+    jmax = np.full(6, 40.0)
+    period = 0.002
+    cmds = jerk_limited_commands(traj, period, vmax, amax, jmax)
+    q0, q1 = traj.positions[0], traj.positions[-1]
+    np.testing.assert_allclose(cmds[0], q0, atol=1e-12)
+    np.testing.assert_array_equal(cmds[-1], q1)
+    s = (cmds - q0) @ (q1 - q0) / ((q1 - q0) @ (q1 - q0))
+    assert np.max(np.abs(cmds - (q0 + s[:, None] * (q1 - q0)))) < 1e-9  # on the collision-checked line
+    v_frac, a_frac = planned_speed_fraction(traj, vmax, amax)
+    assert 0.4 < v_frac < 0.5  # planned at half speed
+    vel = np.diff(cmds, axis=0) / period
+    acc = np.diff(vel, axis=0) / period
+    jerk = np.diff(acc, axis=0) / period
+    assert np.all(np.abs(vel) <= vmax * v_frac * (1 + 1e-6))
+    assert np.all(np.abs(acc) <= amax * a_frac * (1 + 1e-3))
+    assert np.all(np.abs(jerk) <= jmax * a_frac * (1 + 1e-2))
+    assert len(cmds) * period >= traj.times[-1]  # a jerk limit only ever slows a move
+    assert servo_violation(traj, cmds, period, MODEL, PARAMS, smooth=True) == ""

@@ -1,7 +1,8 @@
 """``ur_rtde``: a Universal Robots arm (CB3 or e-Series) over RTDE with ur-rtde (``pip install 'zgrasp[ur]'``).
 
-Joint states come from RTDE receive; a trajectory is resampled at the controller's period and
-streamed with ``servoJ`` (:func:`servo_commands`), after the same caps the arm service applies to
+Joint states come from RTDE receive; a trajectory is resampled at the controller's period —
+jerk-limited by Ruckig for a straight joint move (``jerk.py``), else linearly between its samples
+(:func:`servo_commands`) — and streamed with ``servoJ``, after the same caps the arm service applies to
 every backend are checked again on the resampled commands (:func:`servo_violation`). Before and
 during a move the controller's safety state is watched: a protective or emergency stop, a
 controller that is not running a program, or a lost connection ends the move with a failed
@@ -18,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from common.messages import ExecutionResult, JointState, JointTrajectory
 from common.robot_model import RobotModel
 from services.arm.backends.base import ArmContext
+from services.arm.backends.jerk import jerk_limited_commands, ruckig_available, straight_line
 from services.arm.params import ArmParams
 from services.arm.trajectory import finite_differences, joint_limits
 from services.camera.backends.registry import BackendError, import_sdk
@@ -31,6 +33,9 @@ class URRtdeConfig(BaseModel):
     servo_lookahead_s: float = Field(0.1, ge=0.03, le=0.2, description="servoJ lookahead time")
     servo_gain: int = Field(300, ge=100, le=2000, description="servoJ proportional gain")
     start_tolerance_rad: float = Field(0.01, gt=0, description="the arm must be this close to a trajectory's start")
+    jerk_limited: bool = Field(True, description="straight joint moves re-timed jerk-limited by Ruckig (when installed)")
+    max_jerk_rad_s3: list[float] = Field([40.0] * 6, min_length=6, max_length=6,
+                                         description="per-joint jerk limit of jerk-limited moves, at full speed")
 
 
 def servo_commands(traj: JointTrajectory, period_s: float) -> np.ndarray:
@@ -46,12 +51,16 @@ def servo_commands(traj: JointTrajectory, period_s: float) -> np.ndarray:
 
 
 def servo_violation(traj: JointTrajectory, commands: np.ndarray, period_s: float, model: RobotModel,
-                    params: ArmParams) -> str:
+                    params: ArmParams, smooth: bool = False) -> str:
     """Why the servo stream breaks the caps of ``config/arm.toml``, or "": joint velocities at
-    the controller period, accelerations at the trajectory's own samples."""
+    the controller period; accelerations there too for a ``smooth`` (jerk-limited) stream, else
+    at the trajectory's own samples (a linear resampling steps the velocity at each sample)."""
     vmax, amax = joint_limits(model, params)
     vel = np.diff(commands, axis=0) / period_s
-    _, acc = finite_differences(np.asarray(traj.times, float), np.asarray(traj.positions, float))
+    if smooth:
+        _, acc = finite_differences(np.arange(len(commands)) * period_s, commands)
+    else:
+        _, acc = finite_differences(np.asarray(traj.times, float), np.asarray(traj.positions, float))
     for name, values, cap in (("velocity", vel, vmax), ("acceleration", acc, amax)):
         over = np.abs(values) > cap * (1 + 1e-6)
         if over.any():
@@ -110,8 +119,8 @@ class URRtdeBackend:
     def execute(self, traj: JointTrajectory, timeout_s: float | None = None) -> ExecutionResult:
         t0 = time.monotonic()
         q_start = np.asarray(self.receive.getActualQ(), float)
-        commands = servo_commands(traj, self.config.control_period_s)
-        why = servo_violation(traj, commands, self.config.control_period_s, self.model, self.params)
+        commands, smooth = self.commands(traj)
+        why = servo_violation(traj, commands, self.config.control_period_s, self.model, self.params, smooth)
         off = float(np.max(np.abs(q_start - commands[0])))
         if not why and off > self.config.start_tolerance_rad:
             why = f"the arm is {off:.3f} rad from the trajectory's start (moved since planning?)"
@@ -121,6 +130,15 @@ class URRtdeBackend:
         q = np.asarray(self.receive.getActualQ(), float)
         return ExecutionResult(final_positions=q, max_tracking_error_rad=float(np.max(np.abs(q - commands[-1]))),
                                ok=ok, reason=why, duration_s=time.monotonic() - t0)
+
+    def commands(self, traj: JointTrajectory) -> tuple[np.ndarray, bool]:
+        """The servo stream of ``traj``: jerk-limited for a straight joint move when configured and
+        Ruckig is installed, else linear between its samples; and whether it is the smooth kind."""
+        period = self.config.control_period_s
+        if self.config.jerk_limited and ruckig_available() and straight_line(traj):
+            vmax, amax = joint_limits(self.model, self.params)
+            return jerk_limited_commands(traj, period, vmax, amax, np.asarray(self.config.max_jerk_rad_s3)), True
+        return servo_commands(traj, period), False
 
     def close(self) -> None:
         self.control.stopScript()
