@@ -82,3 +82,14 @@ def test_depth_image_bag_is_deprojected_with_its_camera_info(tmp_path):
     np.testing.assert_allclose(f.points[3, 4], [1.2 * (4 - 2.0) / 300.0, 1.2 * (3 - 1.5) / 310.0, 1.2], rtol=1e-6)
     assert f.intrinsics.fx == 300.0 and f.intrinsics.depth_scale_m == 0.001
     assert f.T_world_sensor is None  # no TF: the service stamps it by forward kinematics
+
+
+def test_npz_folder_replays_in_name_order_and_loops(tmp_path):
+    clouds = [np.full((2, 3, 3), k, np.float32) for k in range(3)]
+    for k, c in enumerate(clouds):  # written out of order: names decide
+        np.savez(tmp_path / f"cloud_{2 - k:02d}.npz", points=clouds[2 - k], stamp=float(2 - k))
+    cam = ReplayCamera(ReplayConfig(path=str(tmp_path)))
+    frames = [cam.capture(k) for k in range(4)]
+    assert [f.points[0, 0, 0] for f in frames] == [0, 1, 2, 0]
+    assert [f.stamp for f in frames[:3]] == [0.0, 1.0, 2.0]
+    assert all(f.T_world_sensor is None for f in frames)  # posed by the arm's joints, as live
