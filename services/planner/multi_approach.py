@@ -63,10 +63,18 @@ def sliding_depths(xoz: XozBalance, params: PlannerParams) -> np.ndarray:
     return np.linspace(deepest, shallowest, 2 * params.depth_samples)
 
 
-def distance_to_line(point: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> float:
-    """Distance (m) from ``point`` to the line through ``origin`` along unit ``direction``."""
-    d = point - origin
-    return float(np.linalg.norm(d - (d @ direction) * direction))
+def horizontal_offset(point: np.ndarray, origin: np.ndarray, direction: np.ndarray, up: np.ndarray) -> float:
+    """Distance (m), in the table plane (normal ``up``), from ``point`` to the line through ``origin``
+    along ``direction``, both projected on the table (to a point when ``direction`` is vertical).
+    A grasp whose closing line passes far from the centre of mass across the table lets the object
+    turn in the hand (a mug by its handle)."""
+    flat = lambda v: v - (v @ up) * up  # noqa: E731
+    d, axis = flat(point - origin), flat(direction)
+    norm = float(np.linalg.norm(axis))
+    if norm < 1e-6:
+        return float(np.linalg.norm(d))
+    axis /= norm
+    return float(np.linalg.norm(d - (d @ axis) * axis))
 
 
 def distinct(grasp: Grasp, kept: list[Grasp], params: PlannerParams) -> bool:
@@ -205,7 +213,10 @@ class MultiApproachPlanner(_Planner):
                                      closing, delta, p)
         if mu > p.max_friction_mu and approach.name != PAPER_APPROACH:   # the paper's own grasps are only scored
             return reject(f"friction: mu {mu:.2f} needed > {p.max_friction_mu:.2f} ({how})", found.depth_z_m)
-        com = distance_to_line(self.com, found.T_world_tcp[:3, 3], closing)
+        com = horizontal_offset(self.com, found.T_world_tcp[:3, 3], closing, self.trace.table_world.normal)
+        if com > p.max_com_offset_m:
+            return reject(f"centre of mass: {com * 1000:.0f} mm from the closing line across the table "
+                          f"> {p.max_com_offset_m * 1000:.0f} mm", found.depth_z_m)
         found.approach = approach.name
         found.score_parts = score_parts(delta, xoz.diff, mu, found.collision.table_gap_m, com,
                                         approach.tilt_from_view_rad, p)

@@ -159,7 +159,7 @@ class PlannerParams(BaseModel):
         0.05, description="multi_approach hidden back: unseen space behind each observed point along its ray counts "
                           "as object up to this depth, never below the table.")
     hidden_back_margin_share: NonNegativeFloat = Field(
-        0.1, description="multi_approach hidden back (symmetry): the back reaches at most this share of the object's "
+        0.05, description="multi_approach hidden back (symmetry): the back reaches at most this share of the object's "
                          "observed extent (across the table, away from the sensor) beyond its farthest observed point.")
     hidden_back_samples: int = Field(5, ge=0, description="multi_approach hidden back: samples along each ray.")
     hidden_back_max_points: PositiveInt = Field(
@@ -175,6 +175,9 @@ class PlannerParams(BaseModel):
     max_friction_mu: PositiveFloat = Field(
         0.45, description="Antipodality: a grasp whose contacts need more friction than this (estimated from the "
                          "cloud's normals) is rejected.")
+    max_com_offset_m: PositiveFloat = Field(
+        0.03, description="A grasp whose closing line passes farther than this, across the table, from the centre-of-"
+                          "mass estimate is rejected (the object would turn in the hand: a mug by its handle).")
     score_delta_scale_rad: PositiveFloat = Field(0.1, description="Score: XOY delta counted in units of this.")
     score_mu_scale: PositiveFloat = Field(0.4, description="Score: needed friction counted in units of this.")
     score_over_friction_cost: NonNegativeFloat = Field(

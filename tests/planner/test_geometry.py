@@ -90,10 +90,12 @@ def test_degenerate_view_in_a_scene_still_plans(params):
     scene = S.Scene([bar], TH)
     points, T = render(scene, S.orbit_pose((0, 0, TH + 0.015), 0.5, 8, 0))
     result = plan(points, T, params)
-    assert result.trace.frame is not None and result.kind in {"grasp", "next_view", "no_grasp"}
+    assert result.kind == "grasp", result.reason                 # a 30 mm bar fits the hand from this view
+    assert result.trace.frame is not None and result.trace.frame.degenerate
     assert_rotation(result.trace.frame.rotation)
-    if result.kind == "grasp":
-        assert np.all(np.isfinite(result.grasp.T_world_tcp))
+    assert_rotation(result.grasp.T_world_tcp[:3, :3])
+    assert abs(result.grasp.width_m - 0.03) < 0.004               # across the bar, not along its 300 mm
+    assert abs(result.grasp.T_world_tcp[:3, 1] @ [1.0, 0.0, 0.0]) > 0.9
 
 
 def test_squat_cloud_uses_table_normal(params):

@@ -93,17 +93,28 @@ def test_cup_with_handle_behind_is_grasped_on_its_body(params, spec):
     assert_grasp_collision_free(result, scene, spec, points)
 
 
-@pytest.mark.parametrize("yaw_deg", [0, 30, 180])
+@pytest.mark.parametrize("yaw_deg", [0, pytest.param(30, marks=pytest.mark.xfail(
+    strict=True, reason="open: no sound grasp of the body from the first view or the ranked next view")), 180])
 def test_cup_with_handle_beside_never_grasps_the_handle(params, spec, yaw_deg):
+    """The default planner grasps the mug's body within two views (the first ranked next view when
+    it asks for one), never its handle: the TCP is over the body (the handle ring is 37-80 mm from
+    the axis, on the +x side turned by the yaw), and the hand is clear of the true mesh."""
+    from . import shapes as P
+
     cup = S.on_table(S.ikea_cup(), TH, yaw_rad=np.radians(yaw_deg))
     scene = S.Scene([cup], TH)
     points, T = render(scene, S.orbit_pose((0, 0, TH + 0.05), 0.5, 35, 0))
-    result = plan(points, T, params)
-    if result.kind == "grasp":
-        assert result.grasp.opening_m <= params.grasp_range_m
-        assert_grasp_collision_free(result, scene, spec, points)
-    else:
-        assert result.kind == "next_view" and result.next_view is not None
+    result = P.plan(points, T, params)
+    if result.kind == "next_view":
+        points, T = render(scene, result.ranked_views[0].T_world_sensor, seed=1)
+        result = P.plan(points, T, params, view_index=1)
+    assert result.kind == "grasp", result.reason
+    origin = result.grasp.T_world_tcp[:3, 3]
+    assert np.hypot(origin[0], origin[1]) < 0.03, origin        # over the body, not the handle
+    handle_side = np.array([np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))])
+    assert origin[:2] @ handle_side < 0.037                      # not out on the handle's side
+    assert result.grasp.opening_m <= params.grasp_range_m
+    assert_grasp_collision_free(result, scene, spec, points)
 
 
 # ----------------------------------------------------------------------------- bottles at random poses
