@@ -10,6 +10,7 @@ import pytest
 from .conftest import REPO
 
 DESIGN_MENTION = re.compile(r"(?<![\w/.])(?:[\w./]*/)?DESIGN\.md")
+THIS_FILE = "tests/cli/test_repository.py"  # names what it looks for
 MARKDOWN_LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
 
 
@@ -18,7 +19,7 @@ def tracked_text_files() -> list[str]:
         pytest.skip("not a git checkout")
     names = subprocess.run(["git", "ls-files", "-z"], cwd=REPO, capture_output=True, check=True).stdout.decode()
     return [n for n in names.split("\0") if n.endswith((".py", ".md", ".toml", ".yml", ".json5", ".sh"))
-            and (REPO / n).is_file()]
+            and (REPO / n).is_file() and n != THIS_FILE]
 
 
 def test_every_design_reference_is_the_one_in_docs():
