@@ -36,10 +36,6 @@ def test_wide_box_seen_along_its_long_side_is_grasped_from_the_first_view(params
     assert 0.058 < result.grasp.width_m < 0.075          # the 60 mm depth, with the modelled hidden back
 
 
-KNOWN_BALL_FAILURE = pytest.mark.xfail(
-    strict=True, reason="open: on a ball a lower-ranked pad still starts inside the true mesh's unseen back")
-
-
 @pytest.mark.parametrize("radius", [0.030, 0.038])
 def test_ball_is_grasped_across_its_equator(params, spec, radius):
     result, scene, _ = sound_first_grasp(lambda: P.ball_scene(radius), params, spec)
@@ -71,8 +67,7 @@ def test_top_k_gives_at_least_five_ranked_distinct_grasps_on_a_bottle(params, sp
         assert set(g.score_parts) >= {"xoy_delta", "xoz_diff", "friction", "table_clearance", "com_offset"}
 
 
-@pytest.mark.parametrize("make", [P.short_can_scene, P.wide_box_scene,
-                                  pytest.param(P.ball_scene, marks=KNOWN_BALL_FAILURE), P.bottle_scene],
+@pytest.mark.parametrize("make", [P.short_can_scene, P.wide_box_scene, P.ball_scene, P.bottle_scene],
                          ids=["can", "wide box", "ball", "bottle"])
 def test_no_ranked_open_hand_enters_the_true_mesh_or_the_table(params, spec, make):
     scene, cam = make()
