@@ -54,6 +54,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--episode-timeout-s", type=float, default=300.0)
     ap.add_argument("--no-report", action="store_true", help="do not write report.md at the end")
     ap.add_argument("--report", metavar="ID[,ID...]", help="only write the report of these benches (combined)")
+    ap.add_argument("--with-offline", metavar="ID[,ID...]", default=None,
+                    help="add these planner-only evaluations (runs/offline-ID, from --offline) to the report")
     ap.add_argument("--out", default=None, help="with --report: where to write it (default: the first bench's directory, "
                                                 "or runs/report-ID1+ID2 for several)")
     return ap
@@ -114,6 +116,15 @@ class Session:
             self.record["episodes_run"] = ran
         self.record["wall_s"] = round(time.time() - self.start, 2)
         atomic_write(self.path, "\n".join([*self.before, json.dumps(self.record)]) + "\n")
+
+
+def offline_dirs(args: argparse.Namespace) -> list[Path]:
+    """``--with-offline`` ids as their directories; ValueError for one without a summary."""
+    dirs = [Path(args.runs_dir) / f"offline-{i.strip()}" for i in (args.with_offline or "").split(",") if i.strip()]
+    missing = [str(d) for d in dirs if not (d / "summary.json").exists()]
+    if missing:
+        raise ValueError(f"no planner-only evaluation summary in {', '.join(missing)} (run grasp bench --offline --id ID)")
+    return dirs
 
 
 def _interrupt(*_):
@@ -179,7 +190,7 @@ def run_bench(args: argparse.Namespace, command: str) -> int:
             _say(f"[bench] {len(left)} episode(s) not run (no executive left: {coordinator.retired}); rerun to resume")
     left = bench.pending(manifest)
     if not args.no_report:
-        report, summary = write_report([bench])
+        report, summary = write_report([bench], offline_dirs=offline_dirs(args))
         for p, s in summary["planners"].items():
             print(f"{p}: {s['success']}/{s['episodes']} held ({100 * s['success_rate']:.1f}%), "
                   f"mean views {s['mean_views']:.2f}, planning median {s['planning_ms_median'] or 0:.1f} ms, "
@@ -196,6 +207,11 @@ def main(argv: list[str] | None = None) -> int:
         return offline.main([a for a in argv if a != "--offline"])
     args = parser().parse_args(argv)
     signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        offline_dirs(args)   # checked before any episode runs
+    except ValueError as e:
+        _say(f"grasp bench: {e}")
+        return 2
     if args.report:
         benches = [BenchDir(args.runs_dir, i.strip()) for i in args.report.split(",") if i.strip()]
         missing = [b.path for b in benches if not b.exists()]
@@ -204,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         out = Path(args.out) if args.out else (None if len(benches) == 1 else
                                                Path(args.runs_dir) / ("report-" + "+".join(b.bench_id for b in benches)))
-        report, _ = write_report(benches, out)
+        report, _ = write_report(benches, out, offline_dirs(args))
         print(f"report: {report}")
         return 0
     try:

@@ -234,27 +234,33 @@ def _rate(k: int, n: int) -> float:
 
 
 def report_markdown(summary: dict, meta: dict) -> str:
-    """The report: headline per planner, per-category success, failure taxonomy."""
+    """The report: what was run, then :func:`offline_tables`."""
+    lines = [f"# Planner-only evaluation {meta['id']}", "", f"`{meta['command']}`", "", describe_run(meta), ""]
+    return "\n".join(lines + offline_tables(summary, "##")) + "\n"
+
+
+def describe_run(meta: dict) -> str:
+    return (f"{meta['objects']} objects x {meta['poses']} pose(s), seed {meta['seed']}, max {meta['max_views']} views; "
+            f"ray-cast clouds with the sim camera's noise from the executive's survey view, grasps judged on the true "
+            f"mesh (hand above the table, clear of the object on the approach and at the grasp, force closure "
+            f"mu <= {meta['mu_max']:g}). Next views are not checked for reachability.")
+
+
+def offline_tables(summary: dict, heading: str) -> list[str]:
+    """Headline per planner, success per category and the failure taxonomy (markdown lines)."""
     planners = list(summary)
-    lines = [f"# Planner-only evaluation {meta['id']}", "",
-             f"`{meta['command']}`", "",
-             (f"{meta['objects']} objects x {meta['poses']} pose(s), seed {meta['seed']}, max {meta['max_views']} views; "
-              f"ray-cast clouds with the sim camera's noise from the executive's survey view, grasps judged on the true "
-              f"mesh (hand above the table, clear of the object on the approach and at the grasp, force closure "
-              f"mu <= {meta['mu_max']:g}). Next views are not checked for reachability."), "",
-             "| planner | episodes | success | first-view success | mean views | planning ms p50 | p90 |",
+    lines = ["| planner | episodes | success | first-view success | mean views | planning ms p50 | p90 |",
              "|---|---:|---:|---:|---:|---:|---:|"]
     for p, s in summary.items():
         lines.append(f"| {p} | {s['episodes']} | {100 * s['success_rate']:.1f}% | {100 * s['first_view_success_rate']:.1f}% "
                      f"| {s['mean_views']:.2f} | {_ms(s['planning_ms_median'])} | {_ms(s['planning_ms_p90'])} |")
-    lines += ["", "## Success per category", "", "| category | episodes | " + " | ".join(planners) + " |",
+    lines += ["", f"{heading} Success per category", "", "| category | episodes | " + " | ".join(planners) + " |",
               "|---|---:|" + "---:|" * len(planners)]
-    categories = sorted({c for s in summary.values() for c in s["categories"]})
-    for c in categories:
+    for c in sorted({c for s in summary.values() for c in s["categories"]}):
         cells = [summary[p]["categories"].get(c) for p in planners]
         n = next((x["episodes"] for x in cells if x), 0)
         lines.append(f"| {c} | {n} | " + " | ".join(f"{100 * x['success_rate']:.0f}%" if x else "-" for x in cells) + " |")
-    lines += ["", "## Failure taxonomy (episodes)", "", "| outcome | " + " | ".join(planners) + " |",
+    lines += ["", f"{heading} Failure taxonomy (episodes)", "", "| outcome | " + " | ".join(planners) + " |",
               "|---|" + "---:|" * len(planners)]
     outcomes = [v for v in VERDICTS if v != SOUND]
     outcomes += sorted({f for s in summary.values() for f in s["failures"]} - set(outcomes))
@@ -262,7 +268,7 @@ def report_markdown(summary: dict, meta: dict) -> str:
         counts = [summary[p]["failures"].get(o, 0) for p in planners]
         if any(counts):
             lines.append(f"| {o} | " + " | ".join(str(c) for c in counts) + " |")
-    return "\n".join(lines) + "\n"
+    return lines + [""]
 
 
 def _ms(v: float | None) -> str:

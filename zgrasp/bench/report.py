@@ -355,14 +355,64 @@ def goals(data: BenchData, by_planner: dict[str, GroupStats], by_object) -> list
     return rows
 
 
+def executive_lift_hold() -> tuple[float, float]:
+    """The lift (m) and hold (s) every episode used: the executive's parameters."""
+    from common.config import CONFIG_DIR, load_params
+    from services.executive.params import ExecutiveParams
+
+    p = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml")
+    return p.lift_m, p.hold_s
+
+
+def object_category(name: str) -> str:
+    """The object's category: ``library``, ``mesh`` or the procedural family's shape category."""
+    from services.sim.objects import get_object
+
+    try:
+        return get_object(name).category
+    except KeyError:
+        return "unknown"
+
+
+def category_section(results: list[EpisodeResult], planners: list[str]) -> list[str]:
+    """Success per object category, when the bench has objects beyond the library (procedural, meshes)."""
+    cats = {r.object: object_category(r.object) for r in results}
+    if set(cats.values()) <= {"library"}:
+        return []
+    groups: dict[tuple[str, str], GroupStats] = defaultdict(GroupStats)
+    for r in results:
+        groups[(r.planner, cats[r.object])].add(r)
+    rows = []
+    for c in sorted(set(cats.values())):
+        n = {groups[(p, c)].n for p in planners if (p, c) in groups}
+        rows.append([c, "/".join(map(str, sorted(n)))] + [f"{100 * groups[(p, c)].rate:.0f}%" if (p, c) in groups else "-"
+                                                          for p in planners])
+    return ["## Success per category", "", "Procedural family categories (`services/sim/procedural.py`), `mesh` for "
+            "mesh files, `library` for the library.", ""] + _table(["category", "episodes"] + planners, rows) + [""]
+
+
+def offline_section(offline_dirs: list[Path]) -> list[str]:
+    """The tables of planner-only evaluations (``zgrasp.bench.offline``), read back from their summary.json."""
+    from zgrasp.bench.offline import describe_run, offline_tables
+
+    lines = []
+    for d in offline_dirs:
+        data = json.loads((Path(d) / "summary.json").read_text())
+        meta = data["meta"]
+        lines += [f"## Planner-only evaluation offline-{meta['id']}", "", describe_run(meta), "",
+                  f"`{meta['command']}`", ""] + offline_tables(data["planners"], "###")
+    return lines
+
+
 def _library() -> list[str]:
     from services.sim.objects import object_names
     return object_names()
 
 
 # --- the report ----------------------------------------------------------------------------------------------
-def write_report(benches: list[BenchDir], out_dir: Path | None = None) -> tuple[Path, dict]:
-    """Write ``report.md``, its plots and ``summary.json``; return the report's path and the summary."""
+def write_report(benches: list[BenchDir], out_dir: Path | None = None, offline_dirs: list[Path] = ()) -> tuple[Path, dict]:
+    """Write ``report.md``, its plots and ``summary.json``; return the report's path and the summary.
+    ``offline_dirs``: planner-only evaluations (``runs/offline-<id>/``) whose tables the report adds."""
     data = BenchData(benches)
     out = Path(out_dir) if out_dir else benches[0].path
     out.mkdir(parents=True, exist_ok=True)
@@ -386,7 +436,9 @@ def write_report(benches: list[BenchDir], out_dir: Path | None = None) -> tuple[
               f"(stack start-up included; executives per session: "
               f"{', '.join(str(s.get('executives', '?')) for s in data.sessions) or '-'}).", "",
               "Reproduce with:", "", "```"] + (data.commands or ["(no command recorded)"]) + ["```", ""]
-    lines += ["Success is the sim's physics verdict after close, a 0.15 m lift and a 2 s hold (off the table, "
+    lift_m, hold_s = executive_lift_hold()
+    lines += [f"Success is the sim's physics verdict after close, a {lift_m:g} m lift and a {hold_s:g} s hold (the "
+              "executive's `lift_m` and `hold_s`, `config/executive.toml`; off the table, "
               "between the pads, no slip). Planning time is the planner's own compute time (`timing_ms.total`) of "
               "the plan that gave the grasp; the episode wall time covers every phase from reset to verdict. "
               "Baselines use one view.", ""]
@@ -405,7 +457,7 @@ def write_report(benches: list[BenchDir], out_dir: Path | None = None) -> tuple[
          "planning ms (median / p90)", "episode wall s (median / p90)"], rows) + [""]
     goal_rows = goals(data, by_planner, by_object)
     if goal_rows:
-        lines += ["## Goals (issue 5), measured", ""] + _table(["goal", "measured", "met"], goal_rows) + [""]
+        lines += ["## Targets, measured", ""] + _table(["target", "measured", "met"], goal_rows) + [""]
     if "force_balance" in planners:
         for other in planners:
             if other == "force_balance":
@@ -424,6 +476,8 @@ def write_report(benches: list[BenchDir], out_dir: Path | None = None) -> tuple[
             row.append(f"{s.success}/{s.n} ({100 * s.rate:.0f}%)" if s else "-")
         rows.append(row)
     lines += ["## Success per object", "", f"![success per object]({png})", ""] + _table(["object"] + planners, rows) + [""]
+    lines += category_section(data.results, planners)
+    lines += offline_section(offline_dirs)
 
     # failures
     lines += ["## Failure taxonomy", "",
