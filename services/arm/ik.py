@@ -239,7 +239,8 @@ class ArmKinematics:
         T_flange_frame = self.model.T_flange_tcp if T_flange_frame is None else np.asarray(T_flange_frame, float)
         return self.solve_flange(np.asarray(T_world_frame, float) @ invert_transform(T_flange_frame), seed)
 
-    def solve_near(self, T_world_frame: np.ndarray, seed: np.ndarray, T_flange_frame: np.ndarray | None = None) -> np.ndarray | None:
+    def solve_near(self, T_world_frame: np.ndarray, seed: np.ndarray,
+                   T_flange_frame: np.ndarray | None = None) -> np.ndarray | None:
         """The solution nearest ``seed`` (for continuous Cartesian paths), or None."""
         res = self.solve(T_world_frame, seed, T_flange_frame)
         return res.q if res.ok else None

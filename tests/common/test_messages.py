@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 
 from common.messages import (
-    DepthFrame, EpisodeResult, GraspPlan, JointState, MessageError, MoveRequest, PointCloud, decode, encode,
+    DepthFrame,
+    EpisodeResult,
+    GraspPlan,
+    JointState,
+    MessageError,
+    MoveRequest,
+    PointCloud,
+    decode,
+    encode,
 )
 
 
