@@ -2,13 +2,14 @@
 
 Starts a router and a real planner service process on loopback. A clock publishes a cloud on
 ``…/camera/cloud`` every 1/rate s and, without waiting for earlier answers, asks ``…/planner/plan``
-for it (a few client threads); latency runs from the publication to the reply. The planner's
+for it (a few client threads); latency runs from the publication to the reply. With ``--inline``
+each query carries its cloud instead (no ``camera/cloud`` publication). The planner's
 resident memory is read from ``/proc`` at the start (after warm-up), every second and at the end.
 Replies that are errors (``busy`` when the planner's workers and backlog are full, ``no_reply``)
-are counted by code. Prints a markdown table and writes bench/out/load.md (untracked;
+are counted by code. Prints a markdown table and writes bench/out/load.md or load-inline.md (untracked;
 bench/results/ with UPDATE_REFERENCE=1).
 
-    .venv/bin/python bench/bench_load.py [--rate-hz 30] [--duration-s 60]
+    .venv/bin/python bench/bench_load.py [--rate-hz 30] [--duration-s 60] [--inline]
 """
 
 from __future__ import annotations
@@ -36,7 +37,6 @@ WARMUP_CLOUDS = 10
 CLIENT_THREADS = 8          # queries in flight from the bench at most (the rest wait their turn here)
 REPLY_TIMEOUT_S = 10.0
 SAMPLE_SEEDS = 4            # distinct clouds, cycled
-OUT = report_path("load.md")
 
 
 def rss_mib(pid: int, field: str = "VmRSS") -> float:
@@ -50,8 +50,9 @@ def rss_mib(pid: int, field: str = "VmRSS") -> float:
 class Load:
     """Publish-and-plan at a fixed rate; latencies and error codes of every round."""
 
-    def __init__(self, session, keys: Keys, clouds: list[tuple[np.ndarray, np.ndarray]]):
-        self.session, self.keys, self.clouds = session, keys, clouds
+    def __init__(self, session, keys: Keys, clouds: list[tuple[np.ndarray, np.ndarray]], inline: bool):
+        self.session, self.keys, self.inline = session, keys, inline
+        self.clouds = [PointCloud(points=points, T_world_sensor=T.tolist(), stamp=time.time()) for points, T in clouds]
         self.publish = publisher(session, keys.camera_cloud, bulky=True)
         self.latency_ms: list[float] = []
         self.planner_ms: list[float] = []
@@ -59,16 +60,20 @@ class Load:
         self.examples: dict[str, str] = {}  # the first message of each error code
         self._lock = threading.Lock()
 
+    def cloud(self, seq: int) -> PointCloud:
+        return self.clouds[seq % len(self.clouds)].model_copy(update={"seq": seq, "stamp": time.time()})
+
     def publish_cloud(self, seq: int) -> float:
-        """Publish cloud ``seq``; the time it went out."""
-        points, T = self.clouds[seq % len(self.clouds)]
+        """Publish cloud ``seq`` (unless queries carry their clouds); the time it went out."""
         t0 = time.perf_counter()
-        self.publish(PointCloud(points=points, T_world_sensor=T.tolist(), stamp=time.time(), seq=seq))
+        if not self.inline:
+            self.publish(self.cloud(seq))
         return t0
 
     def plan(self, seq: int, t0: float) -> None:
         try:
-            reply = request(self.session, self.keys.planner_plan, PointCloud(points=np.zeros((0, 3), np.float32), seq=seq),
+            query = self.cloud(seq) if self.inline else PointCloud(points=np.zeros((0, 3), np.float32), seq=seq)
+            reply = request(self.session, self.keys.planner_plan, query,
                             tuple(plan_reply_types().values()), timeout_s=REPLY_TIMEOUT_S)
             code, own_ms = "ok", reply.timing_ms.get("total", float("nan"))
         except RemoteError as e:
@@ -111,7 +116,8 @@ def table(args, load: Load, rounds: int, rss: dict[str, float], lag_s: float) ->
     errors = ", ".join(f"{code} {n}" for code, n in sorted(load.codes.items()) if code != "ok") or "none"
     return "\n".join([
         f"Planner under load: {rounds} clouds 640x480 at {args.rate_hz:g} Hz for {args.duration_s:g} s, "
-        f"{SAMPLE_SEEDS} distinct clouds cycled, {CLIENT_THREADS} client threads",
+        f"{SAMPLE_SEEDS} distinct clouds cycled, {CLIENT_THREADS} client threads, "
+        + ("each query carrying its cloud" if args.inline else "published on camera/cloud, planned by seq"),
         "",
         "| measure | value |",
         "|---|---:|",
@@ -133,6 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rate-hz", type=float, default=30.0)
     parser.add_argument("--duration-s", type=float, default=60.0)
+    parser.add_argument("--inline", action="store_true", help="send each cloud in its query instead of by seq")
     args = parser.parse_args(argv)
     endpoint = free_loopback_endpoint()
     router = open_router(endpoint)
@@ -143,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if wait_alive(session, [keys.alive("planner")], 60.0):
             raise SystemExit("planner service did not start")
-        load = Load(session, keys, [sample_cloud(seed) for seed in range(SAMPLE_SEEDS)])
+        load = Load(session, keys, [sample_cloud(seed) for seed in range(SAMPLE_SEEDS)], args.inline)
         warm_up(load)
         for kept in (load.latency_ms, load.planner_ms, load.codes, load.examples):
             kept.clear()
@@ -156,9 +163,10 @@ def main(argv: list[str] | None = None) -> int:
         rss.update(end=rss_mib(planner.pid), peak=rss_mib(planner.pid, "VmHWM"))
         text = table(args, load, rounds, rss, lag_s)
         print(text)
-        OUT.parent.mkdir(parents=True, exist_ok=True)
-        OUT.write_text(f"# bench_load\n\nCommand: `.venv/bin/python bench/bench_load.py --rate-hz {args.rate_hz:g} "
-                       f"--duration-s {args.duration_s:g}`\n\n{text}\n")
+        out = report_path("load-inline.md" if args.inline else "load.md")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(f"# bench_load\n\nCommand: `.venv/bin/python bench/bench_load.py --rate-hz {args.rate_hz:g} "
+                       f"--duration-s {args.duration_s:g}{' --inline' if args.inline else ''}`\n\n{text}\n")
     finally:
         planner.terminate()
         planner.wait(10)
