@@ -7,12 +7,17 @@ import threading
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from common.config import CONFIG_DIR, load_params
+from common.geometry import look_at
 from common.keys import Keys
-from common.messages import FrameRequest
+from common.messages import FrameRequest, MoveRequest, MoveResult
 from common.messages.sensing import PointCloud
+from common.messages.sim import SceneInfo, SceneReset
 from common.transport import ROUTER_ENV, open_router, request, subscribe
+from services.executive.params import ExecutiveParams
 from zgrasp.stack import free_loopback_endpoint, service_command
 
 REPO = Path(__file__).resolve().parents[2]
@@ -63,3 +68,13 @@ def capture(session, keys: Keys, n: int, timeout_s: float = 60.0) -> list[PointC
     finally:
         sub.undeclare()
     return got
+
+
+def look_at_an_object(client, keys: Keys) -> None:
+    """A bottle on the table, the sensor at the executive's first view (config/executive.toml)."""
+    request(client, keys.sim("reset"), SceneReset(object="water_bottle", seed=0), SceneInfo, timeout_s=120)
+    p = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml")
+    view = look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
+    moved = request(client, keys.arm_move, MoveRequest(target=view.tolist(), frame="sensor", motion="free"),
+                    MoveResult, timeout_s=120)
+    assert moved.ok, moved.reason

@@ -27,7 +27,7 @@ CASES = [
     (["arm", "--set", "backend=ur_rtde"], "needs the controller address: set backends.ur_rtde.robot_ip"),
     (["arm", "--set", "backend=ur_rtde", "--set", "backends.ur_rtde.robot_ip=127.0.0.1"],
      "needs the rtde_receive package: pip install 'zgrasp[ur]'"),
-    (["arm", "--set", "backend=ur5e"], "unknown arm backend 'ur5e'; known: sim, ur_rtde"),
+    (["arm", "--set", "backend=ur5e"], "unknown arm backend 'ur5e'; known: sim, ur_rtde, virtual"),
     (["gripper", "--set", "backend=robotiq_2f85"], "needs the controller address: set backends.robotiq_2f85.host"),
     (["gripper", "--set", "backend=hand_e"], "unknown gripper backend 'hand_e'; known: sim, robotiq_2f85"),
 ]

@@ -11,16 +11,12 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from common.config import CONFIG_DIR, load_params
-from common.geometry import look_at
 from common.keys import Keys
-from common.messages import GraspPlan, MoveRequest, MoveResult, NextView, NoGrasp
+from common.messages import GraspPlan, NextView, NoGrasp
 from common.messages.sensing import PointCloud
-from common.messages.sim import SceneInfo, SceneReset
 from common.robot_model import load_robot_model
 from common.transport import open_session, request, subscribe, wait_alive
-from services.executive.params import ExecutiveParams
-from tests.realcell.conftest import capture, run_grasp, service_process
+from tests.realcell.conftest import capture, look_at_an_object, run_grasp, service_process
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 N_CLOUDS = 2
@@ -56,16 +52,6 @@ def recorded(tmp_path_factory):
     finally:
         client.close()
         stack.stop()
-
-
-def look_at_an_object(client, keys: Keys) -> None:
-    """A bottle on the table, the sensor at the executive's first view (config/executive.toml)."""
-    request(client, keys.sim("reset"), SceneReset(object="water_bottle", seed=0), SceneInfo, timeout_s=120)
-    p = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml")
-    view = look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
-    moved = request(client, keys.arm_move, MoveRequest(target=view.tolist(), frame="sensor", motion="free"),
-                    MoveResult, timeout_s=120)
-    assert moved.ok, moved.reason
 
 
 def test_the_mcap_has_ros2_types_frames_and_stamps(recorded):

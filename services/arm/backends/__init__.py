@@ -14,6 +14,7 @@ from services.camera.backends.registry import BackendError, BackendRegistry
 ARM_BACKENDS = BackendRegistry("arm", {
     "sim": "services.arm.backends.sim:SimArmBackend",
     "ur_rtde": "services.arm.backends.ur_rtde:URRtdeBackend",
+    "virtual": "services.arm.backends.virtual:VirtualArm",
 })
 
 
