@@ -93,3 +93,14 @@ def test_npz_folder_replays_in_name_order_and_loops(tmp_path):
     assert [f.points[0, 0, 0] for f in frames] == [0, 1, 2, 0]
     assert [f.stamp for f in frames[:3]] == [0.0, 1.0, 2.0]
     assert all(f.T_world_sensor is None for f in frames)  # posed by the arm's joints, as live
+
+
+def test_a_bag_with_only_clouds_replays_and_leaves_the_pose_to_the_arm(tmp_path):
+    cloud = np.arange(2 * 3 * 3, dtype=np.float32).reshape(2, 3, 3)
+    with Writer(tmp_path / "only", version=9) as w:
+        pc = w.add_connection("/camera/depth/points", "sensor_msgs/msg/PointCloud2", typestore=TS)
+        w.write(pc, 5, TS.serialize_cdr(cloud_msg(cloud, 5e-9, "cam_optical"), "sensor_msgs/msg/PointCloud2"))
+    cam = ReplayCamera(ReplayConfig(path=str(tmp_path / "only")))
+    frame = cam.capture(1)
+    cam.close()
+    assert frame.points.tobytes() == cloud.tobytes() and frame.T_world_sensor is None and frame.intrinsics is None

@@ -104,7 +104,8 @@ class RosSource:
         wanted = [topics[t] for t in config.tf_topics if t in topics]
         info_conn, pose_conn = topics.get(config.camera_info_topic), topics.get(config.pose_topic)
         extra = [c for c in (info_conn, pose_conn) if c is not None]
-        for conn, _, raw in self.reader.messages(connections=wanted + extra):
+        side = wanted + extra  # (an empty list would make rosbags read every topic)
+        for conn, _, raw in self.reader.messages(connections=side) if side else ():
             msg = self.reader.deserialize(raw, conn.msgtype)
             if conn is info_conn:
                 self.info = self.info or msg
