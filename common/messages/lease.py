@@ -139,9 +139,11 @@ class LeaseGuard:
             return self._held
 
     def begin(self, episode_id: str, cred: Credential) -> bool:
-        """Take the lease of a ``begin``; False (ignored) while another episode holds it."""
+        """Take the lease of a ``begin``; False (ignored) while another episode's lease holds the robot.
+        A ``begin`` without a lease (an executive that does not lease) never blocks the next one."""
         with self._lock:
-            if self._held and self._held.id != cred.id and not Credential(key=cred.previous_key).proves(self._held.id):
+            held = self._held
+            if held and held.id and held.id != cred.id and not Credential(key=cred.previous_key).proves(held.id):
                 return False
             self._held = HeldLease(cred.id, cred.exclusive and bool(cred.id), episode_id)
             return True
