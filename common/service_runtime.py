@@ -16,7 +16,6 @@ import zenoh
 from pydantic import BaseModel
 
 from common.config import ConfigError, add_param_flags, service_params
-
 from common.keys import DEFAULT_ROBOT, Keys
 from common.messages import EpisodeEvent
 from common.messages.lease import Credential, LeaseGuard

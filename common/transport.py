@@ -23,7 +23,13 @@ from pydantic import ValidationError
 from common.config import ConfigError
 from common.messages.codec import ErrorReply, Message, MessageError, decode, decode_error, encode, encode_error
 from common.messages.lease import (
-    NO_CREDENTIAL, Credential, LeaseGuard, acting_under, publication_credential, read_credential, request_credential,
+    NO_CREDENTIAL,
+    Credential,
+    LeaseGuard,
+    acting_under,
+    publication_credential,
+    read_credential,
+    request_credential,
 )
 from common.messages.selectors import SELECTORS
 

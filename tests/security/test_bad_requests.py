@@ -12,9 +12,23 @@ from hypothesis import strategies as st
 
 from common.keys import Keys
 from common.messages import (
-    EpisodeEvent, EpisodeRequest, FrameRequest, GripperCommand, GripperDrive, GripperResult,
-    GroundTruthRequest, JointState, JointTrajectory, MoveRequest, MoveResult, PointCloud, SceneReset, StateRequest,
-    VerdictRequest, decode_error, plan_reply_types,
+    EpisodeEvent,
+    EpisodeRequest,
+    FrameRequest,
+    GripperCommand,
+    GripperDrive,
+    GripperResult,
+    GroundTruthRequest,
+    JointState,
+    JointTrajectory,
+    MoveRequest,
+    MoveResult,
+    PointCloud,
+    SceneReset,
+    StateRequest,
+    VerdictRequest,
+    decode_error,
+    plan_reply_types,
 )
 from common.transport import request
 from tests.common.inbox import wait_matching

@@ -14,7 +14,6 @@ from tests.common.inbox import wait_matching
 from tests.security.conftest import wait_served
 
 
-
 @pytest.fixture()
 def KEY(key_prefix):
     return key_prefix + "/sim/ground_truth"
