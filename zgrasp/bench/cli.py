@@ -149,7 +149,8 @@ def run_bench(args: argparse.Namespace, command: str) -> int:
         try:
             if workers > 0:
                 _say(f"[bench] starting {workers} stack(s) on {router} (logs: {bench.path / 'logs'})")
-                stacks = start_stacks(workers, router, bench.path / "logs", args.robot_prefix, say=_say, reaper=reaper)
+                stacks = start_stacks(workers, router, bench.path / "logs", args.robot_prefix, say=_say, reaper=reaper,
+                                      runs_dir=Path(args.runs_dir))
             robots = [s.robot for s in stacks]
             session.record["pids"] = [proc.pid for s in stacks for proc in s.processes.values()]
             session.save()
