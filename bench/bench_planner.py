@@ -1,11 +1,14 @@
 """Planner benchmark (``make bench``): time per step on 640x480 clouds, and a Table-I-style table.
 
 Clouds are ray-cast by the tests' scene generator (``tests/planner/scenes.py``) with Kinect-like
-noise. Each cloud is planned ``RUNS`` times after one warm-up; per-step p50/p90 are over all
-plans. The floor is one vectorised pass over the same cloud (``np.isfinite`` on every point plus
-the rigid transform of every point to the world), the least any planner must spend on it; the
-ratio is planner p50 / floor p50. The Table-I-style table gives the paper's two balance values
-(XOY angle in rad, |Z1 - Z2| in mm) for our versions of the paper's objects, beside the paper's.
+noise. Each cloud is planned ``RUNS`` times after one warm-up by every planner of ``PLANNERS``
+(the default ``multi_approach`` with its top-k, and the paper's ``force_balance``), interleaved
+run by run so that both see the same machine load; per-step p50/p90 are over all plans. The floor
+is one vectorised pass over the same cloud (``np.isfinite`` on every point plus the rigid
+transform of every point to the world), the least any planner must spend on it; the ratio is
+planner p50 / floor p50. Parameters: ``config/planner.toml`` (the service's). The Table-I-style
+table gives the paper's two balance values (XOY angle in rad, |Z1 - Z2| in mm) of the paper's
+planner for our versions of the paper's objects, beside the paper's.
 
 Prints markdown and writes it to ``bench/out/planner.md`` (``bench/results/`` with UPDATE_REFERENCE=1).
 """
@@ -25,13 +28,15 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from services.planner.params import PlannerParams  # noqa: E402
+from services.planner.params import PlannerParams, load_planner_params  # noqa: E402
 from services.planner.pipeline import STEPS, plan  # noqa: E402
+from services.planner.registry import PLANNERS as REGISTRY  # noqa: E402
 from tests.planner import scenes as S  # noqa: E402
 
 from report_path import report_path  # noqa: E402  (bench/, beside this script)
 
-RUNS = 20
+RUNS = int(os.environ.get("BENCH_PLANNER_RUNS", "20"))
+PLANNERS = ("multi_approach", "force_balance")
 TABLE = 0.75
 RESULTS = report_path("planner.md")
 
@@ -85,24 +90,34 @@ def floor_ms(points: np.ndarray, T: np.ndarray, runs: int) -> float:
 
 
 def time_plans(clouds, params: PlannerParams):
-    """Per-step timings of every run, the kinds planned, and the floor per cloud."""
-    rows, kinds, floors = [], {}, []
-    for name, points, T in clouds:
-        plan(points, T, params)  # warm-up
+    """Per planner: per-step timings of every run, the kinds planned and the ranked grasps per plan;
+    and the floor per cloud. The planners alternate run by run on each cloud."""
+    rows = {name: [] for name in PLANNERS}
+    kinds = {name: {} for name in PLANNERS}
+    ranked = {name: [] for name in PLANNERS}
+    floors = []
+    for label, points, T in clouds:
+        for name in PLANNERS:
+            REGISTRY[name](points, T, params, 0, 0)  # warm-up
+        last = {}
         for _ in range(RUNS):
-            result = plan(points, T, params)
-            rows.append(result.timing_ms)
-        kinds.setdefault(name, []).append(result.kind)
+            for name in PLANNERS:
+                last[name] = REGISTRY[name](points, T, params, 0, 0)
+                rows[name].append(last[name].timing_ms)
+        for name in PLANNERS:
+            kinds[name].setdefault(label, []).append(last[name].kind)
+            ranked[name].append(len(last[name].ranked_grasps))
         floors.append(floor_ms(points, T, RUNS))
-    return rows, kinds, floors
+    return rows, kinds, ranked, floors
 
 
 def pct(values, q) -> float:
     return float(np.percentile(values, q)) if len(values) else float("nan")
 
 
-def timing_table(rows, floors, n_clouds) -> str:
-    lines = [f"Planning time per step, {n_clouds} clouds of 640x480 x {RUNS} runs (ms; a step a plan skips counts 0):", "",
+def timing_table(name: str, rows, floors, n_clouds, ranked) -> str:
+    lines = [f"`{name}`: planning time per step, {n_clouds} clouds of 640x480 x {RUNS} runs (ms; a step a plan "
+             f"skips counts 0), ranked grasps per plan: median {np.median(ranked):.0f}, min {min(ranked)}:", "",
              "| step | p50 | p90 |", "|---|---:|---:|"]
     for step in (*STEPS, "total"):
         values = [r.get(step, 0.0) for r in rows]
@@ -110,8 +125,14 @@ def timing_table(rows, floors, n_clouds) -> str:
     total = pct([r["total"] for r in rows], 50)
     floor = float(np.median(floors))
     lines += [f"| floor: isfinite + transform of every point | {floor:.3f} | {pct(floors, 90):.3f} |", "",
-              f"p50 total / p50 floor = **{total / floor:.1f}x** (goal p50 total <= 25 ms, stretch 10 ms)"]
+              f"p50 total / p50 floor = **{total / floor:.1f}x** (goal <= 4x with top-k >= 5)"]
     return "\n".join(lines)
+
+
+def ratio_line(rows) -> str:
+    """The default planner's p50 over the paper's, measured in the same run."""
+    a, b = (pct([r["total"] for r in rows[n]], 50) for n in PLANNERS)
+    return f"p50 `{PLANNERS[0]}` / p50 `{PLANNERS[1]}` = **{a / b:.2f}x** (same clouds, same run)"
 
 
 def per_object_table(rows, kinds) -> str:
@@ -168,11 +189,13 @@ def machine() -> str:
 
 
 def main() -> int:
-    params = PlannerParams()
+    params = load_planner_params()
     clouds = clouds_for_timing()
-    rows, kinds, floors = time_plans(clouds, params)
-    report = "\n\n".join(["# Planner benchmark", machine(), timing_table(rows, floors, len(clouds)),
-                          per_object_table(rows, kinds), table_one(params)]) + "\n"
+    rows, kinds, ranked, floors = time_plans(clouds, params)
+    parts = ["# Planner benchmark", machine()]
+    for name in PLANNERS:
+        parts += [timing_table(name, rows[name], floors, len(clouds), ranked[name]), per_object_table(rows[name], kinds[name])]
+    report = "\n\n".join([*parts, ratio_line(rows), table_one(params)]) + "\n"
     print(report)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(report)

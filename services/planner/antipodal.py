@@ -97,7 +97,7 @@ def score_parts(delta_rad: float, xoz_diff_m: float, mu: float, table_gap_m: flo
     return {
         "xoy_delta": delta_rad / params.score_delta_scale_rad,
         "xoz_diff": xoz_diff_m / params.xoz_diff_max_m,
-        "friction": mu / params.score_mu_scale + (params.score_over_friction_cost if mu > params.max_friction_mu else 0.0),
+        "friction": mu / params.score_mu_scale,
         "table_clearance": max(0.0, 1.0 - table_gap_m / params.score_clearance_m),
         "com_offset": com_offset_m / params.score_com_scale_m,
         "approach_tilt": params.score_approach_cost * tilt_rad,

@@ -211,7 +211,7 @@ class MultiApproachPlanner(_Planner):
             closing = found.T_world_tcp[:3, 1]
             mu, how = grasp_friction(self.normals, frame.to_world(xoz.left_points), frame.to_world(xoz.right_points),
                                      closing, delta, p)
-        if mu > p.max_friction_mu and approach.name != PAPER_APPROACH:   # the paper's own grasps are only scored
+        if mu > p.max_friction_mu:
             return reject(f"friction: mu {mu:.2f} needed > {p.max_friction_mu:.2f} ({how})", found.depth_z_m)
         com = horizontal_offset(self.com, found.T_world_tcp[:3, 3], closing, self.trace.table_world.normal)
         if com > p.max_com_offset_m:

@@ -180,9 +180,6 @@ class PlannerParams(BaseModel):
                           "mass estimate is rejected (the object would turn in the hand: a mug by its handle).")
     score_delta_scale_rad: PositiveFloat = Field(0.1, description="Score: XOY delta counted in units of this.")
     score_mu_scale: PositiveFloat = Field(0.4, description="Score: needed friction counted in units of this.")
-    score_over_friction_cost: NonNegativeFloat = Field(
-        5.0, description="Score: extra cost of a grasp of the paper's own frame whose estimated friction exceeds "
-                         "max_friction_mu (kept, ranked after the sound grasps of every other approach).")
     score_clearance_m: PositiveFloat = Field(
         0.02, description="Score: table clearance of the fingertips below this costs (linearly, up to 1).")
     score_com_scale_m: PositiveFloat = Field(
