@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from common.messages import ExecutionResult, JointState, JointTrajectory
 from common.robot_model import RobotModel
+from common.transport import RemoteError
 from services.arm.backends.base import ArmContext
 from services.arm.backends.jerk import jerk_limited_commands, ruckig_available, straight_line
 from services.arm.params import ArmParams
@@ -112,22 +113,28 @@ class URRtdeBackend:
             raise BackendError(f"no UR controller answering RTDE at {config.robot_ip}: {e}") from None
 
     def joint_state(self) -> JointState:
-        q = np.asarray(self.receive.getActualQ(), float)
-        qd = np.asarray(self.receive.getActualQd(), float)
+        try:
+            q = np.asarray(self.receive.getActualQ(), float)
+            qd = np.asarray(self.receive.getActualQd(), float)
+        except RuntimeError as e:  # ur-rtde raises when the connection is gone
+            raise RemoteError("no_reply", f"UR controller at {self.config.robot_ip}: {e}") from None
         return JointState(names=list(self.model.joint_names), positions=q, velocities=qd, stamp=time.time())
 
     def execute(self, traj: JointTrajectory, timeout_s: float | None = None) -> ExecutionResult:
         t0 = time.monotonic()
-        q_start = np.asarray(self.receive.getActualQ(), float)
         commands, smooth = self.commands(traj)
         why = servo_violation(traj, commands, self.config.control_period_s, self.model, self.params, smooth)
-        off = float(np.max(np.abs(q_start - commands[0])))
-        if not why and off > self.config.start_tolerance_rad:
-            why = f"the arm is {off:.3f} rad from the trajectory's start (moved since planning?)"
-        ok = not why
-        if ok:
-            ok, why = stream(self.receive, self.control, commands, self.config)
-        q = np.asarray(self.receive.getActualQ(), float)
+        try:
+            off = float(np.max(np.abs(np.asarray(self.receive.getActualQ(), float) - commands[0])))
+            if not why and off > self.config.start_tolerance_rad:
+                why = f"the arm is {off:.3f} rad from the trajectory's start (moved since planning?)"
+            ok = not why
+            if ok:
+                ok, why = stream(self.receive, self.control, commands, self.config)
+            q = np.asarray(self.receive.getActualQ(), float)
+        except RuntimeError as e:  # a call on a dropped connection: a failed move, not a crash
+            return ExecutionResult(final_positions=commands[0], max_tracking_error_rad=0.0, ok=False,
+                                   reason=f"UR controller at {self.config.robot_ip}: {e}", duration_s=time.monotonic() - t0)
         return ExecutionResult(final_positions=q, max_tracking_error_rad=float(np.max(np.abs(q - commands[-1]))),
                                ok=ok, reason=why, duration_s=time.monotonic() - t0)
 
