@@ -18,8 +18,9 @@ ROLES = {
     "arm": "IK, collision-checked trajectories and their execution behind arm/move",
     "gripper": "open / close with width and force behind gripper/command",
     "executive": "runs one grasp episode per request on executive/run",
+    "ros_bridge": "optional: clouds and grasps as ROS 2 messages (not started by `grasp up`)",
 }
-PROCESSES = ("router", *SERVICES)
+PROCESSES = ("router", *SERVICES, "ros_bridge")
 
 
 def usage() -> str:

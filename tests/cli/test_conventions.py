@@ -11,10 +11,11 @@ import zenoh
 from common.keys import SERVICES
 from common.transport import check_endpoint
 from zgrasp.cli import SUBCOMMANDS
+from zgrasp.serve import PROCESSES
 
 from .conftest import REPO
 
-HELP_COMMANDS = [[name] for name in SUBCOMMANDS] + [["serve", name] for name in ("router", *SERVICES)]
+HELP_COMMANDS = [[name] for name in SUBCOMMANDS] + [["serve", name] for name in PROCESSES]
 
 
 def test_version_is_the_project_version(grasp):
@@ -37,7 +38,7 @@ def test_help_prints_help_and_does_nothing_else(grasp, command):
 def test_serve_help_lists_every_process(grasp):
     out = grasp("serve", "--help")
     listed = {line.split()[0] for line in out.stdout.splitlines() if line.startswith("  ")}
-    assert listed == {"router", *SERVICES}
+    assert listed == {"router", *SERVICES} | set(PROCESSES)
 
 
 @pytest.mark.parametrize("args, env", [
