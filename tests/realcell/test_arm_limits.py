@@ -6,9 +6,11 @@ import pytest
 
 from common.messages import JointTrajectory
 from common.robot_model import load_robot_model
+from services.arm.backends import ArmContext
 from services.arm.backends.jerk import jerk_limited_commands, planned_speed_fraction, straight_line
 from services.arm.backends.limits import trajectory_violation
 from services.arm.backends.ur_rtde import (
+    URRtdeBackend,
     URRtdeConfig,
     controller_fault,
     servo_commands,
@@ -72,10 +74,15 @@ def test_leaving_the_workspace_box_and_tcp_speed_cap_are_refused():
 
 
 class Controller:
-    """Stand-in for ur-rtde's RTDEControl/RTDEReceive: records servoJ targets; can stop mid-way."""
+    """Stand-in for ur-rtde's RTDEControl/RTDEReceive: records servoJ targets, follows them
+    exactly; can stop (protective, emergency), disconnect, or raise as a dropped connection does."""
 
-    def __init__(self, stop_after: int | None = None, fault: str = "protective"):
+    def __init__(self, stop_after: int | None = None, fault: str = "protective", q=HOME):
         self.sent, self.stop_after, self.fault, self.stopped = [], stop_after, fault, False
+        self.q = np.array(q, float)
+
+    def getActualQ(self):
+        return self.q.tolist()
 
     def isConnected(self):
         return not (self.fault == "disconnect" and self._tripped())
@@ -93,7 +100,10 @@ class Controller:
         return 0
 
     def servoJ(self, q, speed, accel, dt, lookahead, gain):
+        if self.fault == "raise" and self._tripped():
+            raise RuntimeError("RTDE control: connection reset")
         self.sent.append((q, dt, lookahead, gain))
+        self.q = np.array(q, float)
 
     def waitPeriod(self, t0):
         pass
@@ -149,3 +159,29 @@ def test_jerk_limited_stream_keeps_the_path_and_every_limit():
     assert np.all(np.abs(jerk) <= jmax * a_frac * (1 + 1e-2))
     assert len(cmds) * period >= traj.times[-1]  # a jerk limit only ever slows a move
     assert servo_violation(traj, cmds, period, MODEL, PARAMS, smooth=True) == ""
+
+
+def backend(controller: Controller) -> URRtdeBackend:
+    context = ArmContext(None, None, PARAMS, MODEL)
+    return URRtdeBackend(URRtdeConfig(robot_ip="10.0.0.2", jerk_limited=False), context, (controller, controller))
+
+
+def test_execute_streams_the_trajectory_and_reports_where_the_arm_ended():
+    c, traj = Controller(), planned(0.2)
+    res = backend(c).execute(traj)
+    assert res.ok and res.reason == "" and len(c.sent) == len(servo_commands(traj, 0.002))
+    np.testing.assert_array_equal(res.final_positions, traj.positions[-1])
+
+
+def test_execute_refuses_when_the_arm_is_not_at_the_start():
+    c = Controller(q=HOME + 0.05)
+    res = backend(c).execute(planned(0.2))
+    assert not res.ok and "from the trajectory's start" in res.reason and c.sent == []
+
+
+@pytest.mark.parametrize(("fault", "message"), [("protective", "protective stop"),
+                                                ("raise", "UR controller at 10.0.0.2: RTDE control: connection reset")])
+def test_execute_reports_a_stop_or_a_dropped_connection_as_a_failed_move(fault, message):
+    c = Controller(stop_after=25, fault=fault)
+    res = backend(c).execute(planned(0.2))
+    assert not res.ok and res.reason == message and len(c.sent) == 25

@@ -95,22 +95,27 @@ def stream(receive, control, commands: np.ndarray, config: URRtdeConfig) -> tupl
     return True, ""
 
 
+def connect(robot_ip: str) -> tuple:
+    """ur-rtde's receive and control interfaces to the controller at ``robot_ip``."""
+    import_sdk("rtde_receive", "ur_rtde", "ur")
+    import rtde_control
+    import rtde_receive
+
+    try:
+        return rtde_receive.RTDEReceiveInterface(robot_ip), rtde_control.RTDEControlInterface(robot_ip)
+    except RuntimeError as e:
+        raise BackendError(f"no UR controller answering RTDE at {robot_ip}: {e}") from None
+
+
 class URRtdeBackend:
     Config = URRtdeConfig
 
-    def __init__(self, config: URRtdeConfig, context: ArmContext):
+    def __init__(self, config: URRtdeConfig, context: ArmContext, interfaces: tuple | None = None):
+        """Connect to the controller; ``interfaces`` = (receive, control) already connected."""
         if not config.robot_ip:
             raise BackendError("arm backend 'ur_rtde' needs the controller address: set backends.ur_rtde.robot_ip")
-        import_sdk("rtde_receive", "ur_rtde", "ur")
-        import rtde_control
-        import rtde_receive
-
         self.config, self.model, self.params = config, context.model, context.params
-        try:
-            self.receive = rtde_receive.RTDEReceiveInterface(config.robot_ip)
-            self.control = rtde_control.RTDEControlInterface(config.robot_ip)
-        except RuntimeError as e:
-            raise BackendError(f"no UR controller answering RTDE at {config.robot_ip}: {e}") from None
+        self.receive, self.control = interfaces or connect(config.robot_ip)
 
     def joint_state(self) -> JointState:
         try:
