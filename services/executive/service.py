@@ -9,11 +9,13 @@ lease (``common/messages/lease.py``): while it runs, the robot obeys this execut
 
 from __future__ import annotations
 
+import re
 import threading
 from dataclasses import dataclass
 
 from common.messages import EpisodeEvent, EpisodeRequest, EpisodeResult
 from common.messages.lease import Lease, acting_under
+from common.messages.selectors import NAME_PATTERN
 from common.recording import PathError, check_name, subdir_within
 from common.service_runtime import ServiceRuntime, run_service
 from common.transport import RemoteError, serve
@@ -66,6 +68,8 @@ class ExecutiveService:
             episode_id = check_name("episode id", req.episode_id) if req.episode_id else new_episode_id(req.object, req.seed)
         except PathError as e:
             raise RemoteError("bad_request", str(e)) from None
+        if not re.fullmatch(NAME_PATTERN, req.planner):
+            raise RemoteError("bad_request", f"planner {req.planner[:40]!r} is not a planner name")
         folder = self.runs_dir / subdir if subdir else self.runs_dir
         return req.model_copy(update={"runs_dir": str(folder), "episode_id": episode_id}), subdir
 

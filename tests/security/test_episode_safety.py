@@ -36,6 +36,7 @@ def entity_paths(rrd) -> set[str]:
     ({"runs_dir": "/tmp/zgrasp-elsewhere"}, "outside"),
     ({"runs_dir": "../escaped"}, "outside"),
     ({"object": "../../escaped"}, "object name"),
+    ({"planner": "../../escaped"}, "planner"),
 ])
 def test_requests_naming_paths_outside_the_runs_directory_are_refused(client, stack, runs_root, kw, problem):
     before = sorted(p for p in runs_root.parent.parent.rglob("*"))
