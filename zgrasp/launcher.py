@@ -1,6 +1,7 @@
 """``grasp up``: the whole stack as local processes — the same services docker-compose.yml starts —
 supervised: a process that dies is restarted with back-off (or, with ``--set on_service_death=stop``,
-the stack stops once the episode in progress has written its result). See ``zgrasp/supervisor.py``."""
+the stack stops); stopping lets the episode in progress write its result first. See
+``zgrasp/supervisor.py``."""
 
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--no-router", action="store_true", help="join a router that is already running")
     parser.add_argument("--services", default=",".join(START_ORDER), help="comma-separated subset to start")
     parser.add_argument("--ready-timeout-s", type=float, default=180.0)
-    parser.add_argument("--runs-dir", default="runs", help="where the executive writes episodes")
+    parser.add_argument("--runs-dir", default="runs", help="every service's runs directory: where episodes are written")
     parser.add_argument("--zenoh-config", default=os.environ.get(ZENOH_CONFIG_ENV), metavar="FILE",
                         help="Zenoh config (JSON5) for every process; '{name}' in the path is the process name "
                              "(router, sim, …, operator for this command's own session), e.g. certs/{name}.json5 "
@@ -52,7 +53,7 @@ def main(argv: list[str]) -> int:
     runs_dir = Path(args.runs_dir).resolve()
     stack = Stack(robot=args.robot, router=args.router or router_endpoint(), start_router=not args.no_router,
                   services=tuple(s for s in args.services.split(",") if s), log=sys.stdout,
-                  zenoh_config=args.zenoh_config, service_args={"executive": ["--set", f"runs_dir={runs_dir}"]})
+                  zenoh_config=args.zenoh_config, runs_dir=runs_dir)
     try:
         params = service_params(SupervisorParams, "supervisor", args)
         check_config(stack)
@@ -75,9 +76,9 @@ def main(argv: list[str]) -> int:
     def say(line: str) -> None:
         print(f"[supervisor] {line}", flush=True)
 
+    supervisor = Supervisor(stack, params, runs_dir, say)
     try:
-        status = Supervisor(stack, params, runs_dir, say).run(stop.wait)
+        return supervisor.run(stop.wait)
     finally:
-        stack.stop()
-    return status
+        supervisor.stop_stack()
 

@@ -18,9 +18,10 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Self, TextIO
+from typing import Callable, Self, TextIO
 
 from common.keys import SERVICES, Keys
+from common.service_runtime import RUNS_DIR_ENV
 from common.transport import ROUTER_ENV, ZENOH_CONFIG_ENV, open_session, wait_alive
 
 START_ORDER = ("sim", "arm", "gripper", "camera", "planner", "executive")
@@ -34,11 +35,11 @@ def free_loopback_endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
-def service_command(name: str, robot: str, router: str, extra: list[str] | tuple[str, ...] = ()) -> list[str]:
+def service_command(name: str, robot: str, router: str) -> list[str]:
     """The command that starts one process (the same one docker-compose.yml runs)."""
     if name == "router":
-        return [sys.executable, "-m", "zgrasp.cli", "serve", "router", "--listen", router, *extra]
-    return [sys.executable, "-m", "zgrasp.cli", "serve", name, "--robot", robot, "--router", router, *extra]
+        return [sys.executable, "-m", "zgrasp.cli", "serve", "router", "--listen", router]
+    return [sys.executable, "-m", "zgrasp.cli", "serve", name, "--robot", robot, "--router", router]
 
 
 @dataclass
@@ -51,7 +52,7 @@ class Stack:
     log_dir: Path | None = None
     extra_env: dict[str, str] = field(default_factory=dict)
     zenoh_config: str | None = None
-    service_args: dict[str, list[str]] = field(default_factory=dict)
+    runs_dir: Path | None = None  # every service's runs directory (default: theirs, ``runs`` in the cwd)
     processes: dict[str, subprocess.Popen] = field(default_factory=dict)
 
     def config_for(self, name: str) -> str | None:
@@ -78,9 +79,10 @@ class Stack:
         env = {**os.environ, ROUTER_ENV: self.router, "PYTHONUNBUFFERED": "1", **self.extra_env}
         if self.zenoh_config:
             env[ZENOH_CONFIG_ENV] = self.config_for(name)
-        command = service_command(name, self.robot, self.router, self.service_args.get(name, ()))
-        proc = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                start_new_session=True)
+        if self.runs_dir:
+            env[RUNS_DIR_ENV] = str(Path(self.runs_dir).resolve())
+        proc = subprocess.Popen(service_command(name, self.robot, self.router), env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, start_new_session=True)
         self.processes[name] = proc
         threading.Thread(target=self._pump, args=(name, proc), daemon=True).start()
 
@@ -110,7 +112,8 @@ class Stack:
                 missing = wait_alive(session, missing, timeout_s=1.0)
             if missing:
                 self.stop()
-                raise TimeoutError(f"services not ready after {timeout_s:.0f} s: {', '.join(m.rsplit('/', 1)[-1] for m in missing)}")
+                names = ", ".join(m.rsplit("/", 1)[-1] for m in missing)
+                raise TimeoutError(f"services not ready after {timeout_s:.0f} s: {names}")
         finally:
             session.close()
 
@@ -124,12 +127,17 @@ class Stack:
         self._spawn(name)
         return self.processes[name].pid
 
-    def stop(self, timeout_s: float = 10.0) -> None:
-        """SIGTERM the services, then the executive (so it can still answer the episode it is
-        finishing), then the router; SIGKILL whatever is left after ``timeout_s`` at each step."""
+    def stop(self, timeout_s: float = 10.0, before_executive: Callable[[], None] | None = None) -> None:
+        """SIGTERM the services, then (after ``before_executive()``, e.g. waiting for the episode in
+        progress to write its record) the executive, then the router; SIGKILL whatever is left after
+        ``timeout_s`` at each step."""
         services = [n for n in reversed(list(self.processes)) if n not in ("router", "executive")]
-        for group in (services, ["executive"], ["router"]):
-            self._terminate([n for n in group if n in self.processes], timeout_s)
+        self._terminate(services, timeout_s)
+        if before_executive is not None and "executive" in self.processes:
+            before_executive()
+        for name in ("executive", "router"):
+            if name in self.processes:
+                self._terminate([name], timeout_s)
 
     def _terminate(self, names: list[str], timeout_s: float) -> None:
         for name in names:

@@ -7,8 +7,9 @@ episode that was in progress fails with the phase it was in and still writes its
 line and recording, and the next episode runs on the restarted service. Clients reconnect to a
 restarted router by themselves.
 
-``stop``: the stack stops, but only once the episode in progress (if any) has its result on disk
-(at most ``episode_grace_s``): the other services stop first, the executive last.
+``stop``: the stack stops. Whenever the stack stops (this, Ctrl-C, SIGTERM) the services stop
+first, then the executive once the episode in progress (if any) has its result on disk (at most
+``episode_grace_s``), the router last.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from common.keys import Keys
 from common.messages import EpisodeEvent
+from common.recording import episode_dir
 from common.transport import open_session, subscribe
 from zgrasp.stack import OPERATOR, Stack
 
@@ -35,9 +37,11 @@ class SupervisorParams(BaseModel):
     on_service_death: Literal["restart", "stop"] = Field("restart", description="restart the dead process, or stop the stack")
     restart_backoff_initial_s: float = Field(1.0, gt=0, description="wait before the first restart")
     restart_backoff_max_s: float = Field(30.0, gt=0, description="the back-off doubles per restart up to this")
-    restart_backoff_reset_after_s: float = Field(60.0, gt=0, description="a process that ran this long restarts with the initial back-off")
+    restart_backoff_reset_after_s: float = Field(60.0, gt=0,
+                                                 description="a process that ran this long restarts with the initial back-off")
     max_restarts: int = Field(10, ge=0, description="give up (and stop the stack) after this many restarts in a row")
-    episode_grace_s: float = Field(120.0, gt=0, description="stop mode: how long the episode in progress may take to write its result")
+    episode_grace_s: float = Field(120.0, gt=0,
+                                   description="on stopping: how long the episode in progress may take to write its result")
     poll_interval_s: float = Field(0.2, gt=0, description="how often the processes are checked")
 
 
@@ -54,16 +58,18 @@ class EpisodeWatch:
     def __init__(self, stack: Stack, runs_dir: Path):
         self.runs_dir = runs_dir
         self.episode_id = ""
+        self._result: Path | None = None
         self._session = open_session(stack.router, config_file=stack.config_for(OPERATOR))
         self._sub = subscribe(self._session, Keys(stack.robot).executive_events, EpisodeEvent, self._on_event)
 
     def _on_event(self, ev: EpisodeEvent) -> None:
         if ev.phase == "begin":
             self.episode_id = ev.episode_id
+            self._result = episode_dir(self.runs_dir, ev.runs_subdir, ev.episode_id) / "result.json"
 
     def in_progress(self) -> bool:
-        eid = self.episode_id
-        return bool(eid) and not (self.runs_dir / eid / "result.json").exists()
+        result = self._result
+        return result is not None and not result.exists()
 
     def close(self) -> None:
         self._session.close()
@@ -79,13 +85,16 @@ class Supervisor:
         self.watch = EpisodeWatch(stack, runs_dir)
 
     def run(self, stop_requested: Callable[[float], bool]) -> int:
-        """Supervise; 0 after a requested stop, 1 after stopping because a process died."""
+        """Supervise until a stop is requested (0) or a death means the stack must stop (1)."""
+        while not stop_requested(self.params.poll_interval_s):
+            if not self._tick(time.monotonic()):
+                return 1
+        return 0
+
+    def stop_stack(self) -> None:
+        """Stop the stack, giving the episode in progress time to write its record."""
         try:
-            while not stop_requested(self.params.poll_interval_s):
-                if not self._tick(time.monotonic()):
-                    self._stop_after_episode()
-                    return 1
-            return 0
+            self.stack.stop(before_executive=self._wait_for_record)
         finally:
             self.watch.close()
 
@@ -106,7 +115,7 @@ class Supervisor:
         code = self.stack.processes[name].returncode
         died = f"{name} died ({_exit(code)})"
         if self.params.on_service_death == "stop":
-            self.say(f"{died}; stopping the stack once the episode in progress has its result")
+            self.say(f"{died}; stopping the stack (the episode in progress first writes its result)")
             return False
         if now - state.started_s >= self.params.restart_backoff_reset_after_s:
             state.count = 0
@@ -119,14 +128,17 @@ class Supervisor:
         self.say(f"{died}; restarting it in {delay:.1f} s (restart {state.count} of at most {self.params.max_restarts})")
         return True
 
-    def _stop_after_episode(self) -> None:
+    def _wait_for_record(self) -> None:
+        """Until the episode in progress has its result on disk, the executive exits, or the grace ends."""
+        executive = self.stack.processes["executive"]
         deadline = time.monotonic() + self.params.episode_grace_s
         if self.watch.in_progress():
             self.say(f"waiting up to {self.params.episode_grace_s:.0f} s for episode {self.watch.episode_id} to write its result")
-        while self.watch.in_progress() and time.monotonic() < deadline:
+        while self.watch.in_progress() and executive.poll() is None and time.monotonic() < deadline:
             time.sleep(self.params.poll_interval_s)
         if self.watch.in_progress():
-            self.say(f"episode {self.watch.episode_id} wrote no result within {self.params.episode_grace_s:.0f} s")
+            why = "the executive exited" if executive.poll() is not None else f"not within {self.params.episode_grace_s:.0f} s"
+            self.say(f"episode {self.watch.episode_id} wrote no result: {why}")
 
 
 def _exit(code: int | None) -> str:

@@ -49,7 +49,7 @@ def certs(tmp_path_factory) -> Path:
 def secure_stack(certs, tmp_path_factory):
     router = free_loopback_endpoint().replace("tcp/", "tls/")
     stack = Stack(robot=f"tls{os.getpid()}", router=router, zenoh_config=str(certs / "{name}.json5"),
-                  log_dir=tmp_path_factory.mktemp("logs"), log=sys.stdout)
+                  runs_dir=tmp_path_factory.mktemp("runs"), log_dir=tmp_path_factory.mktemp("logs"), log=sys.stdout)
     stack.start(READY_TIMEOUT_S)
     yield stack
     stack.stop()
@@ -126,17 +126,21 @@ def grasp_as(name: str, certs: Path, stack: Stack, *args: str) -> subprocess.Com
                           capture_output=True, text=True, env=env, timeout=300)
 
 
-def test_the_operator_runs_a_whole_episode_over_mtls(certs, secure_stack, tmp_path):
+def test_the_operator_runs_a_whole_episode_over_mtls(certs, secure_stack):
     status = grasp_as("operator", certs, secure_stack, "status")
     assert status.returncode == 0 and secure_stack.robot in status.stdout and "missing" not in status.stdout, status
     done = grasp_as("operator", certs, secure_stack, "run", "--robot", secure_stack.robot, "--json",
-                    "--runs-dir", str(tmp_path / "runs"), "--object", "water_bottle", "--seed", "0")
+                    "--runs-dir", str(secure_stack.runs_dir), "--object", "water_bottle", "--seed", "0")
+    assert done.stdout.strip(), done.stderr
     result = json.loads(done.stdout)
     assert result["success"], f"{result['failure_phase']}: {result['failure_reason']}"
+    assert (secure_stack.runs_dir / result["episode_id"] / "episode.rrd").exists()
 
 
-def test_an_unlisted_client_cannot_start_an_episode(certs, secure_stack, tmp_path):
+def test_an_unlisted_client_cannot_start_an_episode(certs, secure_stack):
+    index = secure_stack.runs_dir / "index.jsonl"
+    before = index.read_text() if index.exists() else ""
     done = grasp_as("visitor", certs, secure_stack, "run", "--robot", secure_stack.robot,
-                    "--runs-dir", str(tmp_path / "runs"))
+                    "--runs-dir", str(secure_stack.runs_dir))
     assert done.returncode == 2 and "no reply" in done.stderr, done.stderr
-    assert not (tmp_path / "runs" / "index.jsonl").exists()
+    assert (index.read_text() if index.exists() else "") == before

@@ -1,4 +1,4 @@
-"""Faults under ``grasp up``: kill -9 a service mid-episode, restart the router.
+"""Faults under ``grasp up``: kill -9 a service mid-episode, restart the router, Ctrl-C mid-episode.
 
 One real ``grasp up`` (router + six services, restart supervision) and the real ``grasp run``
 command line; the kills land while the executive is in a known phase (from its events).
@@ -7,18 +7,13 @@ command line; the kills land while the executive is in a known phase (from its e
 from __future__ import annotations
 
 import re
+import signal
 
 import pytest
 
 from common.keys import Keys
 from common.transport import wait_alive, wait_gone
-from tests.zgrasp.up import (
-    READY_TIMEOUT_S,
-    Up,
-    assert_recorded,
-    finished,
-    kill_mid_episode,
-)
+from tests.zgrasp.up import EPISODE_TIMEOUT_S, READY_TIMEOUT_S, Up, assert_recorded, finished, kill_mid_episode
 
 # service -> (the executive phase during which it is killed, the phase the episode then fails in):
 # the arm and the sim die while executing a move; the planner and the gripper die in the phase
@@ -71,3 +66,16 @@ def test_router_restart_services_reconnect_and_the_next_episode_succeeds(up):
     assert result["success"], f"{result['failure_phase']}: {result['failure_reason']}"
     assert_recorded(up, result)
     assert "[supervisor] router died (killed by signal 9); restarting it" in up.log_path.read_text()
+
+
+def test_ctrl_c_mid_episode_stops_the_stack_after_the_episode_is_recorded(up):
+    """Last: it stops the module's stack."""
+    earlier = {ev.episode_id for ev in up.events.messages}
+    run = up.run(seed=0)
+    started = up.events.wait_for(lambda ev: ev.phase == "approach" and ev.episode_id not in earlier, EPISODE_TIMEOUT_S)
+    assert started is not None, "the episode never reached the approach"
+    up.proc.send_signal(signal.SIGINT)
+    result = finished(run)
+    assert result["episode_id"] == started.episode_id
+    assert_recorded(up, result)
+    assert up.proc.wait(timeout=READY_TIMEOUT_S) == 0

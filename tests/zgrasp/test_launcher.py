@@ -108,7 +108,7 @@ def test_stop_policy_stops_the_stack_only_after_the_failing_episode_is_recorded(
         assert_recorded(up, result)
         assert up.proc.wait(timeout=120) == 1
         log = up.log_path.read_text()
-        assert "[supervisor] arm died (killed by signal 9); stopping the stack once the episode" in log, log[-2000:]
+        assert "[supervisor] arm died (killed by signal 9); stopping the stack (the episode in progress" in log, log[-2000:]
         assert not [line for line in log.splitlines() if "restarted" in line]
     finally:
         up.close()
