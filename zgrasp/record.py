@@ -117,7 +117,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"grasp record: the output must be an .mcap file, got {args.out}", file=sys.stderr)
         return 2
     keys = Keys(args.robot)
-    session = open_session(args.router)
+    try:
+        session = open_session(args.router, wait_for_router=False)
+    except RemoteError as e:
+        print(f"grasp record: {e.message}", file=sys.stderr)
+        return 1
     out = McapRos2Writer(args.out)
     rec = Recorder(session, keys, out, args)
     try:

@@ -59,3 +59,11 @@ def test_serial_selection_names_what_is_connected():
         pick_serial(["111", "222"], "", "Orbbec")
     with pytest.raises(BackendError, match="no Orbbec camera connected"):
         pick_serial([], "", "Orbbec")
+
+
+def test_record_with_no_router_says_so_in_one_line(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{closed_loopback_port()}"
+    out = run_grasp(["record", str(tmp_path / "x.mcap"), "--router", endpoint], endpoint)
+    assert out.returncode == 1 and "Traceback" not in out.stderr
+    assert out.stderr.strip().splitlines() == [out.stderr.strip()] and f"no Zenoh router at {endpoint}" in out.stderr
+    assert not (tmp_path / "x.mcap").exists()
