@@ -22,7 +22,7 @@ from typing import Callable, Self, TextIO
 
 from common.keys import SERVICES, Keys
 from common.service_runtime import RUNS_DIR_ENV
-from common.transport import ROUTER_ENV, ZENOH_CONFIG_ENV, open_session, wait_alive
+from common.transport import ROUTER_ENV, ZENOH_CONFIG_ENV, RemoteError, open_session, wait_alive
 
 START_ORDER = ("sim", "arm", "gripper", "camera", "planner", "executive")
 OPERATOR = "operator"  # the name the stack's own sessions (and grasp run) use in a per-name Zenoh config
@@ -100,15 +100,12 @@ class Stack:
 
     def _wait_ready(self, timeout_s: float) -> None:
         keys = Keys(self.robot)
-        session = open_session(self.router, config_file=self.config_for(OPERATOR))
+        deadline = time.monotonic() + timeout_s
+        session = self._connect(deadline)
         try:
-            deadline = time.monotonic() + timeout_s
             missing = [keys.alive(s) for s in self.services]
             while missing and time.monotonic() < deadline:
-                dead = self.dead()
-                if dead:
-                    self.stop()
-                    raise RuntimeError(f"service(s) exited during start-up: {', '.join(dead)}")
+                self._fail_if_dead()
                 missing = wait_alive(session, missing, timeout_s=1.0)
             if missing:
                 self.stop()
@@ -116,6 +113,25 @@ class Stack:
                 raise TimeoutError(f"services not ready after {timeout_s:.0f} s: {names}")
         finally:
             session.close()
+
+    def _connect(self, deadline: float):
+        """A session on the router once it answers; fails at once if a process exits meanwhile
+        (a session that waits for the router would wait for ever on a router that died)."""
+        while True:
+            self._fail_if_dead()
+            try:
+                return open_session(self.router, wait_for_router=False, config_file=self.config_for(OPERATOR))
+            except RemoteError:
+                if time.monotonic() > deadline:
+                    self.stop()
+                    raise TimeoutError(f"no router answers on {self.router}") from None
+                time.sleep(0.2)
+
+    def _fail_if_dead(self) -> None:
+        dead = self.dead()
+        if dead:
+            self.stop()
+            raise RuntimeError(f"process(es) exited during start-up: {', '.join(dead)}")
 
     def dead(self) -> list[str]:
         """Names of processes that have exited."""
