@@ -15,7 +15,6 @@ from pathlib import Path
 from common.config import ConfigError, add_param_flags, service_params
 from common.transport import (
     ZENOH_CONFIG_ENV,
-    insecure_listen_warning,
     router_endpoint,
     session_config,
 )
@@ -60,9 +59,6 @@ def main(argv: list[str]) -> int:
     except ConfigError as e:
         print(f"grasp up: {e}", file=sys.stderr)
         return 2
-    warning = insecure_listen_warning(stack.router) if stack.start_router else None
-    if warning:
-        print(f"grasp up: {warning}", file=sys.stderr, flush=True)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

@@ -114,6 +114,8 @@ class Supervisor:
     def _schedule(self, name: str, state: _Restarts, now: float) -> bool:
         code = self.stack.processes[name].returncode
         died = f"{name} died ({_exit(code)})"
+        if name == "executive" and self.watch.in_progress():
+            died += f" during episode {self.watch.episode_id}, which has no result"
         if self.params.on_service_death == "stop":
             self.say(f"{died}; stopping the stack (the episode in progress first writes its result)")
             return False
