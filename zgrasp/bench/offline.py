@@ -55,7 +55,6 @@ class OfflineParams(BaseModel):
     mu_max: PositiveFloat = Field(0.4, description="a sound grasp needs at most this friction coefficient")
     surface_samples: PositiveInt = Field(20000, description="points sampled on the true surface for the hand's overlap test")
     table_z_m: float = Field(0.0, description="world height of the table top (the sim's world z = 0)")
-    floor_drop_m: PositiveFloat = Field(0.75, description="the floor this far below the table top (rendered, so rays end)")
 
 
 # --- the world of one episode -------------------------------------------------------------------
@@ -88,7 +87,7 @@ class Evaluator:
         table = trimesh.creation.box((s.table_size_x_m, s.table_size_y_m, s.table_thickness_m))
         table.apply_translation([s.table_center_x_m, s.table_center_y_m, top - s.table_thickness_m / 2])
         floor = trimesh.creation.box((2 * s.floor_half_size_m, 2 * s.floor_half_size_m, 0.02))
-        floor.apply_translation([0.0, 0.0, top - self.params.floor_drop_m - 0.01])
+        floor.apply_translation([0.0, 0.0, top - s.table_height_m - 0.01])   # the sim's floor, under the table
         return [table, floor]
 
     def place(self, name: str, seed: int) -> tuple[object, np.ndarray, trimesh.Trimesh]:
