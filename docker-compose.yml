@@ -73,4 +73,4 @@ services:
   ros-bridge-cell:
     <<: *service
     profiles: ["real-cell"]
-    command: ["python", "-m", "services.ros_bridge.service", "--robot", "cell0", "--router", "tcp/router:7447"]
+    command: ["grasp", "serve", "ros_bridge", "--robot", "cell0", "--router", "tcp/router:7447"]

@@ -5,7 +5,7 @@ In: ``sensor_msgs/PointCloud2`` on ``cloud_topic`` (posed by the TF on ``tf_topi
 Out: the plan as ``geometry_msgs/PoseStamped`` (TCP frame: z approach, y closing) with the object
 width and finger opening as ``std_msgs/Float64``, or the next view's sensor pose.
 
-Run: ``python -m services.ros_bridge.service --robot sim0 [--set key_style=rmw_zenoh]``.
+Run: ``grasp serve ros_bridge --robot sim0 [--set key_style=rmw_zenoh]``.
 """
 
 from __future__ import annotations
