@@ -9,6 +9,7 @@ from __future__ import annotations
 from pydantic import BaseModel, ConfigDict, Field
 
 from common.messages.sensing import CameraIntrinsics
+from common.transport import RemoteError
 from services.camera.backends.base import CameraContext, CameraFrame
 from services.camera.backends.realsense import pick_serial
 from services.camera.backends.registry import BackendError, import_sdk
@@ -61,7 +62,7 @@ class OrbbecCamera:
         frames = self.pipeline.wait_for_frames(int(self.config.frame_timeout_s * 1000))
         depth = frames.get_depth_frame() if frames is not None else None
         if depth is None:
-            raise BackendError(f"{self.model}: no depth frame within {self.config.frame_timeout_s} s")
+            raise RemoteError("no_frame", f"{self.model}: no depth frame within {self.config.frame_timeout_s} s")
         raw = np.frombuffer(depth.get_data(), np.uint16).reshape(depth.get_height(), depth.get_width())
         intrinsics = self.intrinsics.model_copy(update={"depth_scale_m": depth.get_depth_scale() * _MM})
         points, intrinsics = self.depth(raw, intrinsics)

@@ -11,6 +11,7 @@ from __future__ import annotations
 from pydantic import BaseModel, ConfigDict, Field
 
 from common.messages.sensing import CameraIntrinsics
+from common.transport import RemoteError
 from services.camera.backends.base import CameraContext, CameraFrame
 from services.camera.backends.registry import BackendError, import_sdk
 from services.camera.depth import DepthFilters, DepthPipeline
@@ -59,7 +60,10 @@ class RealSenseCamera:
     def capture(self, seq: int) -> CameraFrame:
         import numpy as np
 
-        frames = self.pipeline.wait_for_frames(int(self.config.frame_timeout_s * 1000))
+        try:
+            frames = self.pipeline.wait_for_frames(int(self.config.frame_timeout_s * 1000))
+        except RuntimeError as e:  # the SDK's timeout, or the camera unplugged
+            raise RemoteError("no_frame", f"{self.model}: no depth frame within {self.config.frame_timeout_s} s: {e}") from None
         if self.align is not None:
             frames = self.align.process(frames)
         depth = frames.get_depth_frame()
