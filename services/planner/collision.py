@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.geometry import transform_points, invert_transform
+from common.geometry import invert_transform, transform_points
 from common.gripper import GripperSpec
 from services.planner.plane import Plane
 

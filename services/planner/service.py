@@ -23,6 +23,7 @@ from services.planner.params import PlannerParams
 from services.planner.pipeline import PlanResult
 from services.planner.registry import PLANNERS, NoAlternative
 from services.planner.rerun_log import log_plan
+
 KEPT_CLOUDS = 4
 CLOUD_WAIT_S = 10.0
 

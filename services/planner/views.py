@@ -21,6 +21,7 @@ from services.planner.next_view import NextView, next_views_above_table
 from services.planner.params import PlannerParams
 from services.planner.plane import Plane
 
+
 def paper_views(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane,
                 params: PlannerParams, why: str) -> list[NextView]:
     """Every view of the paper's step H above the table, in its own order (none without a main plane)."""

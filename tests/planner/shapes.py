@@ -16,7 +16,8 @@ from services.planner.registry import PLANNERS
 from zgrasp.bench.force_closure import required_friction
 
 from . import scenes as S
-from .conftest import TABLE_HEIGHT as TH, hand_sample_points, observed_points_in_hand
+from .conftest import TABLE_HEIGHT as TH
+from .conftest import hand_sample_points, observed_points_in_hand
 
 # ZGRASP_TEST_PLANNER=force_balance runs these tests on the paper's planner (they fail there).
 PLANNER = os.environ.get("ZGRASP_TEST_PLANNER", "multi_approach")

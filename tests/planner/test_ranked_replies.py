@@ -13,7 +13,8 @@ from services.planner.service import to_reply
 
 from . import scenes as S
 from . import shapes as P
-from .conftest import TABLE_HEIGHT as TH, render
+from .conftest import TABLE_HEIGHT as TH
+from .conftest import render
 
 
 @pytest.fixture(scope="module")
