@@ -45,6 +45,7 @@ from zgrasp.bench.episodes import (
 from zgrasp.bench.grasp_check import SOUND, VERDICTS, TrueObject, score_grasp
 
 MAX_WORKERS = 2
+MAX_OBJECT_ROWS = 40    # the report lists objects one by one up to this many
 
 
 class OfflineParams(BaseModel):
@@ -212,8 +213,10 @@ def summarize(records: list[dict]) -> dict:
     for planner, recs in by_planner.items():
         ms = [t for r in recs for t in r["plan_ms"]]
         cats: dict[str, list[bool]] = defaultdict(list)
+        objs: dict[str, list[bool]] = defaultdict(list)
         for r in recs:
             cats[r["category"]].append(r["success"])
+            objs[r["object"]].append(r["success"])
         out[planner] = {
             "episodes": len(recs), "success": sum(r["success"] for r in recs),
             "success_rate": _rate(sum(r["success"] for r in recs), len(recs)),
@@ -223,6 +226,7 @@ def summarize(records: list[dict]) -> dict:
             "planning_ms_p90": float(np.percentile(ms, 90)) if ms else None,
             "categories": {c: {"episodes": len(v), "success": sum(v), "success_rate": _rate(sum(v), len(v))}
                            for c, v in sorted(cats.items())},
+            "objects": {o: {"episodes": len(v), "success": sum(v)} for o, v in objs.items()},
             "failures": dict(Counter(r["verdict"] for r in recs if not r["success"]).most_common()),
         }
     return out
@@ -259,6 +263,13 @@ def offline_tables(summary: dict, heading: str) -> list[str]:
         cells = [summary[p]["categories"].get(c) for p in planners]
         n = next((x["episodes"] for x in cells if x), 0)
         lines.append(f"| {c} | {n} | " + " | ".join(f"{100 * x['success_rate']:.0f}%" if x else "-" for x in cells) + " |")
+    objects = list(dict.fromkeys(o for s in summary.values() for o in s.get("objects", {})))
+    if len(objects) <= MAX_OBJECT_ROWS:
+        lines += ["", f"{heading} Success per object", "", "| object | " + " | ".join(planners) + " |",
+                  "|---|" + "---:|" * len(planners)]
+        for o in objects:
+            cells = [summary[p].get("objects", {}).get(o) for p in planners]
+            lines.append(f"| {o} | " + " | ".join(f"{x['success']}/{x['episodes']}" if x else "-" for x in cells) + " |")
     lines += ["", f"{heading} Failure taxonomy (episodes)", "", "| outcome | " + " | ".join(planners) + " |",
               "|---|" + "---:|" * len(planners)]
     outcomes = [v for v in VERDICTS if v != SOUND]
