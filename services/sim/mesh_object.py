@@ -43,8 +43,8 @@ def registry_dir(params: SimParams) -> Path:
 
 
 def looks_like_mesh_path(text: str) -> bool:
-    """``grasp run --object`` takes a mesh file when the value ends like one or names an existing file."""
-    return text.lower().endswith(MESH_SUFFIXES) or os.path.sep in text or Path(text).is_file()
+    """``grasp run --object`` takes a mesh file when the value ends like one or is a path (has a '/')."""
+    return text.lower().endswith(MESH_SUFFIXES) or os.path.sep in text
 
 
 def load_mesh_file(path: str | Path, params: SimParams) -> trimesh.Trimesh:
