@@ -16,6 +16,8 @@ from tests.regression.cases import Case
 from zgrasp.bench.force_closure import required_friction
 
 MAX_VIEWS = 2                # the paper's limit
+TABLE_MARGIN_M = 0.002       # the open hand and its approach stay this far above the true table: more than the
+                             # depth noise (1.5 mm at 0.5 m) the planner's table estimate is made from
 MU_MAX = 0.6                 # force closure must need at most this Coulomb friction on the true mesh: above it the
                              # bench report calls a held grasp "lucky" (zgrasp/bench/report.py)
 
@@ -56,12 +58,15 @@ def plan_within_two_views(case: Case, planner: str, params: PlannerParams) -> tu
 
 def true_mesh_problem(case: Case, result: PlanResult, points: np.ndarray, spec: GripperSpec) -> str:
     """Why the grasp would fail on the real object ("" when it would not): the open hand and its
-    approach dip into the table or the object, touch an observed point, or the pads' contacts
-    need more friction than ``MU_MAX``."""
+    approach come within ``TABLE_MARGIN_M`` of the true table or dip into the object, or touch an
+    observed point (the pads' friction is judged in :func:`judge`)."""
     g, scene = result.grasp, case.scene
     hand = hand_sample_points(g.T_world_tcp, g.opening_m, spec)
-    if hand[:, 2].min() <= scene.table_height_m:
-        return f"fingers {1000 * (scene.table_height_m - hand[:, 2].min()):.1f} mm into the table"
+    gap_m = hand[:, 2].min() - scene.table_height_m
+    if gap_m <= 0:
+        return f"fingers {-1000 * gap_m:.1f} mm into the table"
+    if gap_m < TABLE_MARGIN_M:
+        return f"fingers {1000 * gap_m:.1f} mm above the table, under the {1000 * TABLE_MARGIN_M:.0f} mm margin"
     inside = int(S.occupancy(scene.objects, hand).sum())
     if inside:
         return f"{inside} hand samples inside the object"
