@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 import tempfile
 import time
+from pathlib import Path
 from collections import defaultdict
 
 import numpy as np
@@ -30,7 +31,7 @@ def main() -> int:
     walls, successes = [], 0
     with tempfile.TemporaryDirectory() as runs:
         t0 = time.perf_counter()
-        with Stack(robot="benchep", router=free_loopback_endpoint()) as stack:
+        with Stack(robot="benchep", router=free_loopback_endpoint(), runs_dir=Path(runs)) as stack:
             startup = time.perf_counter() - t0
             for obj in OBJECTS:
                 for seed in SEEDS:

@@ -66,7 +66,7 @@ def run_with_stack(args: argparse.Namespace) -> EpisodeResult:
         return run_episode(req, args.robot, router)
     print(f"no running stack for {args.robot} on {router}: starting one (first start renders a new scene: ~10-30 s)",
           file=sys.stderr, flush=True)
-    with Stack(robot=args.robot, router=router, log_dir=Path(args.runs_dir) / "logs"):
+    with Stack(robot=args.robot, router=router, log_dir=Path(args.runs_dir) / "logs", runs_dir=Path(args.runs_dir)):
         return run_episode(req, args.robot, router)
 
 

@@ -15,7 +15,8 @@ from zgrasp.stack import Stack, free_loopback_endpoint
 @pytest.fixture(scope="session")
 def stack(tmp_path_factory) -> Stack:
     logs = tmp_path_factory.mktemp("stack-logs")
-    s = Stack(robot=f"ci{os.getpid()}", router=free_loopback_endpoint(), log_dir=logs, log=sys.stdout)
+    s = Stack(robot=f"ci{os.getpid()}", router=free_loopback_endpoint(), log_dir=logs, log=sys.stdout,
+              runs_dir=tmp_path_factory.getbasetemp())
     s.start(ready_timeout_s=240.0)
     yield s
     s.stop()

@@ -150,7 +150,7 @@ def test_missing_service_fails_the_episode_but_writes_its_result(tmp_path):
     """An executive alone: preflight names the missing services; result and recording are still written."""
     from zgrasp.episode import run_episode
 
-    lonely = Stack(robot="lonely", router=free_loopback_endpoint(), services=("executive",))
+    lonely = Stack(robot="lonely", router=free_loopback_endpoint(), services=("executive",), runs_dir=tmp_path)
     with lonely:
         result = run_episode(EpisodeRequest(object="box", runs_dir=str(tmp_path)), "lonely", lonely.router, timeout_s=60)
     assert not result.success and result.failure_phase == "preflight"
