@@ -19,14 +19,9 @@ import pytest
 import zenoh
 
 from common.keys import Keys
-from common.messages import Message, MoveRequest
-from common.transport import (
-    ZENOH_CONFIG_ENV,
-    RemoteError,
-    open_session,
-    request,
-    wait_alive,
-)
+from common.messages import EpisodeEvent, Message, MoveRequest
+from common.transport import ZENOH_CONFIG_ENV, RemoteError, open_session, publisher, request, wait_alive
+from tests.common.inbox import Inbox
 from zgrasp.certs import DEFAULT_NAMES
 from zgrasp.stack import Stack, free_loopback_endpoint
 
@@ -144,3 +139,16 @@ def test_an_unlisted_client_cannot_start_an_episode(certs, secure_stack):
                     "--runs-dir", str(secure_stack.runs_dir))
     assert done.returncode == 2 and "no reply" in done.stderr, done.stderr
     assert (index.read_text() if index.exists() else "") == before
+
+
+def test_an_unlisted_client_cannot_forge_the_executives_events(as_, secure_stack):
+    key = Keys(secure_stack.robot).executive_events
+    listener = Inbox(as_("operator"), key, EpisodeEvent)
+    forger, executive = publisher(as_("visitor"), key), publisher(as_("executive"), key)
+    marker = EpisodeEvent(episode_id="acl-marker", phase="note")
+    listener.wait_until_live(lambda: executive(marker), READY_TIMEOUT_S)
+    for _ in range(20):
+        forger(EpisodeEvent(episode_id="forged", phase="end"))
+    executive(EpisodeEvent(episode_id="acl-marker-2", phase="note"))  # published after the forgeries
+    assert listener.wait_for(lambda ev: ev.episode_id == "acl-marker-2", READY_TIMEOUT_S) is not None
+    assert not [ev for ev in listener.messages if ev.episode_id == "forged"]
