@@ -10,8 +10,8 @@ from __future__ import annotations
 import sys
 import tempfile
 import time
-from pathlib import Path
 from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
 
