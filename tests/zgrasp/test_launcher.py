@@ -6,14 +6,16 @@ from __future__ import annotations
 import json
 import os
 import re
+import select
+import signal
 import subprocess
 import sys
 
 import pytest
 
 from common.config import ConfigError
-from common.transport import ZENOH_CONFIG_ENV, insecure_listen_warning, session_config
-from tests.zgrasp.up import Up, assert_recorded, kill_mid_episode
+from common.transport import ZENOH_CONFIG_ENV, insecure_listen_warning, open_session, session_config
+from tests.zgrasp.up import Up, assert_recorded, children, kill_mid_episode
 from zgrasp.stack import free_loopback_endpoint
 
 
@@ -112,3 +114,34 @@ def test_stop_policy_stops_the_stack_only_after_the_failing_episode_is_recorded(
         assert not [line for line in log.splitlines() if "restarted" in line]
     finally:
         up.close()
+
+
+def wait_exit(pid: int) -> None:
+    """Block until process ``pid`` (not our child) has exited."""
+    fd = os.pidfd_open(pid)
+    try:
+        select.select([fd], [], [])
+    finally:
+        os.close(fd)
+
+
+def test_restarts_back_off_and_give_up_after_max_restarts(tmp_path):
+    router = free_loopback_endpoint()
+    with open(tmp_path / "up.log", "w") as log:
+        up = subprocess.Popen([sys.executable, "-m", "zgrasp.cli", "up", "--router", router, "--services", "",
+                               "--set", "restart_backoff_initial_s=0.2", "--set", "max_restarts=2"],
+                              stdout=log, stderr=subprocess.STDOUT, text=True)
+        try:
+            for _ in range(3):
+                open_session(router).close()  # blocks until a (new) router answers
+                pid = children(up.pid)["router"]
+                os.kill(pid, signal.SIGKILL)
+                wait_exit(pid)
+            assert up.wait(timeout=60) == 1
+        finally:
+            if up.poll() is None:
+                up.kill()
+    text = (tmp_path / "up.log").read_text()
+    assert "router died (killed by signal 9); restarting it in 0.2 s (restart 1 of at most 2)" in text, text
+    assert "router died (killed by signal 9); restarting it in 0.4 s (restart 2 of at most 2)" in text, text
+    assert "router died (killed by signal 9); gave up after 2 restarts in a row: stopping the stack" in text, text
