@@ -124,11 +124,18 @@ def test_cloud_reaches_the_planner_intact(client, stack):
     assert reply.cloud_crc32 == zlib.crc32(cloud.points.tobytes())
 
 
-def test_flat_box_needs_and_uses_a_second_view(client, stack, runs_dir):
-    result = run(client, stack, runs_dir, object="flat_box", seed=0)
+def test_flat_box_needs_and_uses_a_second_view_with_the_papers_planner(client, stack, runs_dir):
+    """The paper's planner scans only across the principal axis: a flat box seen face-on needs step H."""
+    result = run(client, stack, runs_dir, object="flat_box", seed=0, planner="force_balance")
     assert result.success, f"{result.failure_phase}: {result.failure_reason}"
     assert result.views_used == 2
     assert result.phase_times_s.get("next_view", 0) > 0
+
+
+def test_flat_box_is_grasped_by_the_default_planner(client, stack, runs_dir):
+    result = run(client, stack, runs_dir, object="flat_box", seed=0)
+    assert result.success, f"{result.failure_phase}: {result.failure_reason}"
+    assert result.views_used <= 2
 
 
 def test_malformed_requests_get_error_replies_and_the_executive_keeps_serving(client, stack, runs_dir):
