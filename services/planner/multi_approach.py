@@ -159,7 +159,8 @@ class MultiApproachPlanner(_Planner):
             zone = graspable_zone(contour.segments, p.scan_step_m, p.max_graspable_width_m)
         with self.clock("force_balance_xoy"):
             curve = force_balance_xoy(zone, float(p.hand_width_m), p.scan_step_m)
-            ranking = rank_rectangles(curve, p.xoy_angle_tie_rad, p.approach_max_candidates)
+            tries = p.max_grasp_candidates if approach.name == PAPER_APPROACH else p.approach_max_candidates
+            ranking = rank_rectangles(curve, p.xoy_angle_tie_rad, tries)
         if len(curve) == 0:
             why = "E: no graspable zone" if not zone.graspable.any() else "F: zone narrower than the hand width"
             self.trace.candidates.append(Candidate(-1, np.nan, np.nan, why, approach=approach.name))
@@ -211,8 +212,9 @@ class MultiApproachPlanner(_Planner):
             closing = found.T_world_tcp[:3, 1]
             mu, how = grasp_friction(self.normals, frame.to_world(xoz.left_points), frame.to_world(xoz.right_points),
                                      closing, delta, p)
-        if mu > p.max_friction_mu:
-            return reject(f"friction: mu {mu:.2f} needed > {p.max_friction_mu:.2f} ({how})", found.depth_z_m)
+        limit = p.paper_frame_max_friction_mu if approach.name == PAPER_APPROACH else p.max_friction_mu
+        if mu > limit:
+            return reject(f"friction: mu {mu:.2f} needed > {limit:.2f} ({how})", found.depth_z_m)
         com = horizontal_offset(self.com, found.T_world_tcp[:3, 3], closing, self.trace.table_world.normal)
         if com > p.max_com_offset_m:
             return reject(f"centre of mass: {com * 1000:.0f} mm from the closing line across the table "

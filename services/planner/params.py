@@ -149,7 +149,8 @@ class PlannerParams(BaseModel):
     approach_hull_max_points: PositiveInt = Field(
         3000, description="multi_approach: raw object points (evenly strided) projected for each approach's hull.")
     approach_max_candidates: PositiveInt = Field(
-        12, description="multi_approach: rectangles tried per approach and in-plane axis, in order of delta.")
+        12, description="multi_approach: rectangles tried per approach and in-plane axis off the paper's "
+                                   "frame, in order of delta (the paper's frame tries max_grasp_candidates).")
     approach_max_xoy_angle_rad: PositiveFloat = Field(
         0.35, description="multi_approach: off the paper's own frame, a rectangle whose fitted sides meet at more "
                           "than this (step F's delta) is rejected (the sides converge: the pads would slip).")
@@ -167,6 +168,9 @@ class PlannerParams(BaseModel):
     normal_neighbours: int = Field(8, ge=4, description="Antipodality: voxels in each surface-normal fit (PCA).")
     contact_outer_share: float = Field(
         0.3, gt=0, le=1, description="Antipodality: the outermost share of a side's boundary points is its contact.")
+    paper_frame_max_friction_mu: PositiveFloat = Field(
+        1.0, description="Antipodality in the paper's own frame, whose steps F and G already balance the sides: "
+                         "only a grasp needing more than this (estimated) is rejected.")
     contact_max_points: PositiveInt = Field(
         8, description="Antipodality: at most this many contact points (evenly strided) per side get a normal fit.")
     contact_normal_min_cos: float = Field(
