@@ -12,6 +12,7 @@ import pytest
 import trimesh
 
 from common.gripper import load_gripper_spec
+from services.planner.registry import DEFAULT_PLANNER
 from zgrasp.bench.grasp_check import VERDICTS, TrueObject, score_grasp
 from zgrasp.bench.offline import run, summarize
 
@@ -95,12 +96,14 @@ def _without_timing(records: list[dict]) -> list[dict]:
 
 
 def test_runs_repeat_exactly_with_one_or_two_workers():
-    objects, planners = ["proc-heldout-0000", "proc-train-0003", "cylinder"], ["force_balance", "centroid"]
+    objects, planners = ["proc-heldout-0000", "proc-train-0003", "cylinder"], [DEFAULT_PLANNER, "centroid"]
     one = run(objects, planners, poses=2, bench_seed=5, max_views=2, workers=1)
     two = run(objects, planners, poses=2, bench_seed=5, max_views=2, workers=2)
     assert _without_timing(one) == _without_timing(two)
     assert len(one) == len(objects) * 2 * len(planners)
     assert all(r["verdict"] in VERDICTS or r["verdict"].startswith(("no grasp", "asked for")) for r in one)
+    for r in one:   # the first of the ranked grasps is the one the episode is judged on
+        assert (r["ranked_sound"][0] == r["success"]) if r["grasp"] else r["ranked_sound"] == []
     s = summarize(one)
     for p in planners:
         mine = [r for r in one if r["planner"] == p]

@@ -16,8 +16,9 @@ with ``view_index`` 1. An episode succeeds when the first grasp it gets, within 
 views, is sound. The same object x pose gives every planner the same clouds.
 
 Output: ``<runs-dir>/offline-<id>/`` with ``episodes.jsonl`` (one line per planner x object x pose),
-``summary.json`` and ``report.md`` (success, first-view success, per-category table, failure
-taxonomy, planning time). At most 2 worker processes.
+``summary.json`` and ``report.md`` (success, first-view success, how often some grasp of the ranked
+list is sound, per-category and per-object tables, failure taxonomy, planning time). At most 2
+worker processes. ``--planner-set name=value`` overrides planner parameters (tune on the train split).
 """
 
 from __future__ import annotations
@@ -63,17 +64,17 @@ class OfflineParams(BaseModel):
 class Evaluator:
     """Everything one worker needs, loaded once: the services' parameters and the planners."""
 
-    def __init__(self, overrides: list[str] | None = None):
+    def __init__(self, overrides: list[str] | None = None, planner_overrides: list[str] | None = None):
         from common.gripper import load_gripper_spec
         from services.executive.params import ExecutiveParams
-        from services.planner.params import PlannerParams
-        from services.planner.service import PLANNERS
+        from services.planner.params import load_planner_params
+        from services.planner.registry import PLANNERS
         from services.sim.params import load_sim_params
 
         self.params = OfflineParams(**dict(parse_override(o) for o in overrides or []))
         self.sim = load_sim_params()
         self.executive = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml")
-        self.planner_params = load_params(PlannerParams, CONFIG_DIR / "planner.toml")
+        self.planner_params = load_planner_params(overrides=list(planner_overrides or []))
         self.gripper = load_gripper_spec()
         self.planners = PLANNERS
 
@@ -131,14 +132,15 @@ def _episode(ev: Evaluator, plan_fn, params, first_cloud, scene, truth: TrueObje
     views, plan_ms = [], []
     for view in range(max_views):
         t0 = time.perf_counter()
-        result = plan_fn(points, T_sensor, params, view)
+        result = plan_fn(points, T_sensor, params, view, 0)
         plan_ms.append((time.perf_counter() - t0) * 1e3)
         views.append({"kind": result.kind, "reason": result.reason, "failed_step": result.failed_step})
         if result.kind == "grasp":
-            g = result.grasp
-            score = score_grasp(g.T_world_tcp, g.opening_m, truth, ev.params.table_z_m, ev.gripper,
-                                ev.executive.pregrasp_offset_m, ev.params.mu_max)
-            return _record(score.verdict, score.detail, views, plan_ms, score.mu_needed, g.T_world_tcp, g.opening_m)
+            scores = [_judge(ev, g, truth) for g in result.ranked_grasps]
+            g, score = result.ranked_grasps[0], scores[0]
+            rec = _record(score.verdict, score.detail, views, plan_ms, score.mu_needed, g.T_world_tcp, g.opening_m)
+            rec["ranked_sound"] = [s.sound for s in scores]
+            return rec
         if result.kind != "next_view" or view + 1 >= max_views:
             break
         T_sensor = np.asarray(result.next_view.T_world_sensor, float)
@@ -150,11 +152,16 @@ def _episode(ev: Evaluator, plan_fn, params, first_cloud, scene, truth: TrueObje
     return _record(f"no grasp (step {step})", last["reason"], views, plan_ms)
 
 
+def _judge(ev: Evaluator, g, truth: TrueObject):
+    return score_grasp(g.T_world_tcp, g.opening_m, truth, ev.params.table_z_m, ev.gripper,
+                       ev.executive.pregrasp_offset_m, ev.params.mu_max)
+
+
 def _record(verdict: str, detail: str, views: list[dict], plan_ms: list[float], mu: float | None = None,
             T_world_tcp: np.ndarray | None = None, opening_m: float | None = None) -> dict:
     return {"success": verdict == SOUND, "first_view_success": verdict == SOUND and len(views) == 1,
             "verdict": verdict, "detail": detail, "views": len(views), "view_kinds": [v["kind"] for v in views],
-            "mu_needed": mu, "plan_ms": [round(t, 3) for t in plan_ms],
+            "mu_needed": mu, "plan_ms": [round(t, 3) for t in plan_ms], "ranked_sound": [],
             "grasp": None if T_world_tcp is None else {"T_world_tcp": np.asarray(T_world_tcp).tolist(), "opening": opening_m}}
 
 
@@ -163,9 +170,9 @@ def _record(verdict: str, detail: str, views: list[dict], plan_ms: list[float], 
 _WORKER: Evaluator | None = None
 
 
-def _init_worker(overrides: list[str]) -> None:
+def _init_worker(overrides: list[str], planner_overrides: list[str]) -> None:
     global _WORKER
-    _WORKER = Evaluator(overrides)
+    _WORKER = Evaluator(overrides, planner_overrides)
 
 
 def _run_task(task: tuple) -> list[dict]:
@@ -179,17 +186,17 @@ def _run_task(task: tuple) -> list[dict]:
 
 
 def run(objects: list[str], planners: list[str], poses: int, bench_seed: int, max_views: int, workers: int,
-        overrides: list[str] | None = None, on_record=None) -> list[dict]:
+        overrides: list[str] | None = None, on_record=None, planner_overrides: list[str] | None = None) -> list[dict]:
     """All planners x objects x poses; records in task order (pose-major), whatever the workers."""
     tasks = [(o, i, episode_seed(bench_seed, o, i), planners, max_views) for i in range(poses) for o in objects]
     records: list[dict] = []
     workers = max(1, min(workers, MAX_WORKERS, len(tasks)))
     if workers == 1:
-        _init_worker(overrides or [])
+        _init_worker(overrides or [], planner_overrides or [])
         results = map(_run_task, tasks)
         return _collect(results, records, on_record)
     ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(workers, initializer=_init_worker, initargs=(overrides or [],)) as pool:
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(overrides or [], planner_overrides or [])) as pool:
         return _collect(pool.imap(_run_task, tasks), records, on_record)
 
 
@@ -221,6 +228,7 @@ def summarize(records: list[dict]) -> dict:
             "episodes": len(recs), "success": sum(r["success"] for r in recs),
             "success_rate": _rate(sum(r["success"] for r in recs), len(recs)),
             "first_view_success_rate": _rate(sum(r["first_view_success"] for r in recs), len(recs)),
+            "ranked_any_sound_rate": _rate(sum(any(r.get("ranked_sound", [])) for r in recs), len(recs)),
             "mean_views": float(np.mean([r["views"] for r in recs])) if recs else 0.0,
             "planning_ms_median": float(np.median(ms)) if ms else None,
             "planning_ms_p90": float(np.percentile(ms, 90)) if ms else None,
@@ -252,11 +260,12 @@ def describe_run(meta: dict) -> str:
 def offline_tables(summary: dict, heading: str) -> list[str]:
     """Headline per planner, success per category and the failure taxonomy (markdown lines)."""
     planners = list(summary)
-    lines = ["| planner | episodes | success | first-view success | mean views | planning ms p50 | p90 |",
-             "|---|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| planner | episodes | success | first-view success | some ranked grasp sound | mean views "
+             "| planning ms p50 | p90 |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for p, s in summary.items():
         lines.append(f"| {p} | {s['episodes']} | {100 * s['success_rate']:.1f}% | {100 * s['first_view_success_rate']:.1f}% "
-                     f"| {s['mean_views']:.2f} | {_ms(s['planning_ms_median'])} | {_ms(s['planning_ms_p90'])} |")
+                     f"| {100 * s.get('ranked_any_sound_rate', 0.0):.1f}% | {s['mean_views']:.2f} "
+                     f"| {_ms(s['planning_ms_median'])} | {_ms(s['planning_ms_p90'])} |")
     lines += ["", f"{heading} Success per category", "", "| category | episodes | " + " | ".join(planners) + " |",
               "|---|---:|" + "---:|" * len(planners)]
     for c in sorted({c for s in summary.values() for c in s["categories"]}):
@@ -292,7 +301,8 @@ def parser() -> argparse.ArgumentParser:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--objects", default="procedural:heldout:200",
                     help="paper, all, procedural:train:N, procedural:heldout:N[:START], names, mesh files or a directory")
-    ap.add_argument("--planner", default="force_balance", help="planner name(s), comma-separated")
+    ap.add_argument("--planner", default=None,
+                    help="planner name(s) of the planner registry, comma-separated (default: the registry's default)")
     ap.add_argument("--poses", type=int, default=1, help="seeded poses per object (default 1)")
     ap.add_argument("--seed", type=int, default=0, help="bench seed: pose seeds derive from it and the object")
     ap.add_argument("--max-views", type=int, default=2)
@@ -301,6 +311,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--runs-dir", default="runs")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
                     help="evaluator parameter override (mu_max, surface_samples, ...)")
+    ap.add_argument("--planner-set", dest="planner_overrides", action="append", default=[], metavar="NAME=VALUE",
+                    help="planner parameter override (config/planner.toml names), for tuning on the train split")
     return ap
 
 
@@ -308,9 +320,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser().parse_args(argv)
     try:
-        from services.planner.service import PLANNERS
+        from services.planner.params import load_planner_params
+        from services.planner.registry import DEFAULT_PLANNER, PLANNERS
 
-        planners = list(dict.fromkeys(p.strip() for p in args.planner.split(",") if p.strip()))
+        planners = list(dict.fromkeys(p.strip() for p in (args.planner or DEFAULT_PLANNER).split(",") if p.strip()))
         unknown = [p for p in planners if p not in PLANNERS]
         if unknown or not planners:
             raise ValueError(f"unknown planner(s) {', '.join(unknown) or '(none)'}; known: {', '.join(PLANNERS)}")
@@ -320,6 +333,7 @@ def main(argv: list[str] | None = None) -> int:
 
         objects = resolve_objects(args.objects, object_names())
         OfflineParams(**dict(parse_override(o) for o in args.overrides))
+        load_planner_params(overrides=args.planner_overrides)
     except ValueError as e:
         print(f"grasp bench --offline: {e}", file=sys.stderr)
         return 2
@@ -344,7 +358,8 @@ def write_outputs(out: Path, run_id: str, command: str, args, objects: list[str]
 
     t0 = time.time()
     with log:
-        records = run(objects, planners, args.poses, args.seed, args.max_views, args.workers, args.overrides, on_record)
+        records = run(objects, planners, args.poses, args.seed, args.max_views, args.workers, args.overrides, on_record,
+                      args.planner_overrides)
     summary = summarize(records)
     meta = {"id": run_id, "command": command, "objects": len(objects), "poses": args.poses, "seed": args.seed,
             "max_views": args.max_views, "mu_max": OfflineParams(**dict(parse_override(o) for o in args.overrides)).mu_max,
