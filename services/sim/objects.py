@@ -75,7 +75,7 @@ class ObjectSpec:
 
 # --- shape builders ---------------------------------------------------------------------------
 
-def _revolve(profile: list[tuple[float, float]], scale_xy: tuple[float, float] = (1.0, 1.0)) -> trimesh.Trimesh:
+def revolve_profile(profile: list[tuple[float, float]], scale_xy: tuple[float, float] = (1.0, 1.0)) -> trimesh.Trimesh:
     """Solid of revolution about z from an (r, z) polyline that starts and ends on the axis."""
     mesh = trimesh.creation.revolve(np.asarray(profile, dtype=float), sections=SECTIONS)
     if scale_xy != (1.0, 1.0):
@@ -98,7 +98,7 @@ def _cylinder_x(radius: float, length: float, x0: float, z: float) -> trimesh.Tr
     return mesh
 
 
-def _cup_profile(r_bottom: float, r_top: float, height: float, wall: float, floor: float) -> list[tuple[float, float]]:
+def cup_profile(r_bottom: float, r_top: float, height: float, wall: float, floor: float) -> list[tuple[float, float]]:
     slope = (r_top - r_bottom) / height
     return [(0.0, 0.0), (r_bottom, 0.0), (r_top, height), (r_top - wall, height),
             (r_bottom + slope * floor - wall, floor), (0.0, floor)]
@@ -134,7 +134,7 @@ def _tube(path: np.ndarray, radius: float, sides: int = 12) -> trimesh.Trimesh:
     return mesh
 
 
-def _handle(x_side: float, z_mid: float, span: float, reach: float, thickness: float) -> trimesh.Trimesh:
+def d_handle(x_side: float, z_mid: float, span: float, reach: float, thickness: float) -> trimesh.Trimesh:
     """A D-shaped handle in the xz plane on the +x side of a cup: a tube along half an ellipse."""
     a = np.linspace(-np.pi / 2, np.pi / 2, 13)
     embed = thickness  # the ends sink this far into the cup wall
@@ -152,8 +152,8 @@ def _library() -> dict[str, ObjectSpec]:
     lib.append(ObjectSpec(
         "spray_bottle", "trigger spray bottle, 500 ml (paper, sim and experiment)", 0.45, 0.8, (0.2, 0.5, 0.9),
         GraspHint(tcp_z_m=0.252), parts=[
-            Part(_revolve([(0, 0), (0.030, 0), (0.030, body_h - 0.03), (0.014, body_h), (0, body_h)], (1.5, 1.0))),
-            Part(_revolve([(0, body_h - 0.005), (0.014, body_h - 0.005), (0.014, 0.225), (0, 0.225)])),
+            Part(revolve_profile([(0, 0), (0.030, 0), (0.030, body_h - 0.03), (0.014, body_h), (0, body_h)], (1.5, 1.0))),
+            Part(revolve_profile([(0, body_h - 0.005), (0.014, body_h - 0.005), (0.014, 0.225), (0, 0.225)])),
             Part(_box(0.075, 0.035, 0.05, x=0.012, z0=0.222)),
             Part(_cylinder_x(0.006, 0.014, 0.049, 0.262)),
             Part(_box(0.012, 0.02, 0.05, x=0.038, z0=0.175)),
@@ -161,13 +161,13 @@ def _library() -> dict[str, ObjectSpec]:
     lib.append(ObjectSpec(
         "ikea_cup", "Ikea-style cup with a handle (paper sim)", 0.25, 0.8, (0.95, 0.6, 0.1),
         GraspHint(tcp_z_m=0.08), parts=[
-            Part(_revolve(_cup_profile(0.032, 0.0375, 0.095, 0.003, 0.004)), concave=True),
-            Part(_handle(x_side=0.035, z_mid=0.05, span=0.055, reach=0.028, thickness=0.006), concave=True),
+            Part(revolve_profile(cup_profile(0.032, 0.0375, 0.095, 0.003, 0.004)), concave=True),
+            Part(d_handle(x_side=0.035, z_mid=0.05, span=0.055, reach=0.028, thickness=0.006), concave=True),
         ]))
     lib.append(ObjectSpec(
         "water_bottle", "sport water bottle with a grip waist and a push-pull cap (paper sim)", 0.40, 0.7, (0.1, 0.7, 0.5),
         GraspHint(tcp_z_m=0.207), parts=[
-            Part(_revolve([(0, 0), (0.034, 0), (0.036, 0.004), (0.036, 0.07), (0.031, 0.10), (0.036, 0.13),
+            Part(revolve_profile([(0, 0), (0.034, 0), (0.036, 0.004), (0.036, 0.07), (0.031, 0.10), (0.036, 0.13),
                            (0.036, 0.165), (0.020, 0.19), (0.020, 0.215), (0.010, 0.215), (0.010, 0.232), (0, 0.232)]),
                  concave=True),
         ]))
@@ -178,14 +178,14 @@ def _library() -> dict[str, ObjectSpec]:
     lib.append(ObjectSpec(
         "beer_bottle", "330 ml long-neck glass beer bottle (paper experiment)", 0.50, 0.6, (0.45, 0.25, 0.05),
         GraspHint(tcp_z_m=0.213), parts=[
-            Part(_revolve([(0, 0), (0.027, 0), (0.0305, 0.004), (0.0305, 0.145), (0.028, 0.16), (0.018, 0.178),
+            Part(revolve_profile([(0, 0), (0.027, 0), (0.0305, 0.004), (0.0305, 0.145), (0.028, 0.16), (0.018, 0.178),
                            (0.0128, 0.195), (0.0125, 0.222), (0.0135, 0.224), (0.0135, 0.232), (0, 0.232)]),
                  concave=True),
         ]))
     lib.append(ObjectSpec(
         "mayo_jar", "400 g mayonnaise jar with a screw lid (paper experiment)", 0.45, 0.7, (0.95, 0.95, 0.85),
         GraspHint(tcp_z_m=0.112), parts=[
-            Part(_revolve([(0, 0), (0.036, 0), (0.038, 0.005), (0.038, 0.098), (0.033, 0.106), (0.033, 0.11),
+            Part(revolve_profile([(0, 0), (0.036, 0), (0.038, 0.005), (0.038, 0.098), (0.033, 0.106), (0.033, 0.11),
                            (0.036, 0.11), (0.036, 0.13), (0, 0.13)]), concave=True),
         ]))
 
@@ -194,7 +194,7 @@ def _library() -> dict[str, ObjectSpec]:
                           GraspHint(tcp_z_m=0.102, closing_yaw_rad=0.0), parts=[Part(_box(0.05, 0.07, 0.12))]))
     lib.append(ObjectSpec("cylinder", "can-like cylinder, 60 mm diameter, 120 mm tall", 0.25, 0.8, (0.6, 0.6, 0.65),
                           GraspHint(tcp_z_m=0.10),
-                          parts=[Part(_revolve([(0, 0), (0.03, 0), (0.03, 0.12), (0, 0.12)]))]))
+                          parts=[Part(revolve_profile([(0, 0), (0.03, 0), (0.03, 0.12), (0, 0.12)]))]))
     lib.append(ObjectSpec(
         "flat_box", "book-like box 200 x 50 x 140 mm standing on its long edge, broad face toward the robot: "
         "from the front its silhouette is wider than the gripper in every direction across its principal axis; "
@@ -204,12 +204,12 @@ def _library() -> dict[str, ObjectSpec]:
     lib.append(ObjectSpec(
         "cone", "truncated cone (frustum), 80 mm base, 24 mm top, 120 mm tall: inclined faces", 0.15, 0.8,
         (0.9, 0.4, 0.7), GraspHint(tcp_z_m=0.097),
-        parts=[Part(_revolve([(0, 0), (0.04, 0), (0.012, 0.12), (0, 0.12)]))]))
+        parts=[Part(revolve_profile([(0, 0), (0.04, 0), (0.012, 0.12), (0, 0.12)]))]))
     lib.append(ObjectSpec(
         "mug", "ceramic mug, 80 mm diameter (2.5 mm inside the gripper's range each side), with a handle",
         0.35, 0.8, (0.9, 0.9, 0.95), GraspHint(tcp_z_m=0.08), parts=[
-            Part(_revolve(_cup_profile(0.04, 0.04, 0.095, 0.005, 0.006)), concave=True),
-            Part(_handle(x_side=0.0395, z_mid=0.05, span=0.06, reach=0.03, thickness=0.007), concave=True),
+            Part(revolve_profile(cup_profile(0.04, 0.04, 0.095, 0.005, 0.006)), concave=True),
+            Part(d_handle(x_side=0.0395, z_mid=0.05, span=0.06, reach=0.03, thickness=0.007), concave=True),
         ]))
     return {o.name: o for o in lib}
 
@@ -265,7 +265,7 @@ def seeded_object_pose(spec: ObjectSpec, seed: int, p: SimParams) -> np.ndarray:
 
 # --- collision hulls ----------------------------------------------------------------------------
 
-def _coacd_settings(p: SimParams) -> dict:
+def coacd_settings(p: SimParams) -> dict:
     return dict(threshold=p.coacd_threshold, max_convex_hull=p.coacd_max_convex_hull,
                 preprocess_resolution=p.coacd_preprocess_resolution, resolution=p.coacd_resolution,
                 mcts_nodes=p.coacd_mcts_nodes, mcts_iterations=p.coacd_mcts_iterations,
@@ -274,7 +274,7 @@ def _coacd_settings(p: SimParams) -> dict:
 
 def _decompose(mesh: trimesh.Trimesh, params: SimParams) -> list[np.ndarray]:
     """coacd hull vertex sets for one concave part, from the disk cache when there."""
-    settings = _coacd_settings(params)
+    settings = coacd_settings(params)
     h = hashlib.sha256()
     h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())

@@ -23,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 import trimesh
 
-from services.sim.objects import GraspHint, ObjectSpec, Part, _handle, _revolve
+from services.sim.objects import GraspHint, ObjectSpec, Part, d_handle, revolve_profile
 
 HELDOUT_MODULUS = 5
 SPLITS = ("train", "heldout")
@@ -193,7 +193,7 @@ def _revolved(rng: np.random.Generator, hard: bool) -> tuple[list[trimesh.Trimes
         height = rng.uniform(0.06, 0.15)
         lid = rng.uniform(0.85, 0.97) * r
         profile = [(0, 0), (r, 0), (r, 0.8 * height), (lid, 0.82 * height), (lid, height), (0, height)]
-    return [_revolve([(float(a), float(b)) for a, b in profile])], True
+    return [revolve_profile([(float(a), float(b)) for a, b in profile])], True
 
 
 def _with_handle(rng: np.random.Generator, hard: bool) -> tuple[list[trimesh.Trimesh], bool]:
@@ -201,9 +201,9 @@ def _with_handle(rng: np.random.Generator, hard: bool) -> tuple[list[trimesh.Tri
     height = rng.uniform(0.07, 0.14)
     taper = rng.uniform(0.85, 1.1)
     r = 0.5 * _target_width(rng, hard, 0.05, 0.08) / max(1.0, taper)   # the wider end spans the target
-    body = _revolve([(0, 0), (r, 0), (float(r * taper), float(height)), (0, float(height))])
+    body = revolve_profile([(0, 0), (r, 0), (float(r * taper), float(height)), (0, float(height))])
     span = rng.uniform(0.45, 0.7) * height
-    handle = _handle(x_side=float(min(r, r * taper)), z_mid=float(rng.uniform(0.4, 0.6) * height), span=float(span),
+    handle = d_handle(x_side=float(min(r, r * taper)), z_mid=float(rng.uniform(0.4, 0.6) * height), span=float(span),
                      reach=float(rng.uniform(0.02, 0.035)), thickness=float(rng.uniform(0.005, 0.008)))
     return [body, handle], True
 

@@ -7,17 +7,17 @@ import numpy as np
 import trimesh
 
 from services.sim.decompose import decompose_in_child
-from services.sim.objects import _coacd_settings, _cup_profile, _revolve
+from services.sim.objects import coacd_settings, cup_profile, revolve_profile
 from services.sim.params import SimParams
 
 
 def cup() -> trimesh.Trimesh:
-    return _revolve(_cup_profile(0.035, 0.035, 0.09, 0.004, 0.005))
+    return revolve_profile(cup_profile(0.035, 0.035, 0.09, 0.004, 0.005))
 
 
 def test_child_decomposes_a_concave_cup_into_several_hulls_inside_its_bounds(tmp_path):
     mesh = cup()
-    hulls = decompose_in_child(mesh, _coacd_settings(SimParams()), timeout_s=300.0, work_dir=tmp_path)
+    hulls = decompose_in_child(mesh, coacd_settings(SimParams()), timeout_s=300.0, work_dir=tmp_path)
     assert len(hulls) > 1
     lo, hi = mesh.bounds
     for h in hulls:
@@ -29,6 +29,6 @@ def test_child_decomposes_a_concave_cup_into_several_hulls_inside_its_bounds(tmp
 
 def test_a_child_that_runs_out_of_time_falls_back_to_the_convex_hull(tmp_path):
     mesh = cup()
-    hulls = decompose_in_child(mesh, _coacd_settings(SimParams()), timeout_s=0.01, work_dir=tmp_path)
+    hulls = decompose_in_child(mesh, coacd_settings(SimParams()), timeout_s=0.01, work_dir=tmp_path)
     assert len(hulls) == 1
     assert np.allclose(np.sort(hulls[0], axis=0), np.sort(mesh.convex_hull.vertices, axis=0))
