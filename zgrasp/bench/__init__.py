@@ -2,7 +2,10 @@
 
 See :mod:`zgrasp.bench.cli` for the command, :mod:`zgrasp.bench.runner` for the scale-out over
 Zenoh, :mod:`zgrasp.bench.metrics` and :mod:`zgrasp.bench.force_closure` for what is measured and
-:mod:`zgrasp.bench.report` for the report.
+:mod:`zgrasp.bench.report` for the report. :mod:`zgrasp.bench.offline` (``grasp bench --offline``)
+is the planner-only evaluator: ray-cast clouds (:mod:`zgrasp.bench.raycast`), grasps judged on the
+true mesh (:mod:`zgrasp.bench.grasp_check`), no physics. Objects: the library, the procedural
+family (``procedural:heldout:N``) and mesh files (``services/sim/README.md``).
 """
 
 from zgrasp.bench.cli import main
