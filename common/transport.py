@@ -32,6 +32,7 @@ from common.messages.lease import (
     request_credential,
 )
 from common.messages.selectors import SELECTORS
+from common.shm import shared_payload
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 ROUTER_ENV = "ZGRASP_ROUTER"
@@ -192,13 +193,15 @@ def _first_line(error: Exception) -> str:
 def publisher(session: zenoh.Session, key: str, bulky: bool = False) -> Callable[[Message], None]:
     """A function that publishes a message on ``key``; bulky data (clouds) blocks instead of dropping.
 
-    The executive's ``begin``/``end`` events carry its episode lease (``common/messages/lease.py``)."""
+    A bulky payload goes in shared memory to subscribers on this host (``common/shm.py``), over the
+    network to the others. The executive's ``begin``/``end`` events carry its episode lease
+    (``common/messages/lease.py``)."""
     cc = zenoh.CongestionControl.BLOCK if bulky else zenoh.CongestionControl.DROP
     pub = session.declare_publisher(key, congestion_control=cc)
 
     def put(msg: Message) -> None:
         payload, attachment = encode(msg, publication_credential(msg))
-        pub.put(payload, attachment=attachment)
+        pub.put(shared_payload(payload), attachment=attachment)
 
     put.publisher = pub  # keep it alive with the function
     return put
@@ -350,7 +353,7 @@ def serve(
             query.reply_err(encode_error(reply))
         else:
             payload, reply_attachment = encode(reply)
-            query.reply(query.key_expr, payload, attachment=reply_attachment)
+            query.reply(query.key_expr, shared_payload(payload), attachment=reply_attachment)  # depth frames
 
     def _handle(request: Message, parameters: dict[str, str]) -> Message:
         try:
@@ -383,7 +386,7 @@ def request(
     selector = key + ("?" + ";".join(f"{k}={v}" for k, v in parameters.items()) if parameters else "")
     started = time.monotonic()
     replies = session.get(
-        selector, payload=payload, attachment=attachment, timeout=timeout_s,
+        selector, payload=shared_payload(payload), attachment=attachment, timeout=timeout_s,
         congestion_control=zenoh.CongestionControl.BLOCK,
     )
     for reply in replies:
