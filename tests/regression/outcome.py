@@ -24,13 +24,15 @@ MU_MAX = 0.6                 # force closure must need at most this Coulomb fric
 
 @dataclass(frozen=True)
 class Outcome:
-    """What became of one case: success, the views used, the friction needed and why it failed."""
+    """What became of one case: success, the views used, the friction needed, why it failed, and
+    ``unsafe``: what the planned hand would hit on the true scene ("" when nothing)."""
 
     name: str
     success: bool
     views: int
     mu_needed: float
     why: str
+    unsafe: str = ""
 
 
 _FIRST_VIEWS: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -81,9 +83,10 @@ def judge(case: Case, planner: str, params: PlannerParams, spec: GripperSpec) ->
     result, points, views = plan_within_two_views(case, planner, params)
     if result.kind != "grasp":
         return Outcome(case.name, False, views, np.inf, f"{result.kind}: {result.reason}")
-    problem = true_mesh_problem(case, result, points, spec)
+    unsafe = true_mesh_problem(case, result, points, spec)
     mesh = case.scene.objects[0]
     closure = required_friction(mesh.vertices, mesh.faces, result.grasp.T_world_tcp, result.grasp.opening_m, spec)
+    problem = unsafe
     if not problem and not closure.mu_needed <= MU_MAX:
         problem = f"force closure needs mu {closure.mu_needed:.2f} > {MU_MAX} ({closure.reason})"
-    return Outcome(case.name, not problem, views, closure.mu_needed, problem)
+    return Outcome(case.name, not problem, views, closure.mu_needed, problem, unsafe)

@@ -1,10 +1,11 @@
 """The success-rate regression check: a fixed, seeded set of planner-only scenes (``cases.py``).
 
-A case succeeds when the planner gives a grasp within two views whose open hand and approach stay
-above the true table and outside the true object, touch no observed point, and whose pad contacts
-reach force closure with at most ``MU_MAX`` friction on the true mesh. The share of successes must
-not fall under ``SUCCESS_FLOOR``, a little under what main achieves today; raise it when the
-planner improves (the failure message says when the known failures pass).
+A case succeeds when the planner gives a grasp within two views whose open hand and approach clear
+the true table by ``TABLE_MARGIN_M`` and stay outside the true object, touch no observed point, and
+whose pad contacts reach force closure with at most ``MU_MAX`` friction on the true mesh. The share
+of successes must not fall under ``SUCCESS_FLOOR``, a little under what main achieves today; raise
+it when the planner improves (the failure message says when known failures pass). Hitting the
+scene is never allowed, whatever the rate.
 """
 
 from __future__ import annotations
@@ -62,6 +63,14 @@ def test_success_rate_stays_above_the_floor(outcomes):
         f"{SUCCESS_FLOOR[planner]:.0%} (mu <= {MU_MAX} on the true mesh)\nregressed (passed when the floor was set):\n"
         f"{describe(regressed)}\nknown failures:\n{describe([o for o in failed if o.name in known])}"
         + (f"\nnow passing, once known failures: {fixed}" if fixed else ""))
+
+
+def test_no_planned_hand_touches_the_true_table_or_object(outcomes):
+    """Safety is not a rate: no grasp a planner gives may bring the open hand or its approach within
+    TABLE_MARGIN_M of the true table, into the true object, or onto an observed point."""
+    planner, by_case = outcomes
+    unsafe = [o for o, _ in by_case.values() if o.unsafe]
+    assert not unsafe, f"{planner}: grasps that would hit the scene:\n" + "\n".join(f"  {o.name}: {o.unsafe}" for o in unsafe)
 
 
 def test_two_view_cases_grasp_within_two_views(outcomes):
