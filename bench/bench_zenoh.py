@@ -1,74 +1,167 @@
-"""Latency from cloud publication to plan reply over Zenoh (640x480), beside the planner's own time.
+"""Latency of a 640x480 cloud over Zenoh, shared memory beside the network path, in one run.
 
-Starts a router and a real planner service process on loopback, publishes sample clouds on
-``…/camera/cloud`` and asks ``…/planner/plan`` for each by ``seq``. Prints a markdown table and
-writes bench/out/zenoh.md (bench/results/ with UPDATE_REFERENCE=1).
+Starts a router and, per path, a real planner service process and an echo process (this script
+with ``--echo``: decodes each cloud and acknowledges its ``seq``). The shared-memory path is
+Zenoh's default on one host; the network path turns shared memory off in every session of it
+(``transport/shared_memory/enabled: false``), as a subscriber on another machine would see it.
+Rounds alternate between the paths, so load on the machine hits both alike. Prints a markdown
+table and writes bench/out/zenoh.md (bench/results/ with UPDATE_REFERENCE=1).
 """
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+import tempfile
+import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
 from common.keys import Keys
-from common.messages import GraspPlan, NextView, NoGrasp, PointCloud
-from common.transport import open_router, open_session, publisher, request, wait_alive
+from common.messages import FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud
+from common.transport import ZENOH_CONFIG_ENV, open_router, open_session, publisher, request, subscribe, wait_alive
 from services.planner.sample import sample_cloud
 from zgrasp.stack import free_loopback_endpoint
 
 from report_path import report_path  # bench/, beside this script
 
 ROUNDS = 40
+WARM_UP = 5
 OUT = report_path("zenoh.md")
+NO_SHM = "{transport: {shared_memory: {enabled: false}}}"
+PATHS = ("shared memory", "network")
+START_S = 120.0
+PLAN_TIMEOUT_S = 60.0
+
+
+def echo_keys(robot: str) -> tuple[str, str]:
+    """(clouds to the echo process, its acknowledgements): apart from the planner's cloud key."""
+    return f"{Keys(robot).prefix}/bench/cloud", f"{Keys(robot).prefix}/bench/ack"
+
+
+def echo(robot: str, router: str) -> int:
+    """Decode every cloud on the robot's cloud key and acknowledge its seq (a small message)."""
+    session = open_session(router)
+    cloud_key, ack_key = echo_keys(robot)
+    ack = publisher(session, ack_key)
+    subscribe(session, cloud_key, PointCloud, lambda cloud: ack(FrameRequest(seq=cloud.seq)))
+    token = session.liveliness().declare_token(f"{Keys(robot).prefix}/alive/echo")
+    threading.Event().wait()
+    token.undeclare()
+    return 0
+
+
+class BenchPath:
+    """One path: its robot id, publishing session, planner and echo processes."""
+
+    def __init__(self, name: str, router: str, robot: str, config: str | None):
+        self.name, self.robot = name, robot
+        env = {**os.environ, **({ZENOH_CONFIG_ENV: config} if config else {})}
+        self.procs = [
+            subprocess.Popen([sys.executable, "-m", "zgrasp.cli", "serve", "planner", "--router", router,
+                              "--robot", robot, "--log-level", "WARNING"], env=env),
+            subprocess.Popen([sys.executable, __file__, "--echo", robot, router], env=env),
+        ]
+        self.session = open_session(router, config_file=config)
+        self.keys = Keys(robot)
+        cloud_key, ack_key = echo_keys(robot)
+        self.publish = publisher(self.session, self.keys.camera_cloud, bulky=True)
+        self.publish_echo = publisher(self.session, cloud_key, bulky=True)
+        self._acked = threading.Condition()
+        self._acks: set[int] = set()
+        self._sub = subscribe(self.session, ack_key, FrameRequest, self._on_ack)
+        self.one_way_ms: list[float] = []
+        self.end_to_end_ms: list[float] = []
+        self.planner_ms: list[float] = []
+
+    def _on_ack(self, msg: FrameRequest) -> None:
+        with self._acked:
+            self._acks.add(msg.seq)
+            self._acked.notify_all()
+
+    def wait_ready(self) -> None:
+        missing = wait_alive(self.session, [self.keys.alive("planner"), f"{self.keys.prefix}/alive/echo"], START_S)
+        if missing:
+            raise SystemExit(f"{self.name}: not started: {missing}")
+        deadline = time.monotonic() + START_S
+        while not (self.publish.publisher.matching_status.matching and self.publish_echo.publisher.matching_status.matching):
+            if time.monotonic() > deadline:
+                raise SystemExit(f"{self.name}: the planner / echo subscriptions never matched")
+            time.sleep(0.1)
+
+    def round(self, cloud: PointCloud) -> None:
+        """One cloud to the echo process (transport and decoding alone), then one to the planner."""
+        t0 = time.perf_counter()
+        self.publish_echo(cloud)
+        with self._acked:
+            if not self._acked.wait_for(lambda: cloud.seq in self._acks, timeout=PLAN_TIMEOUT_S):
+                raise SystemExit(f"{self.name}: cloud {cloud.seq} not acknowledged")
+        self.one_way_ms.append((time.perf_counter() - t0) * 1e3)
+        t0 = time.perf_counter()
+        self.publish(cloud)
+        reply = request(self.session, self.keys.planner_plan, PointCloud(points=np.zeros((0, 3), np.float32), seq=cloud.seq),
+                        (GraspPlan, NextView, NoGrasp), timeout_s=PLAN_TIMEOUT_S)
+        self.end_to_end_ms.append((time.perf_counter() - t0) * 1e3)
+        self.planner_ms.append(reply.timing_ms.get("total", float("nan")))
+
+    def close(self) -> None:
+        for p in self.procs:
+            p.terminate()
+            p.wait(10)
+        self.session.close()
+
+
+def _row(label: str, values: list[float]) -> str:
+    v = np.array(values[WARM_UP:])
+    return f"| {label} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} |"
+
+
+def table(paths: list[BenchPath], nbytes: int) -> str:
+    lines = [f"640x480 sample cloud ({nbytes / 1e6:.1f} MB), {ROUNDS - WARM_UP} rounds per path after {WARM_UP} "
+             f"warm-up, alternating; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores", "",
+             "| | p50 ms | p90 ms |", "|---|---|---|"]
+    for p in paths:
+        e2e, own = np.array(p.end_to_end_ms), np.array(p.planner_ms)
+        lines += [_row(f"{p.name}: cloud publication -> decoded in another process (+ small ack)", p.one_way_ms),
+                  _row(f"{p.name}: cloud publication -> plan reply", p.end_to_end_ms),
+                  _row(f"{p.name}: planner's own time (timing_ms.total)", p.planner_ms),
+                  _row(f"{p.name}: transport share (end to end - planner)", list(e2e - own))]
+    lines.append("")
+    for p in paths:
+        lines.append(f"{p.name}: end to end / planner (medians) = "
+                     f"{np.median(p.end_to_end_ms[WARM_UP:]) / np.median(p.planner_ms[WARM_UP:]):.2f}")
+    return "\n".join(lines)
 
 
 def main() -> int:
     endpoint = free_loopback_endpoint()
     router = open_router(endpoint)
-    planner = subprocess.Popen([sys.executable, "-m", "zgrasp.cli", "serve", "planner", "--router", endpoint,
-                                "--robot", "bench0", "--log-level", "WARNING"])
-    session = open_session(endpoint)
-    keys = Keys("bench0")
-    try:
-        if wait_alive(session, [keys.alive("planner")], 60.0):
-            raise SystemExit("planner service did not start")
-        publish = publisher(session, keys.camera_cloud, bulky=True)
-        time.sleep(0.5)  # let the publisher match the planner's subscriber
-        points, T = sample_cloud(seed=0)
-        latency, planner_ms = [], []
-        for seq in range(1, ROUNDS + 1):
-            t0 = time.perf_counter()
-            publish(PointCloud(points=points, T_world_sensor=T.tolist(), stamp=time.time(), seq=seq))
-            reply = request(session, keys.planner_plan, PointCloud(points=np.zeros((0, 3), np.float32), seq=seq),
-                            (GraspPlan, NextView, NoGrasp), timeout_s=30.0)
-            latency.append((time.perf_counter() - t0) * 1e3)
-            planner_ms.append(reply.timing_ms.get("total", float("nan")))
-        lat, own = np.array(latency[5:]), np.array(planner_ms[5:])
-        table = "\n".join([
-            f"Cloud publication -> plan reply over Zenoh, 640x480 sample cloud ({points.nbytes / 1e6:.1f} MB), "
-            f"{len(lat)} rounds after 5 warm-up",
-            "",
-            "| | p50 ms | p90 ms |",
-            "|---|---|---|",
-            f"| end to end (publish + query + plan + reply) | {np.median(lat):.1f} | {np.percentile(lat, 90):.1f} |",
-            f"| planner's own time (timing_ms.total) | {np.median(own):.1f} | {np.percentile(own, 90):.1f} |",
-            f"| transport overhead (end to end - planner) | {np.median(lat - own):.1f} | {np.percentile(lat - own, 90):.1f} |",
-            "",
-            f"ratio end-to-end / planner (medians): {np.median(lat) / np.median(own):.2f}",
-        ])
-        print(table)
-        OUT.parent.mkdir(parents=True, exist_ok=True)
-        OUT.write_text(f"# bench_zenoh\n\nCommand: `.venv/bin/python bench/bench_zenoh.py`\n\n{table}\n")
-    finally:
-        planner.terminate()
-        planner.wait(10)
-        session.close()
-        router.close()
+    with tempfile.TemporaryDirectory() as tmp:
+        no_shm = Path(tmp) / "no-shm.json5"
+        no_shm.write_text(NO_SHM)
+        paths = [BenchPath(PATHS[0], endpoint, "bench0", None), BenchPath(PATHS[1], endpoint, "bench1", str(no_shm))]
+        try:
+            for p in paths:
+                p.wait_ready()
+            points, T = sample_cloud(seed=0)
+            for seq in range(1, ROUNDS + 1):
+                for p in paths:
+                    p.round(PointCloud(points=points, T_world_sensor=T.tolist(), stamp=time.time(), seq=seq))
+            text = table(paths, points.nbytes)
+        finally:
+            for p in paths:
+                p.close()
+            router.close()
+    print(text)
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(f"# bench_zenoh\n\nCommand: `.venv/bin/python bench/bench_zenoh.py`\n\n{text}\n")
     return 0
 
 
 if __name__ == "__main__":
+    if len(sys.argv) == 4 and sys.argv[1] == "--echo":
+        sys.exit(echo(sys.argv[2], sys.argv[3]))
     sys.exit(main())
