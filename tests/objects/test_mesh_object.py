@@ -66,7 +66,8 @@ def test_bad_mesh_gets_one_line_naming_the_problem(tmp_path, make, name, problem
 
 def test_missing_file_is_named(tmp_path):
     proc = grasp_run(str(tmp_path / "nowhere.obj"), tmp_path)
-    assert proc.returncode == 2 and proc.stderr.strip() == f"grasp run: nowhere.obj: no such mesh file ({tmp_path / 'nowhere.obj'})"
+    expected = f"grasp run: nowhere.obj: no such mesh file ({tmp_path / 'nowhere.obj'})"
+    assert proc.returncode == 2 and proc.stderr.strip() == expected
 
 
 def test_registered_mesh_is_placed_weighed_and_found_by_its_hash_only(tmp_path):
