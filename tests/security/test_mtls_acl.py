@@ -152,3 +152,18 @@ def test_an_unlisted_client_cannot_forge_the_executives_events(as_, secure_stack
     executive(EpisodeEvent(episode_id="acl-marker-2", phase="note"))  # published after the forgeries
     assert listener.wait_for(lambda ev: ev.episode_id == "acl-marker-2", READY_TIMEOUT_S) is not None
     assert not [ev for ev in listener.messages if ev.episode_id == "forged"]
+
+
+def openssl(*args: str) -> str:
+    return subprocess.run(["openssl", *args], check=True, capture_output=True, text=True).stdout
+
+
+def test_grasp_certs_makes_ca_signed_certificates_named_after_each_process(certs):
+    for name in NAMES:
+        assert openssl("verify", "-CAfile", str(certs / "ca.pem"), str(certs / f"{name}.pem")).strip().endswith("OK")
+        assert f"CN = {name}" in openssl("x509", "-in", str(certs / f"{name}.pem"), "-noout", "-subject")
+    router_text = openssl("x509", "-in", str(certs / "router.pem"), "-noout", "-text")
+    assert "IP Address:127.0.0.1" in router_text and "DNS:localhost" in router_text
+    assert (certs / "ca.key").stat().st_mode & 0o077 == 0
+    for config in certs.glob("*.json5"):
+        assert "${" not in config.read_text(), config
