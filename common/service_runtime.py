@@ -33,6 +33,8 @@ def add_runtime_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", default=DEFAULT_ROBOT, help="robot id: keys live under zgrasp/<robot>/")
     parser.add_argument("--router", default=None, help="Zenoh router endpoint (default $ZGRASP_ROUTER or tcp/127.0.0.1:7447)")
     parser.add_argument("--log-level", default="INFO")
+    parser.add_argument("--zenoh-config", default=None,
+                        help="Zenoh config file merged under zgrasp's defaults (default $ZGRASP_ZENOH_CONFIG)")
     parser.add_argument("--runs-dir", default=None,
                         help=f"this service's runs directory: episode recordings go under it (default ${RUNS_DIR_ENV} or runs)")
 
@@ -51,7 +53,7 @@ class ServiceRuntime:
         logging.basicConfig(level=getattr(args, "log_level", "INFO"),
                             format=f"[{name}] %(levelname)s %(name)s: %(message)s")
         self.log = logging.getLogger(f"zgrasp.{name}")
-        self.session = open_session(args.router)
+        self.session = open_session(args.router, config_file=getattr(args, "zenoh_config", None))
         self.runs_dir = runs_dir_of(args)
         self.recorder = EpisodeRecorder(name)
         self.lease = LeaseGuard()
@@ -143,10 +145,11 @@ def run_service(name: str, description: str, params_model: type[P],
     args = parser.parse_args(argv)
     try:
         params = service_params(params_model, name, args)
+        runtime = ServiceRuntime(name, args)
     except ConfigError as e:
         print(f"grasp serve {name}: {e}", file=sys.stderr)
         return 2
-    with ServiceRuntime(name, args) as rt:
+    with runtime as rt:
         service = build(rt, params)
         try:
             rt.run_forever()
