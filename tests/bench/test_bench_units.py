@@ -10,6 +10,7 @@ import pytest
 from common.messages import EpisodeResult
 from services.planner.baselines import BASELINES, min_width_direction
 from services.planner.params import PlannerParams
+from services.planner.registry import DEFAULT_PLANNER, PAPER_PLANNER
 from services.planner.service import PLANNERS
 from tests.planner import scenes as S
 from zgrasp.bench.episodes import (
@@ -197,7 +198,7 @@ def cylinder_cloud():
 
 def test_baselines_are_served_by_the_planner_and_grasp_a_cylinder(cylinder_cloud):
     points, T = cylinder_cloud
-    assert set(PLANNERS) == {"force_balance", *BASELINES} and set(BASELINES) == {"centroid", "min_width"}
+    assert set(PLANNERS) == {DEFAULT_PLANNER, PAPER_PLANNER, *BASELINES} and set(BASELINES) == {"centroid", "min_width"}
     params = PlannerParams()
     r = BASELINES["min_width"](points, T, params, 0)
     assert r.kind == "grasp", r.reason
