@@ -32,3 +32,12 @@ def test_a_child_that_runs_out_of_time_falls_back_to_the_convex_hull(tmp_path):
     hulls = decompose_in_child(mesh, coacd_settings(SimParams()), timeout_s=0.01, work_dir=tmp_path)
     assert len(hulls) == 1
     assert np.allclose(np.sort(hulls[0], axis=0), np.sort(mesh.convex_hull.vertices, axis=0))
+
+
+def test_a_child_that_dies_falls_back_to_the_convex_hull_and_says_why(tmp_path, caplog):
+    mesh = cup()
+    broken = {**coacd_settings(SimParams()), "no_such_coacd_option": 1}    # coacd raises in the child: exit 1
+    with caplog.at_level("WARNING", logger="zgrasp.sim.decompose"):
+        hulls = decompose_in_child(mesh, broken, timeout_s=300.0, work_dir=tmp_path)
+    assert len(hulls) == 1 and len(hulls[0]) == len(mesh.convex_hull.vertices)
+    assert "coacd exited with status 1" in caplog.text and "no_such_coacd_option" in caplog.text
