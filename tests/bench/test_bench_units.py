@@ -13,10 +13,15 @@ from services.planner.params import PlannerParams
 from services.planner.registry import DEFAULT_PLANNER, PAPER_PLANNER
 from services.planner.service import PLANNERS
 from tests.planner import scenes as S
-from zgrasp.bench.episodes import (
-    PAPER_OBJECTS, BenchDir, Manifest, episode_seed, make_episodes, resolve_objects,
-)
 from zgrasp.bench import metrics as M
+from zgrasp.bench.episodes import (
+    PAPER_OBJECTS,
+    BenchDir,
+    Manifest,
+    episode_seed,
+    make_episodes,
+    resolve_objects,
+)
 from zgrasp.bench.metrics import aggregate, failure_category, wilson_interval
 
 LIBRARY = ["beer_bottle", "box", "ikea_cup", "mayo_jar", "oatmeal_box", "spray_bottle", "water_bottle"]
