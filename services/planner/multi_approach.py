@@ -7,9 +7,10 @@ frame's XOY and run through the paper's own step functions: concave hull (D), gr
 force balance on XOY (F) and XOZ (G), then the TCP pose with the deepest collision-free depth
 (table-aware: the depth slides back along the approach until the fingertips clear the table with
 ``table_clearance_m``; higher rectangles slide the grasp up the object). Every sound grasp
-(balanced, collision-free, friction needed <= ``max_friction_mu``) is scored
-(:mod:`services.planner.antipodal`) and the top ``top_k`` distinct ones are returned, best first,
-each rejected candidate with why. Approaches stop once ``enough_sound_grasps`` are found. Only when
+(balanced, collision-free, friction needed <= ``max_friction_mu``, closing line near the centre of
+mass) is scored (:mod:`services.planner.antipodal`) and the top ``top_k`` distinct ones are returned,
+best first: the paper's own frame first (there the paper's steps exactly: its hull, G, obstacle set,
+depths and order), then the other approaches by score; each rejected candidate with why. Approaches stop once ``enough_sound_grasps`` are found. Only when
 no approach gives a sound grasp does the plan ask for another view, with ranked candidate views
 (:mod:`services.planner.views`). Pure numpy: no I/O.
 """
@@ -90,10 +91,16 @@ def distinct(grasp: Grasp, kept: list[Grasp], params: PlannerParams) -> bool:
     return True
 
 
+def ranking_key(index: int, grasp: Grasp) -> tuple[int, float]:
+    """Order of the ranked list: the paper's own frame first, in the paper's order (least delta,
+    then nearest Oc: the order ``sound`` found them in), then every other approach by score."""
+    return (0, float(index)) if grasp.approach == PAPER_APPROACH else (1, -grasp.score)
+
+
 def top_grasps(sound: list[Grasp], params: PlannerParams, count: int) -> list[Grasp]:
-    """The ``count`` best distinct sound grasps, highest score first."""
+    """The ``count`` best distinct sound grasps (``sound`` in the order found), in :func:`ranking_key` order."""
     kept: list[Grasp] = []
-    for g in sorted(sound, key=lambda g: -g.score):
+    for _, g in sorted(enumerate(sound), key=lambda ig: ranking_key(*ig)):
         if distinct(g, kept, params):
             kept.append(g)
         if len(kept) == count:
@@ -116,6 +123,7 @@ class MultiApproachPlanner(_Planner):
             self.com = centre_of_mass_estimate(t.object_world, self.back)
             self.outline = np.concatenate([self.raw_object_world(), self.back])
             self.obstacles_world = self.obstacles_with_back()
+            self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
         sound: list[Grasp] = []
         self.intermediates: dict[int, tuple] = {}   # id(grasp) -> (frame, contour, zone, curve, xoz), for the log
@@ -166,14 +174,15 @@ class MultiApproachPlanner(_Planner):
             self.trace.candidates.append(Candidate(-1, np.nan, np.nan, why, approach=approach.name))
             return []
         observed = frame.to_object(self.trace.object_world)
-        obstacles_y = frame.to_object(self.obstacles_world)[:, 1]
+        obstacles = self.paper_obstacles if approach.name == PAPER_APPROACH else self.obstacles_world
+        obstacles_y = frame.to_object(obstacles)[:, 1]
         found, tried_y = [], []
         for i in (int(i) for i in ranking):
             y_c = float(curve.y_centre[i])
             if any(abs(y_c - y) < p.candidate_min_spacing_m for y in tried_y):
                 continue
             tried_y.append(y_c)
-            grasp = self.try_rectangle(approach, observed, contour, curve, zone, i, obstacles_y)
+            grasp = self.try_rectangle(approach, observed, contour, curve, zone, i, obstacles, obstacles_y)
             if grasp is not None:
                 found.append(grasp)
                 if len(found) >= wanted:
@@ -189,7 +198,7 @@ class MultiApproachPlanner(_Planner):
         return approach.frame.to_object(self.outline)[:, :2]
 
     def try_rectangle(self, approach: Approach, observed: np.ndarray, contour, curve, zone, i: int,
-                      obstacles_y: np.ndarray) -> Grasp | None:
+                      obstacles: np.ndarray, obstacles_y: np.ndarray) -> Grasp | None:
         """Steps G, pose, antipodality and score of rectangle ``i``; None (and why, in the trace) if unsound."""
         p, frame = self.params, approach.frame
         delta = float(curve.delta[i])
@@ -204,8 +213,9 @@ class MultiApproachPlanner(_Planner):
         if not xoz.diff < p.xoz_diff_max_m:
             return reject("G: |Z1-Z2| too large")
         with self.clock("grasp_pose"):
-            found = collision_free_grasp(frame, curve, zone, i, xoz, self.obstacles_world, obstacles_y,
-                                         self.trace.table_world, p, sliding_depths(xoz, p))
+            paper = approach.name == PAPER_APPROACH    # the paper's frame: the paper's depths too
+            found = collision_free_grasp(frame, curve, zone, i, xoz, obstacles, obstacles_y,
+                                         self.trace.table_world, p, None if paper else sliding_depths(xoz, p))
         if isinstance(found, str):
             return reject(f"collision: {found}")
         with self.clock("antipodality"):

@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 
 from services.planner.sample import sample_cloud
+from tests.planner.shapes import ranked_in_order
 
 GRASP = str(Path(sys.executable).parent / "grasp")
+
 TOP_KEYS = {"kind", "grasp", "next_view", "reason", "timing_ms", "grasps", "next_views"}
 GRASP_KEYS = {"T_world_tcp", "width", "opening", "xoy_angle", "xoz_diff"}
 
@@ -45,7 +47,8 @@ def test_plan_json_follows_the_contract(sample):
     assert len(ranked) >= 5, plan["reason"]                   # the default planner ranks top-k grasps
     assert ranked[0]["T_world_tcp"] == plan["grasp"]["T_world_tcp"]
     scores = [g["score"] for g in ranked]
-    assert scores == sorted(scores, reverse=True) and all(0 < s <= 1 for s in scores)
+    assert all(0 < s <= 1 for s in scores)
+    assert ranked_in_order([g["approach"] for g in ranked], scores)
     assert all({"xoy_delta", "xoz_diff", "friction", "table_clearance", "com_offset"} <= set(g["score_parts"])
                for g in ranked)
 

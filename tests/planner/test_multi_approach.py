@@ -54,8 +54,7 @@ def test_top_k_gives_at_least_five_ranked_distinct_grasps_on_a_bottle(params, sp
     result = P.plan(points, T, params)
     ranked = result.ranked_grasps
     assert len(ranked) >= params.top_k >= 5, result.reason
-    scores = [g.score for g in ranked]
-    assert scores == sorted(scores, reverse=True)
+    assert P.ranked_in_order([g.approach for g in ranked], [g.score for g in ranked])
     assert ranked[0] is result.grasp
     for a in range(len(ranked)):
         for b in range(a):

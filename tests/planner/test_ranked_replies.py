@@ -33,8 +33,7 @@ def test_ranked_grasps_survive_the_wire_and_come_out_best_first(bottle_plan):
     assert [p.T_world_tcp for p in plans] == [g.T_world_tcp.tolist() for g in result.ranked_grasps]
     assert plans[0].T_world_tcp == back.T_world_tcp                  # the best is the top-level grasp
     assert [p.opening for p in plans] == [g.opening_m for g in result.ranked_grasps]
-    scores = [g.score for g in back.grasps]
-    assert scores == sorted(scores, reverse=True)
+    assert P.ranked_in_order([g.approach for g in back.grasps], [g.score for g in back.grasps])
 
 
 def test_ranked_views_survive_the_wire_and_come_out_best_first(params):
