@@ -23,8 +23,9 @@ from typing import Callable, Self, TextIO
 from common.keys import SERVICES, Keys
 from common.service_runtime import RUNS_DIR_ENV
 from common.transport import ROUTER_ENV, ZENOH_CONFIG_ENV, RemoteError, open_session, wait_alive
+from services.sim.render_env import pipeline_cache_note
 
-START_ORDER = ("sim", "arm", "gripper", "camera", "planner", "executive")
+START_ORDER = ("sim", "arm", "gripper", "camera", "planner", "executive")  # all started at once
 OPERATOR = "operator"  # the name the stack's own sessions (and grasp run) use in a per-name Zenoh config
 
 
@@ -40,6 +41,12 @@ def service_command(name: str, robot: str, router: str) -> list[str]:
     if name == "router":
         return [sys.executable, "-m", "zgrasp.cli", "serve", "router", "--listen", router]
     return [sys.executable, "-m", "zgrasp.cli", "serve", name, "--robot", robot, "--router", router]
+
+
+def startup_note(name: str, env: dict[str, str]) -> str:
+    """The progress line for service ``name`` while the stack comes up (the sim's first picture
+    builds the render pipeline, unless Mesa's cache already holds it)."""
+    return pipeline_cache_note(env) if name == "sim" else "starting"
 
 
 @dataclass
@@ -70,8 +77,7 @@ class Stack:
         if self.log_dir:
             Path(self.log_dir).mkdir(parents=True, exist_ok=True)
         if self.start_router:
-            self._spawn("router")
-            time.sleep(0.3)
+            self._spawn("router")  # the services wait for it: no pause before them
         for name in self.services:
             self._spawn(name)
 
@@ -100,19 +106,30 @@ class Stack:
 
     def _wait_ready(self, timeout_s: float) -> None:
         keys = Keys(self.robot)
-        deadline = time.monotonic() + timeout_s
+        started = time.monotonic()
+        deadline = started + timeout_s
+        for name in self.services:
+            self._progress(f"{name}: {startup_note(name, {**os.environ, **self.extra_env})}")
         session = self._connect(deadline)
         try:
             missing = [keys.alive(s) for s in self.services]
             while missing and time.monotonic() < deadline:
                 self._fail_if_dead()
-                missing = wait_alive(session, missing, timeout_s=1.0)
+                still = wait_alive(session, missing, timeout_s=1.0)
+                for key in (k for k in missing if k not in still):
+                    self._progress(f"{key.rsplit('/', 1)[-1]}: up after {time.monotonic() - started:.1f} s")
+                missing = still
             if missing:
                 self.stop()
                 names = ", ".join(m.rsplit("/", 1)[-1] for m in missing)
                 raise TimeoutError(f"services not ready after {timeout_s:.0f} s: {names}")
         finally:
             session.close()
+
+    def _progress(self, line: str) -> None:
+        if self.log is not None:
+            self.log.write(f"[{self.robot}/stack] {line}\n")
+            self.log.flush()
 
     def _connect(self, deadline: float):
         """A session on the router once it answers; fails at once if a process exits meanwhile

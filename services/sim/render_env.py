@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 MESA_CACHE_ENV = "MESA_SHADER_CACHE_DIR"
+STATE_DIR_ENV = "ZGRASP_STATE_DIR"
 
 
-def default_mesa_cache() -> Path:
-    return Path(os.environ.get("ZGRASP_STATE_DIR", Path.home() / ".cache" / "zgrasp")).expanduser() / "mesa"
+def default_mesa_cache(env: Mapping[str, str] = os.environ) -> Path:
+    return Path(env.get(STATE_DIR_ENV) or Path.home() / ".cache" / "zgrasp").expanduser() / "mesa"
+
+
+def mesa_cache(env: Mapping[str, str] = os.environ) -> Path:
+    """Where a process with environment ``env`` keeps Mesa's shader and pipeline cache."""
+    return Path(env[MESA_CACHE_ENV]) if env.get(MESA_CACHE_ENV) else default_mesa_cache(env)
 
 
 def prepare_environment() -> None:
@@ -21,3 +28,11 @@ def prepare_environment() -> None:
             os.environ[MESA_CACHE_ENV] = str(path)
         except OSError:
             pass  # an unwritable home: Mesa falls back to its own default
+
+
+def pipeline_cache_note(env: Mapping[str, str] = os.environ) -> str:
+    """What the sim's first picture will cost a process with environment ``env`` (a progress line)."""
+    cache = mesa_cache(env)
+    if cache.is_dir() and any(cache.iterdir()):
+        return f"loading the render pipeline from the cache in {cache}"
+    return "building render pipeline (first start on this machine, ~20 s)"

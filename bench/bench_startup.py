@@ -1,0 +1,58 @@
+"""Stack start-up: time from `grasp up` (all processes spawned at once) to the first accepted episode.
+
+Cold: an empty state directory (``ZGRASP_STATE_DIR``: Mesa's shader cache, generated URDF, convex
+hulls). Warm: the same directory again, now filled by the cold run. Each start prints the stack's
+progress lines. Writes bench/out/startup.md (bench/results/ with UPDATE_REFERENCE=1).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from common.messages import EpisodeRequest
+from services.sim.render_env import STATE_DIR_ENV
+from zgrasp.episode import run_episode
+from zgrasp.stack import Stack, free_loopback_endpoint
+
+from report_path import report_path  # bench/, beside this script
+
+OUT = report_path("startup.md")
+OBJECT, SEED = "box", 0
+READY_TIMEOUT_S = 600.0
+
+
+def first_episode(state_dir: Path, runs_dir: Path, robot: str) -> tuple[float, float, bool]:
+    """(seconds to every service up, seconds to the first episode's result, its success)."""
+    env = {STATE_DIR_ENV: str(state_dir), "MESA_SHADER_CACHE_DIR": str(state_dir / "mesa")}
+    t0 = time.monotonic()
+    stack = Stack(robot=robot, router=free_loopback_endpoint(), runs_dir=runs_dir, extra_env=env, log=sys.stdout)
+    try:
+        stack.start(READY_TIMEOUT_S)
+        ready = time.monotonic() - t0
+        result = run_episode(EpisodeRequest(object=OBJECT, seed=SEED), robot, stack.router)
+        return ready, time.monotonic() - t0, result.success
+    finally:
+        stack.stop()
+
+
+def main() -> int:
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        state, runs = Path(tmp) / "state", Path(tmp) / "runs"
+        for label in ("cold (empty state directory)", "warm (the same directory again)"):
+            ready, first, ok = first_episode(state, runs, f"up{os.getpid()}")
+            rows.append(f"| {label} | {ready:.1f} | {first:.1f} | {'yes' if ok else 'no'} |")
+    text = "\n".join([f"Stack start-up, `{OBJECT}` seed {SEED}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores",
+                      "", "| start | all services up s | first episode result s | accepted |", "|---|---|---|---|", *rows])
+    print(text)
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(f"# bench_startup\n\nCommand: `.venv/bin/python bench/bench_startup.py`\n\n{text}\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
