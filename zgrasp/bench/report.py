@@ -78,6 +78,12 @@ class BenchData:
     def bench_wall_s(self) -> float:
         return float(sum(s.get("wall_s", 0.0) for s in self.sessions))
 
+    @property
+    def episodes_per_min_per_core(self) -> float | None:
+        """Episodes the sessions ran per wall minute per CPU core of this machine (throughput)."""
+        run = sum(s.get("episodes_run", 0) for s in self.sessions)
+        return run / (self.bench_wall_s / 60) / (os.cpu_count() or 1) if self.bench_wall_s > 0 else None
+
 
 def read_sessions(bench: BenchDir) -> list[dict]:
     path = bench.path / "sessions.jsonl"
@@ -434,7 +440,8 @@ def write_report(benches: list[BenchDir], out_dir: Path | None = None, offline_d
               + ".", f"Machine: {machine_line()}.",
               f"Bench wall time: {data.bench_wall_s / 60:.1f} min over {len(data.sessions)} session(s) "
               f"(stack start-up included; executives per session: "
-              f"{', '.join(str(s.get('executives', '?')) for s in data.sessions) or '-'}).", "",
+              f"{', '.join(str(s.get('executives', '?')) for s in data.sessions) or '-'}); "
+              f"throughput {_fmt(data.episodes_per_min_per_core, '.2f')} episodes per minute per core.", "",
               "Reproduce with:", "", "```"] + (data.commands or ["(no command recorded)"]) + ["```", ""]
     lift_m, hold_s = executive_lift_hold()
     lines += [f"Success is the sim's physics verdict after close, a {lift_m:g} m lift and a {hold_s:g} s hold (the "
@@ -591,6 +598,7 @@ def write_report(benches: list[BenchDir], out_dir: Path | None = None, offline_d
                                   for m, q in moments.items()} for e, moments in per.items()}
                           for p, per in quality.items()},
         "bench_wall_s": data.bench_wall_s,
+        "episodes_per_min_per_core": data.episodes_per_min_per_core,
         "typical_episode": typical.episode_id if typical else None,
         "goals": goal_rows,
     }
