@@ -65,13 +65,14 @@ class GraspScore:
 
 
 def score_grasp(T_world_tcp: np.ndarray, opening_m: float, obj: TrueObject, table_z_m: float, spec: GripperSpec,
-                approach_m: float, mu_max: float) -> GraspScore:
-    """The checks of the module doc in order; the first that fails is the verdict."""
+                approach_m: float, mu_max: float, table_margin_m: float = 0.0) -> GraspScore:
+    """The checks of the module doc in order; the first that fails is the verdict. ``table_margin_m``:
+    how far above the table top the hand must stay (0: touching it is allowed)."""
     T = np.asarray(T_world_tcp, float)
     boxes = gripper_boxes(spec, opening_m)
     swept = swept_boxes(boxes, approach_m)
     lowest = float(transform_points(T, box_corners(swept).reshape(-1, 3))[:, 2].min())
-    if lowest < table_z_m:
+    if lowest < table_z_m + table_margin_m:
         return GraspScore(VERDICTS[1], f"{(table_z_m - lowest) * 1000:.1f} mm below the table top")
     in_tcp = transform_points(invert_transform(T), obj.surface)
     if points_inside_boxes(in_tcp, boxes, 0.0).any():
