@@ -75,9 +75,6 @@ def router_up(router: str) -> bool:
         return False
 
 
-RUNS_DIR_ENV = "ZGRASP_RUNS_DIR"   # a service's own runs directory (common/service_runtime.py)
-
-
 def start_stacks(count: int, router: str, log_dir: Path, prefix: str = "sim", ready_timeout_s: float = 240.0,
                  say: Callable[[str], None] = print, reaper: Reaper | None = None,
                  runs_dir: Path | None = None) -> list[BenchStack]:
@@ -85,9 +82,8 @@ def start_stacks(count: int, router: str, log_dir: Path, prefix: str = "sim", re
     unless one already answers there. All spawned first, then waited for in parallel. ``runs_dir``
     becomes the services' own runs directory, so the bench's episode folders are inside it."""
     start_router = not router_up(router)
-    env = {RUNS_DIR_ENV: str(Path(runs_dir).resolve())} if runs_dir else {}
     stacks = [BenchStack(robot=f"{prefix}{k}", router=router, start_router=start_router and k == 0, log_dir=log_dir,
-                         extra_env=dict(env)) for k in range(count)]
+                         runs_dir=runs_dir) for k in range(count)]
     for s in stacks:
         s.reaper = reaper
     errors: list[str] = []
