@@ -1,0 +1,35 @@
+"""Issue 12: while a stack comes up it says, per service, what it is doing and when it is up."""
+
+from __future__ import annotations
+
+import io
+import os
+
+from services.sim.render_env import pipeline_cache_note
+from zgrasp.stack import Stack, free_loopback_endpoint
+
+READY_S = 120.0
+
+
+def test_each_service_gets_a_starting_line_then_an_up_line():
+    log = io.StringIO()
+    robot = f"progress{os.getpid()}"
+    stack = Stack(robot=robot, router=free_loopback_endpoint(), services=("planner", "gripper"), log=log)
+    try:
+        stack.start(READY_S)
+    finally:
+        stack.stop()
+    lines = [line for line in log.getvalue().splitlines() if line.startswith(f"[{robot}/stack] ")]
+    for name in ("planner", "gripper"):
+        starting = lines.index(f"[{robot}/stack] {name}: starting")
+        up = [i for i, line in enumerate(lines) if line.startswith(f"[{robot}/stack] {name}: up after ")]
+        assert len(up) == 1 and up[0] > starting, lines
+
+
+def test_the_sim_line_says_whether_the_render_pipeline_must_be_built(tmp_path):
+    env = {"ZGRASP_STATE_DIR": str(tmp_path)}
+    assert pipeline_cache_note(env) == "building render pipeline (first start on this machine, ~20 s)"
+    (tmp_path / "mesa" / "mesa_shader_cache_db").mkdir(parents=True)
+    assert pipeline_cache_note(env) == f"loading the render pipeline from the cache in {tmp_path / 'mesa'}"
+    other = tmp_path / "elsewhere"
+    assert pipeline_cache_note({**env, "MESA_SHADER_CACHE_DIR": str(other)}).startswith("building")
