@@ -21,7 +21,6 @@ from tests.common.inbox import Inbox
 from tests.services.test_episode import column
 from zgrasp.stack import Stack, free_loopback_endpoint, service_command
 
-RUNS_DIR_ENV = "ZGRASP_RUNS_DIR"   # every service's runs directory (the executive's and the recorders')
 READY_S = 120.0                    # bounds on event waits on a loaded machine, never timing assertions
 EPISODE_TIMEOUT_S = 300.0
 PARTIAL = ("sim", "arm", "gripper", "camera", "planner")
@@ -42,7 +41,7 @@ def cell(tmp_path_factory):
     """Everything but the executive, recording under one runs directory."""
     runs = tmp_path_factory.mktemp("runs")
     stack = Stack(robot=f"exec{os.getpid()}", router=free_loopback_endpoint(), services=PARTIAL,
-                  log_dir=tmp_path_factory.mktemp("logs"), log=sys.stdout, extra_env={RUNS_DIR_ENV: str(runs)})
+                  log_dir=tmp_path_factory.mktemp("logs"), log=sys.stdout, runs_dir=runs)
     stack.start(ready_timeout_s=240.0)
     session = open_session(stack.router)
     yield stack, session, runs
@@ -63,9 +62,9 @@ class Executive:
         if self.proc is not None and self.sets == sets and self.proc.poll() is None:
             return
         self.stop()
-        flags = [a for s in sets for a in ("--set", s)]
+        flags = ["--runs-dir", str(self.runs), *(a for s in sets for a in ("--set", s))]
         self.proc = subprocess.Popen([*service_command("executive", self.stack.robot, self.stack.router), *flags],
-                                     env={**os.environ, RUNS_DIR_ENV: str(self.runs), "PYTHONUNBUFFERED": "1"})
+                                     env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.sets = sets
         assert wait_alive(self.session, [self.keys.alive("executive")], READY_S) == [], "executive never came up"
 
