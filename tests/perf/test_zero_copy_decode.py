@@ -1,4 +1,5 @@
-"""Issue 12: decoding a cloud makes no copy of its points: they are a numpy view on the received bytes."""
+"""Issue 12: decoding a cloud makes no copy of its points (a numpy view on the received bytes); bulky
+payloads go in shared memory when the pool has room."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import pytest
 
 from common.messages import PointCloud, decode, encode
 from common.messages.codec import MessageError
+from common.shm import SHM_MIN_PAYLOAD_BYTES, SHM_POOL_BYTES, is_shared, shared_payload
 
 
 def test_decoded_points_are_a_read_only_view_on_the_payload():
@@ -23,3 +25,13 @@ def test_a_view_never_reaches_past_the_payload():
     payload, attachment = encode(PointCloud(points=np.ones((4, 3), np.float32)))
     with pytest.raises(MessageError, match="runs past the end"):
         decode(payload[:-1], attachment, PointCloud)
+
+
+def test_bulky_payloads_go_in_shared_memory_and_fall_back_to_bytes_when_they_do_not_fit():
+    small = b"s" * (SHM_MIN_PAYLOAD_BYTES - 1)
+    assert shared_payload(small) is small
+    bulky = bytes(range(256)) * (SHM_MIN_PAYLOAD_BYTES // 256)
+    shared = shared_payload(bulky)
+    assert is_shared(shared) and shared.to_bytes() == bulky
+    too_big = b"t" * (SHM_POOL_BYTES + 1)  # over the whole pool: sent as ordinary bytes
+    assert shared_payload(too_big) is too_big
