@@ -189,7 +189,8 @@ class Stack:
                 proc.wait()
 
     def __enter__(self) -> Self:
-        return self.start()
+        # `with Stack(...).start() as stack` must not spawn a second set of processes (the first would leak)
+        return self if self.processes else self.start()
 
     def __exit__(self, *exc) -> None:
         self.stop()
