@@ -33,3 +33,12 @@ def test_the_sim_line_says_whether_the_render_pipeline_must_be_built(tmp_path):
     assert pipeline_cache_note(env) == f"loading the render pipeline from the cache in {tmp_path / 'mesa'}"
     other = tmp_path / "elsewhere"
     assert pipeline_cache_note({**env, "MESA_SHADER_CACHE_DIR": str(other)}).startswith("building")
+
+
+def test_a_started_stack_used_as_a_context_starts_its_services_once():
+    log = io.StringIO()
+    robot = f"once{os.getpid()}"
+    with Stack(robot=robot, router=free_loopback_endpoint(), services=("gripper",), log=log).start(READY_S) as stack:
+        pid = stack.processes["gripper"].pid
+    assert log.getvalue().count(f"[{robot}/stack] gripper: starting") == 1
+    assert stack.processes["gripper"].pid == pid and stack.processes["gripper"].poll() is not None
