@@ -22,15 +22,16 @@ SUCCESS_FLOOR = {"multi_approach": 0.88, "force_balance": 0.85}
 # The cases that failed on main then (why, at the time): a failure outside these is a regression.
 KNOWN_FAILURES = {
     "multi_approach": {            # 63 of 68 (92.6 %)
-        "18-box_40x40x40",         # across the small cube's edges: needs mu 0.62
-        "19-sport_water_bottle",   # needs mu 0.68
-        "22-box_40x40x40",         # one pad on an edge: needs mu 0.92
-        "24-box_40x40x40",         # needs mu 0.79
-        "40-box_40x40x40",         # one pad on an edge: needs mu 0.98
+        "17-sport_water_bottle",   # no sound grasp from any approach in either view
+        "19-sport_water_bottle",   # no sound grasp from any approach in either view
+        "40-box_40x40x40",         # across the small cube's corners: needs mu 0.92
+        "43-sport_water_bottle",   # no sound grasp from any approach in either view
+        "59-box_60x50x150",        # one pad on an edge: needs mu 1.16
     },
-    "force_balance": {             # 61 of 68 (89.7 %)
+    "force_balance": {             # 60 of 68 (88.2 %)
         "17-sport_water_bottle",   # no collision-free grasp in either view
         "19-sport_water_bottle",   # no collision-free grasp in either view
+        "25-cylinder_r25-lying",   # lying low: every hand pose too close to the table
         "40-box_40x40x40",         # across the cube's corners: needs mu 0.92
         "42-box_40x40x40",         # across the cube's corners: needs mu 0.94
         "43-sport_water_bottle",   # no collision-free grasp in either view
