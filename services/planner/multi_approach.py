@@ -10,9 +10,10 @@ force balance on XOY (F) and XOZ (G), then the TCP pose with the deepest collisi
 (balanced, collision-free, friction needed <= ``max_friction_mu``, closing line near the centre of
 mass) is scored (:mod:`services.planner.antipodal`) and the top ``top_k`` distinct ones are returned,
 best first: the paper's own frame first (there the paper's steps exactly: its hull, G, obstacle set,
-depths and order), then the other approaches by score; each rejected candidate with why. Approaches stop once ``enough_sound_grasps`` are found. Only when
-no approach gives a sound grasp does the plan ask for another view, with ranked candidate views
-(:mod:`services.planner.views`). Pure numpy: no I/O.
+depths and order), then the other approaches by score; each rejected candidate with why.
+Approaches stop once ``enough_sound_grasps`` are found. Only when no approach gives a sound grasp
+does the plan ask for another view, with ranked candidate views (:mod:`services.planner.views`).
+Pure numpy: no I/O.
 """
 
 from __future__ import annotations
