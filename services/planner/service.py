@@ -17,14 +17,14 @@ import numpy as np
 from common.messages import GraspPlan, Message, NextView, NoGrasp, PointCloud
 from common.messages.planning import RankedGrasp, ViewCandidate
 from common.service_runtime import ServiceRuntime, run_service
-from common.transport import RemoteError, serve, subscribe
+from common.transport import SERVE_BACKLOG, SERVE_WORKERS, RemoteError, serve, subscribe
 from services.planner.io import CloudError, validate_points, validate_pose
 from services.planner.params import PlannerParams
 from services.planner.pipeline import PlanResult
 from services.planner.registry import PLANNERS, NoAlternative
 from services.planner.rerun_log import log_plan
 
-KEPT_CLOUDS = 4
+KEPT_CLOUDS = max(4, SERVE_WORKERS + SERVE_BACKLOG)  # every query in flight finds its cloud
 CLOUD_WAIT_S = 10.0
 
 
@@ -48,6 +48,9 @@ class CloudBuffer:
             return bool(self._clouds) if seq == 0 else seq in self._clouds
 
         with self._cond:
+            if seq and seq not in self._clouds and self._clouds and seq < next(iter(self._clouds)):
+                raise RemoteError("no_cloud", f"cloud seq {seq} is no longer kept (oldest kept: "
+                                              f"{next(iter(self._clouds))}); capture a new one")
             if not self._cond.wait_for(ready, timeout=timeout_s):
                 raise RemoteError("no_cloud", f"no cloud with seq {seq} from the camera within {timeout_s:.0f} s")
             return self._clouds[seq] if seq else next(reversed(self._clouds.values()))
@@ -55,7 +58,7 @@ class CloudBuffer:
 
 def cloud_crc32(points: np.ndarray) -> int:
     """Checksum of a cloud's bytes: the reply names exactly which cloud was planned on."""
-    return zlib.crc32(np.ascontiguousarray(points).tobytes())
+    return zlib.crc32(np.ascontiguousarray(points))  # the buffer itself: no copy
 
 
 def to_reply(result: PlanResult, cloud: PointCloud) -> Message:
