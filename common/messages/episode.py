@@ -41,7 +41,6 @@ class EpisodeEvent(Message):
     t_s: float = 0.0
     recording_id: str = Field(default="", pattern=r"^[A-Za-z0-9-]{0,64}$")
     runs_subdir: str = Field(default="", max_length=4 * 129)
-    episode_dir: str = Field(default="", exclude=True)  # the executive's own path: never sent, never read
     start_wall_s: float = 0.0
 
 

@@ -79,7 +79,7 @@ class Episode:
 
     def __post_init__(self):
         self.episode_id = self.req.episode_id or new_episode_id(self.req.object, self.req.seed)
-        self.runs_dir = Path(self.req.runs_dir or self.ctx.params.runs_dir)
+        self.runs_dir = Path(self.req.runs_dir)  # checked and placed by the service
         self.episode_dir = self.runs_dir / self.episode_id
         self.start_wall_s = time.time()
         self.verdict: Verdict | None = None
@@ -265,8 +265,7 @@ class Episode:
     def _begin_recording(self) -> None:
         self.episode_dir.mkdir(parents=True, exist_ok=True)
         self.ctx.publish_event(EpisodeEvent(
-            episode_id=self.episode_id, phase="begin", recording_id=str(uuid.uuid4()),
-            episode_dir=str(self.episode_dir.resolve()), start_wall_s=self.start_wall_s))
+            episode_id=self.episode_id, phase="begin", recording_id=str(uuid.uuid4()), start_wall_s=self.start_wall_s))
         live = set(alive_keys(self.ctx.session, self.ctx.keys.alive_all))
         self._recorders = [s for s in self.ctx.params.recorded_services if self.ctx.keys.alive(s) in live]
         wait_alive(self.ctx.session, [self.ctx.keys.recording(s) for s in self._recorders], self.ctx.params.recording_wait_s)

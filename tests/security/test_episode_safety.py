@@ -67,7 +67,8 @@ def test_a_forged_begin_with_a_path_writes_only_under_each_services_runs_directo
     pub.put(b"", attachment=raw_event({"episode_id": "forged", "phase": "begin", "recording_id": "r2",
                                        "episode_dir": str(target), "runs_subdir": "../.."}))
     pub.put(b"", attachment=raw_event({"episode_id": "forged", "phase": "begin", "recording_id": "r3",
-                                       "episode_dir": str(target)}))
+                                       "episode_dir": str(target)}))   # events have no path field: dropped
+    pub.put(b"", attachment=raw_event({"episode_id": "forged", "phase": "begin", "recording_id": "r4"}))
     tokens = [keys.recording(s) for s in RECORDED]
     assert wait_alive(client, tokens, READY_S) == []   # the last begin was followed: parts are open
     pub.put(b"", attachment=raw_event({"episode_id": "forged", "phase": "end"}))
