@@ -13,7 +13,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, TypeVar
 
-from pydantic import BaseModel
+from pydantic import BaseModel, ValidationError
 
 CONFIG_ENV = "ZGRASP_CONFIG_DIR"
 # The default parameter files: `config/` of the source tree, shipped in the wheel as package data
@@ -68,8 +68,9 @@ def load_params(
         values.update(dict(parse_override(o) for o in overrides))
     try:
         return model(**values)
-    except Exception as e:  # pydantic.ValidationError, with its field-by-field message
-        raise ConfigError(f"bad parameters for {model.__name__}: {e}") from e
+    except ValidationError as e:
+        problems = "; ".join(f"{'.'.join(map(str, x['loc'])) or '(all)'}: {x['msg']}" for x in e.errors())
+        raise ConfigError(f"bad parameters for {model.__name__}: {problems}") from e
 
 
 def service_params(model: type[M], service: str, args: argparse.Namespace) -> M:

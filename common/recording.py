@@ -102,7 +102,7 @@ def rerun_cli() -> str:
 def merge_parts(episode_dir: str | Path, out_name: str = "episode.rrd") -> Path:
     """Merge every finished part of an episode into one ``.rrd`` with the bundled ``rerun`` CLI."""
     episode_dir = Path(episode_dir)
-    parts = sorted((episode_dir / PARTS_DIR).glob("*.rrd"))
+    parts = sorted(p for p in (episode_dir / PARTS_DIR).glob("*.rrd") if not p.name.endswith(".partial.rrd"))
     out = episode_dir / out_name
     if not parts:
         raise FileNotFoundError(f"no recording parts under {episode_dir / PARTS_DIR}")
