@@ -10,7 +10,7 @@ from common.messages.motion import (
     ExecutionResult, GripperCommand, GripperDrive, GripperResult, GripperState, JointState,
     JointTrajectory, MoveRequest, MoveResult, StateRequest,
 )
-from common.messages.planning import GraspPlan, NextView, NoGrasp, PlanReply, plan_reply_types
+from common.messages.planning import GraspPlan, NextView, NoGrasp, PlanReply, RankedGrasp, ViewCandidate, plan_reply_types
 from common.messages.sensing import DepthFrame, FrameRequest, PointCloud
 from common.messages.sim import GroundTruth, GroundTruthRequest, SceneInfo, SceneReset, Verdict, VerdictRequest
 
@@ -18,7 +18,7 @@ __all__ = [
     "ArrayRule", "DepthFrame", "EpisodeEvent", "EpisodeRequest", "EpisodeResult", "ErrorReply",
     "ExecutionResult", "FrameRequest", "GraspPlan", "GripperCommand", "GripperDrive", "GripperResult",
     "GripperState", "GroundTruth", "GroundTruthRequest", "JointState", "JointTrajectory", "Message",
-    "MessageError", "MoveRequest", "MoveResult", "NextView", "NoGrasp", "PlanReply", "PointCloud",
-    "SceneInfo", "SceneReset", "StateRequest", "Verdict", "VerdictRequest", "decode", "decode_error", "encode",
+    "MessageError", "MoveRequest", "MoveResult", "NextView", "NoGrasp", "PlanReply", "PointCloud", "RankedGrasp",
+    "SceneInfo", "SceneReset", "StateRequest", "Verdict", "VerdictRequest", "ViewCandidate", "decode", "decode_error", "encode",
     "plan_reply_types",
 ]

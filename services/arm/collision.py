@@ -89,9 +89,7 @@ class CollisionModel:
         g = gripper
         tcp_flange_z = -float(model.flange_to_tcp_xyz_m[2])  # flange origin in TCP z (straight mount)
         palm_back_z = g.palm_near_face_z_m - g.palm_size_z_m
-        finger_y = g.max_opening_m / 2 + g.finger_thickness_m / 2
-        finger_back_z = g.palm_near_face_z_m
-        finger_tip_z = g.pad_length_m / 2 - p.finger_radius_m
+        (left_back, left_tip), (right_back, right_tip) = g.finger_capsules()  # the planner's finger model too
         palm_half = max(g.palm_size_y_m / 2 - p.palm_radius_m, 1e-3)
         cam_h = p.camera_half_length_m
         self.bodies: list[Body] = [
@@ -107,8 +105,8 @@ class CollisionModel:
                  (0, 0, palm_back_z - p.tool_coupling_radius_m / 2), p.tool_coupling_radius_m, 6),
             Body("palm", FRAME_TCP, (0, -palm_half, palm_back_z + g.palm_size_z_m / 2),
                  (0, palm_half, palm_back_z + g.palm_size_z_m / 2), p.palm_radius_m, 6),
-            Body("finger_left", FRAME_TCP, (0, finger_y, finger_back_z), (0, finger_y, finger_tip_z), p.finger_radius_m, 6, finger=True),
-            Body("finger_right", FRAME_TCP, (0, -finger_y, finger_back_z), (0, -finger_y, finger_tip_z), p.finger_radius_m, 6, finger=True),
+            Body("finger_left", FRAME_TCP, left_back, left_tip, g.finger_capsule_radius_m, 6, finger=True),
+            Body("finger_right", FRAME_TCP, right_back, right_tip, g.finger_capsule_radius_m, 6, finger=True),
             Body("camera", FRAME_SENSOR, (-cam_h, 0, -p.camera_radius_m), (cam_h, 0, -p.camera_radius_m), p.camera_radius_m, 6),
         ]
         names = [b.name for b in self.bodies]

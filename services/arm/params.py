@@ -47,7 +47,6 @@ class ArmParams(BaseModel):
     wrist_radius_m: PositiveFloat = 0.045
     tool_coupling_radius_m: PositiveFloat = 0.04
     palm_radius_m: PositiveFloat = 0.02
-    finger_radius_m: PositiveFloat = 0.011
     camera_radius_m: PositiveFloat = 0.02
     camera_half_length_m: PositiveFloat = 0.045
     collision_check_step_rad: PositiveFloat = 0.02  # max joint change between two checked configurations

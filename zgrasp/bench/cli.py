@@ -27,12 +27,13 @@ import time
 from pathlib import Path
 
 from common.transport import router_endpoint
+from services.planner.registry import DEFAULT_PLANNER
 from zgrasp.bench.episodes import PLANNERS, BenchDir, Manifest, atomic_write, make_episodes, new_bench_id, resolve_objects
 from zgrasp.bench.report import write_report
 from zgrasp.bench.runner import Coordinator, Progress, Reaper, live_robots, start_stacks, stop_stacks
 from zgrasp.stack import free_loopback_endpoint
 
-DEFAULTS = {"objects": "paper", "poses": 20, "seed": 0, "planner": "force_balance", "max_views": 2}
+DEFAULTS = {"objects": "paper", "poses": 20, "seed": 0, "planner": DEFAULT_PLANNER, "max_views": 2}
 
 
 def parser() -> argparse.ArgumentParser:
@@ -41,7 +42,7 @@ def parser() -> argparse.ArgumentParser:
                                       "procedural:heldout:N, a mesh file or directory, or a,b,... (default: paper)")
     ap.add_argument("--poses", type=int, help="seeded random poses per object (default: 20)")
     ap.add_argument("--seed", type=int, help="bench seed: the pose seeds derive from it (default: 0)")
-    ap.add_argument("--planner", help=f"planner(s), comma-separated: {', '.join(PLANNERS)} (default: force_balance)")
+    ap.add_argument("--planner", help=f"planner(s), comma-separated: {', '.join(PLANNERS)} (default: {DEFAULT_PLANNER})")
     ap.add_argument("--max-views", type=int, help="planner views per episode (default: 2, the paper's limit)")
     ap.add_argument("--workers", type=int, default=None,
                     help="stacks to start on this machine, sim0..sim{K-1} on one router (default: 2, or 0 with --attach)")

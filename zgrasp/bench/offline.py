@@ -8,7 +8,7 @@ For each object x seeded pose (the sim's own seeded placement, ``services.sim.ob
 seeded_object_pose``, resting on the table top at world z = 0), the cloud is ray-cast from the
 executive's survey view (``config/executive.toml``) with the sim camera's intrinsics and noise model
 (``config/sim.toml``: 640x480, 60 degree HFOV, Kinect-like noise; ``zgrasp.bench.raycast``), and
-handed to the planner by name (``services.planner.service.PLANNERS``). A grasp is judged on the
+handed to the planner by name (``services.planner.registry.PLANNERS``). A grasp is judged on the
 true mesh (``zgrasp.bench.grasp_check``: the open hand above the table and clear of the object along
 the approach and at the grasp, two-contact force closure with mu <= ``mu_max``). A next view is
 ray-cast from the pose the planner asks for (reachability is not checked here) and planned again
