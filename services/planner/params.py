@@ -169,8 +169,9 @@ class PlannerParams(BaseModel):
     contact_outer_share: float = Field(
         0.3, gt=0, le=1, description="Antipodality: the outermost share of a side's boundary points is its contact.")
     paper_frame_max_friction_mu: PositiveFloat = Field(
-        1.0, description="Antipodality in the paper's own frame, whose steps F and G already balance the sides: "
-                         "only a grasp needing more than this (estimated) is rejected.")
+        0.7, description="Antipodality in the paper's own frame, whose steps F and G already balance the sides: "
+                         "only a grasp needing more than this (estimated) is rejected (tuned on the procedural "
+                         "train split: 0.6-0.8 alike, 1.0 and 0.5 worse).")
     contact_max_points: PositiveInt = Field(
         8, description="Antipodality: at most this many contact points (evenly strided) per side get a normal fit.")
     contact_normal_min_cos: float = Field(
