@@ -69,7 +69,8 @@ services:
   executive-cell:
     <<: *service
     profiles: ["real-cell"]
-    command: ["grasp", "serve", "executive", "--robot", "cell0", "--router", "tcp/router:7447"]
+    command: ["grasp", "serve", "executive", "--robot", "cell0", "--router", "tcp/router:7447",
+              "--set", 'required_services=["camera","planner","arm","gripper"]']
   ros-bridge-cell:
     <<: *service
     profiles: ["real-cell"]

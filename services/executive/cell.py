@@ -1,7 +1,8 @@
 """The episode where there is no simulator, and the dry run.
 
 The sim's scene reset, ground truth and physics verdict are optional capabilities, discovered by
-the sim's liveliness token (``…/alive/sim``):
+the sim's liveliness token (``…/alive/sim``) once ``required_services`` leaves the sim out (a real
+cell's ``config/executive.toml``: ``required_services = ["camera", "planner", "arm", "gripper"]``):
 
 - :class:`CellEpisode` (no sim alive): the object is where the operator put it (no reset, no
   ground truth); the verdict is the gripper's — after the lift and ``hold_s``, the hand closes
@@ -41,9 +42,13 @@ def sim_alive(ctx: EpisodeContext) -> bool:
 
 
 def episode_class(ctx: EpisodeContext, dry_run: bool) -> type[Episode]:
+    """The dry run when asked; the sim's episode while the sim is required (the default: its
+    preflight names a missing sim) or alive; else the episode of a cell without a simulator."""
     if dry_run:
         return DryRunEpisode
-    return Episode if sim_alive(ctx) else CellEpisode
+    if SIM in ctx.params.required_services or sim_alive(ctx):
+        return Episode
+    return CellEpisode
 
 
 def _no_verdict(reason: str) -> Verdict:

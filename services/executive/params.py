@@ -26,6 +26,7 @@ class ExecutiveParams(BaseModel):
     exclusive_robot: bool = Field(True, description="while an episode runs, the arm, gripper and sim refuse commands "
                                   "from anyone else (false: allow manual jogging during episodes)")
     required_services: list[str] = Field(["sim", "camera", "planner", "arm", "gripper"])
+    dry_run: bool = Field(False, description="plan, check every move and record, but move nothing (services/executive/cell.py)")
     recorded_services: list[str] = Field(["sim", "camera", "planner", "arm", "gripper", "executive"])
     service_wait_s: float = Field(3.0, gt=0, description="how long to wait for required services at start")
     move_timeout_s: float = Field(60.0, gt=0)

@@ -19,7 +19,8 @@ from common.messages.selectors import NAME_PATTERN
 from common.recording import PathError, check_name, subdir_within
 from common.service_runtime import ServiceRuntime, run_service
 from common.transport import RemoteError, serve
-from services.executive.episode import Episode, EpisodeContext
+from services.executive.cell import episode_class
+from services.executive.episode import EpisodeContext
 from services.executive.params import ExecutiveParams
 from services.executive.results import new_episode_id
 
@@ -55,7 +56,7 @@ class ExecutiveService:
             self.ctx.runs_subdir = subdir
             self._lease = Lease.new(self.params.exclusive_robot, self._lease)
             with acting_under(self._lease):
-                return Episode(self.ctx, placed).run()
+                return episode_class(self.ctx, self.params.dry_run)(self.ctx, placed).run()
         finally:
             self._busy.release()
 

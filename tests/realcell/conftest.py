@@ -70,9 +70,9 @@ def capture(session, keys: Keys, n: int, timeout_s: float = 60.0) -> list[PointC
     return got
 
 
-def look_at_an_object(client, keys: Keys) -> None:
-    """A bottle on the table, the sensor at the executive's first view (config/executive.toml)."""
-    request(client, keys.sim("reset"), SceneReset(object="water_bottle", seed=0), SceneInfo, timeout_s=120)
+def look_at_an_object(client, keys: Keys, name: str = "water_bottle") -> None:
+    """Object ``name`` on the table, the sensor at the executive's first view (config/executive.toml)."""
+    request(client, keys.sim("reset"), SceneReset(object=name, seed=0), SceneInfo, timeout_s=120)
     p = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml")
     view = look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
     moved = request(client, keys.arm_move, MoveRequest(target=view.tolist(), frame="sensor", motion="free"),

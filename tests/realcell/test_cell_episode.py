@@ -5,7 +5,8 @@ run in the test process against real service processes on loopback.
   gets a move (its log has none) and the arm has not moved.
 - A cell with no simulator at all: the camera replays an MCAP recorded from the sim stack, the
   arm is the ``virtual`` backend, the gripper is the ``robotiq_2f85`` backend against a loopback
-  URCap stand-in holding a 40 mm object: the episode runs to a gripper verdict.
+  URCap stand-in holding a 40 mm object: the episode runs to a gripper verdict (a box, which the
+  planner grasps from one view: the replay has no second one).
 """
 
 import os
@@ -15,10 +16,11 @@ import numpy as np
 import pytest
 
 from common.keys import Keys
-from common.messages import EpisodeRequest, JointState
+from common.messages import EpisodeRequest, EpisodeResult, JointState
 from common.recording import EpisodeRecorder
-from common.transport import Latest, open_session, wait_alive
+from common.transport import Latest, open_session, request, wait_alive
 from services.executive.cell import CellEpisode, DryRunEpisode, episode_class
+from services.executive.episode import Episode
 from services.executive.params import ExecutiveParams
 from services.executive.service import ExecutiveContext
 from tests.realcell.conftest import look_at_an_object, run_grasp, service_process
@@ -53,6 +55,7 @@ def test_dry_run_plans_and_checks_but_the_arm_never_moves(sim_stack):
     before = joints.wait(10.0)
     ctx = context(client, stack.robot)
     assert episode_class(ctx, dry_run=True) is DryRunEpisode
+    assert episode_class(ctx, dry_run=False) is Episode  # the sim is required (the default) and alive
     result = DryRunEpisode(ctx, EpisodeRequest(object="water_bottle", seed=0, runs_dir=str(runs))).run()
     assert (result.failure_phase, result.success) == ("verdict", False), result.failure_reason
     assert result.failure_reason.startswith("dry run: a grasp was planned and its")
@@ -66,6 +69,7 @@ def test_dry_run_plans_and_checks_but_the_arm_never_moves(sim_stack):
 
 def test_a_cell_without_a_simulator_runs_to_the_grippers_verdict(sim_stack, tmp_path):
     stack, client, runs, _ = sim_stack
+    look_at_an_object(client, Keys(stack.robot), "box")  # a box: graspable from the one view the replay has
     view = tmp_path / "view.mcap"
     rec = run_grasp(["record", str(view), "--robot", stack.robot, "--router", stack.router, "--capture", "1"], stack.router)
     assert rec.returncode == 0, rec.stderr
@@ -83,12 +87,25 @@ def test_a_cell_without_a_simulator_runs_to_the_grippers_verdict(sim_stack, tmp_
               service_process("gripper", robot, stack.router, flags["gripper"]),
               service_process("planner", robot, stack.router, flags["planner"])):
             assert not wait_alive(client, [Keys(robot).alive(s) for s in flags], timeout_s=120)
-            ctx = context(client, robot, hold_s=0.2)
+            ctx = context(client, robot, hold_s=0.2, required_services=["camera", "planner", "arm", "gripper"])
             assert episode_class(ctx, dry_run=False) is CellEpisode  # no alive/sim for this robot
-            result = CellEpisode(ctx, EpisodeRequest(object="water_bottle", seed=0, runs_dir=str(runs))).run()
+            result = CellEpisode(ctx, EpisodeRequest(object="box", seed=0, runs_dir=str(runs))).run()
     finally:
         urcap.close()
     assert result.success, (result.failure_phase, result.failure_reason)
     assert result.verdict["reason"].startswith("gripper: still on the object")
     assert result.ground_truth == {}
     assert "SET ACT 1" in urcap.log and urcap.log.count("SET GTO 1") >= 3  # open, close, close again
+
+
+def test_the_executive_service_runs_a_dry_run_when_asked(sim_stack):
+    stack, client, runs, logs = sim_stack
+    moves_before = (logs / f"{stack.robot}-arm.log").read_text().count("move ")
+    args = ["--set", "dry_run=true", "--runs-dir", str(runs)]
+    with service_process("executive", stack.robot, stack.router, args):
+        assert not wait_alive(client, [Keys(stack.robot).alive("executive")], timeout_s=120)
+        result = request(client, Keys(stack.robot).executive_run, EpisodeRequest(object="water_bottle", seed=1),
+                         EpisodeResult, timeout_s=300)
+    assert result.failure_reason.startswith("dry run: a grasp was planned"), result.failure_reason
+    assert (runs / result.episode_id / "result.json").exists()
+    assert (logs / f"{stack.robot}-arm.log").read_text().count("move ") == moves_before  # the arm got nothing
