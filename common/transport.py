@@ -65,11 +65,11 @@ _ENDPOINT = re.compile(r"(?:tcp|udp|tls|quic|ws)/(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-
 
 
 def check_endpoint(endpoint: str) -> str:
-    """``endpoint`` unchanged if it is a Zenoh locator ``PROTOCOL/HOST:PORT``, else a ValueError that
+    """``endpoint`` unchanged if it is a Zenoh locator ``PROTOCOL/HOST:PORT``, else a ConfigError that
     shows the expected form (Zenoh's own error is a multi-line JSON5 parse message)."""
     match = _ENDPOINT.fullmatch(endpoint)
     if match is None or int(match.group(1)) > 65535:
-        raise ValueError(f"bad Zenoh endpoint {endpoint!r}: expected {ENDPOINT_FORM}")
+        raise ConfigError(f"bad Zenoh endpoint {endpoint!r}: expected {ENDPOINT_FORM}")
     return endpoint
 
 
@@ -79,6 +79,8 @@ def session_config(mode: str = "client", connect: list[str] | None = None, liste
     Zenoh key) under zgrasp's own keys — the mode and endpoints given here always, multicast scouting
     off unless the file has a ``scouting`` section. Raises ConfigError (one line) for a file Zenoh
     cannot read, or a ``tls/`` endpoint the file gives no certificates for."""
+    for endpoint in (connect or []) + (listen or []):
+        check_endpoint(endpoint)
     path = config_file or os.environ.get(ZENOH_CONFIG_ENV) or None
     conf = _zenoh_file(path) if path else zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))

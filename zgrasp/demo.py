@@ -12,5 +12,5 @@ def main(argv: list[str]) -> int:
     add_episode_flags(parser)
     args = parser.parse_args(argv)
     result = run_with_stack(args)
-    print(describe(result))
+    print(describe(result, args.runs_dir))
     return 0 if result.success else 1

@@ -6,11 +6,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-import pytest
 
-
-@pytest.mark.xfail(strict=True, reason="needs zgrasp/bench/__init__.py to stop importing zgrasp.bench.cli "
-                                       "at import time (change requested from the bench's owner)")
 def test_bench_watchdog_starts_without_warnings(tmp_path):
     out = subprocess.run([sys.executable, "-W", "error::RuntimeWarning", "-m", "zgrasp.bench.reaper"], input="done\n",
                          cwd=tmp_path, capture_output=True, text=True, timeout=60)

@@ -8,6 +8,11 @@ true mesh (:mod:`zgrasp.bench.grasp_check`), no physics. Objects: the library, t
 family (``procedural:heldout:N``) and mesh files (``services/sim/README.md``).
 """
 
-from zgrasp.bench.cli import main
-
 __all__ = ["main"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``grasp bench`` (imported on call, so ``python -m zgrasp.bench.cli`` loads its module once)."""
+    from zgrasp.bench.cli import main as run
+
+    return run(argv)
