@@ -86,3 +86,13 @@ def test_wheel_grasp_plan_works_with_no_repository_around(installed, elsewhere):
 def test_wheel_knows_its_version(installed, elsewhere):
     expected = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["version"]
     assert run(installed / "bin" / "grasp", "--version", cwd=elsewhere).stdout.strip() == f"grasp (zgrasp) {expected}"
+
+
+def test_wheel_runs_the_readme_python_example(installed, elsewhere):
+    """The README's `from zgrasp import plan` example, with the installed wheel and no repository around."""
+    import re
+
+    block = re.search(r"## Python API.*?```python\n(.*?)```", (REPO / "README.md").read_text(), re.S)
+    assert block, "README has no '## Python API' section with a python block"
+    out = run(installed / "bin" / "python", "-c", block.group(1), cwd=elsewhere)
+    assert out.stdout.split()[0] in PLAN_KINDS
