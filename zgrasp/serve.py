@@ -32,13 +32,20 @@ def usage() -> str:
 
 
 def serve_router(argv: list[str]) -> int:
+    from common.config import ConfigError
     from common.transport import open_router, router_endpoint
 
     parser = argparse.ArgumentParser(prog="grasp serve router", description=ROLES["router"])
     parser.add_argument("--listen", default=None, help="endpoint to listen on (default $ZGRASP_ROUTER or tcp/127.0.0.1:7447)")
+    parser.add_argument("--zenoh-config", default=None,
+                        help="Zenoh config file merged under zgrasp's defaults (default $ZGRASP_ZENOH_CONFIG)")
     args = parser.parse_args(argv)
     endpoint = args.listen or router_endpoint()
-    session = open_router(endpoint)
+    try:
+        session = open_router(endpoint, config_file=args.zenoh_config)
+    except ConfigError as e:
+        print(f"grasp serve router: {e}", file=sys.stderr)
+        return 2
     print(f"[router] listening on {endpoint}", flush=True)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
