@@ -63,6 +63,7 @@ class Recorder:
     def __init__(self, session, keys: Keys, out: McapRos2Writer, args: argparse.Namespace):
         self.out, self.args = out, args
         self.clouds = 0
+        self.joint_states = 0
         self._cond = threading.Condition()
         self._subs = [subscribe(session, keys.camera_cloud, PointCloud, self.on_cloud),
                       subscribe(session, keys.arm_joint_states, JointState, self.on_joints)]
@@ -82,6 +83,15 @@ class Recorder:
     def on_joints(self, js: JointState) -> None:
         self.out.write(self.args.joint_states_topic, ros2.JOINT_STATE,
                        ros2.joint_state(js.names, js.positions, js.velocities, js.stamp), js.stamp)
+        with self._cond:
+            self.joint_states += 1
+            self._cond.notify_all()
+
+    def wait_joint_state(self, timeout_s: float) -> bool:
+        """Wait for a joint state newer than the last one recorded (none from a camera without an arm)."""
+        with self._cond:
+            seen = self.joint_states
+            return self._cond.wait_for(lambda: self.joint_states > seen, timeout=timeout_s)
 
     def wait_clouds(self, n: int, timeout_s: float) -> bool:
         with self._cond:
@@ -101,6 +111,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--clouds", type=int, default=0, metavar="N", help="stop after N clouds")
     p.add_argument("--duration-s", type=float, default=0.0, help="stop after this long (0: Ctrl-C)")
     p.add_argument("--timeout-s", type=float, default=60.0, help="longest wait for one capture")
+    p.add_argument("--joint-state-wait-s", type=float, default=2.0,
+                   help="with --capture: wait this long for the arm's joint state before each capture")
     p.add_argument("--cloud-topic", default="/camera/depth/points")
     p.add_argument("--camera-info-topic", default="/camera/depth/camera_info")
     p.add_argument("--joint-states-topic", default="/joint_states")
@@ -135,6 +147,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def _record(session, keys: Keys, rec: Recorder, args: argparse.Namespace) -> int:
     for k in range(args.capture):
+        if not rec.wait_joint_state(args.joint_state_wait_s):
+            print(f"grasp record: no joint states on {keys.arm_joint_states}: recording the camera alone", file=sys.stderr)
         try:
             request(session, keys.camera_capture, FrameRequest(), PointCloud, timeout_s=args.timeout_s)
         except RemoteError as e:
