@@ -9,8 +9,8 @@ force balance on XOY (F) and XOZ (G), then the TCP pose with the deepest collisi
 ``table_clearance_m``; higher rectangles slide the grasp up the object). Every sound grasp
 (balanced, collision-free, friction needed <= ``max_friction_mu``, closing line near the centre of
 mass) is scored (:mod:`services.planner.antipodal`) and the top ``top_k`` distinct ones are returned,
-best first: the paper's own frame first (there the paper's steps exactly: its hull, G, obstacle set,
-depths and order), then the other approaches by score; each rejected candidate with why.
+best first by score (in the paper's own frame with the paper's steps exactly: its hull, G, obstacle
+set and depths); each rejected candidate with why.
 Approaches stop once ``enough_sound_grasps`` are found. Only when no approach gives a sound grasp
 does the plan ask for another view, with ranked candidate views (:mod:`services.planner.views`).
 Pure numpy: no I/O.
@@ -92,16 +92,17 @@ def distinct(grasp: Grasp, kept: list[Grasp], params: PlannerParams) -> bool:
     return True
 
 
-def ranking_key(index: int, grasp: Grasp) -> tuple[int, float]:
-    """Order of the ranked list: the paper's own frame first, in the paper's order (least delta,
-    then nearest Oc: the order ``sound`` found them in), then every other approach by score."""
-    return (0, float(index)) if grasp.approach == PAPER_APPROACH else (1, -grasp.score)
+def ranking_key(grasp: Grasp) -> float:
+    """Order of the ranked list: by score, highest first, whichever approach found the grasp (the
+    paper's own frame keeps its steps, obstacle set and depths, not its order: on the procedural
+    train split its order, least delta first, put a grasp the score ranks lower first 5 times in 120)."""
+    return -grasp.score
 
 
 def top_grasps(sound: list[Grasp], params: PlannerParams, count: int) -> list[Grasp]:
-    """The ``count`` best distinct sound grasps (``sound`` in the order found), in :func:`ranking_key` order."""
+    """The ``count`` best distinct sound grasps, in :func:`ranking_key` order (ties: the order found)."""
     kept: list[Grasp] = []
-    for _, g in sorted(enumerate(sound), key=lambda ig: ranking_key(*ig)):
+    for g in sorted(sound, key=ranking_key):
         if distinct(g, kept, params):
             kept.append(g)
         if len(kept) == count:

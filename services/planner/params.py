@@ -155,7 +155,8 @@ class PlannerParams(BaseModel):
         0.35, description="multi_approach: off the paper's own frame, a rectangle whose fitted sides meet at more "
                           "than this (step F's delta) is rejected (the sides converge: the pads would slip).")
     enough_sound_grasps: PositiveInt = Field(
-        5, description="multi_approach: stop trying further approaches once this many sound grasps are found.")
+        8, description="multi_approach: stop trying further approaches once this many sound grasps are found "
+                       "(more than top_k: the score then picks among several approaches).")
     hidden_back_depth_m: NonNegativeFloat = Field(
         0.05, description="multi_approach hidden back: unseen space behind each observed point along its ray counts "
                           "as object up to this depth, never below the table.")
@@ -184,7 +185,8 @@ class PlannerParams(BaseModel):
         0.03, description="A grasp whose closing line passes farther than this, across the table, from the centre-of-"
                           "mass estimate is rejected (the object would turn in the hand: a mug by its handle).")
     score_delta_scale_rad: PositiveFloat = Field(0.1, description="Score: XOY delta counted in units of this.")
-    score_mu_scale: PositiveFloat = Field(0.4, description="Score: needed friction counted in units of this.")
+    score_mu_scale: PositiveFloat = Field(
+        0.2, description="Score: needed friction counted in units of this (train split: 0.15-0.3 alike, 0.4 worse).")
     score_clearance_m: PositiveFloat = Field(
         0.02, description="Score: table clearance of the fingertips below this costs (linearly, up to 1).")
     score_com_scale_m: PositiveFloat = Field(

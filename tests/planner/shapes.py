@@ -78,10 +78,5 @@ def grasp_problems(grasp, scene: S.Scene, spec, result, points) -> list[str]:
 
 
 def ranked_in_order(approaches: list[str], scores: list[float]) -> bool:
-    """The ranked list's order: the paper's own frame first (in the paper's order), then every other
-    approach by score, highest first."""
-    paper = [a == "line_of_sight" for a in approaches]
-    if paper != sorted(paper, reverse=True):
-        return False
-    rest = [s for a, s in zip(approaches, scores) if a != "line_of_sight"]
-    return rest == sorted(rest, reverse=True)
+    """The ranked list's order: by score, highest first, whichever approach found each grasp."""
+    return len(approaches) == len(scores) and list(scores) == sorted(scores, reverse=True)
