@@ -10,6 +10,8 @@ COPY scripts/setup-system.sh scripts/setup-system.sh
 RUN apt-get update -qq && apt-get install -y -qq --no-install-recommends make && bash scripts/setup-system.sh
 COPY . .
 # A failed install fails the build. The wheel carries the default config (zgrasp/config).
-RUN pip install --no-cache-dir . && rerun analytics disable
+# EXTRAS: the real-cell drivers, e.g. "realsense,ur" (docker-compose.yml's real-cell profile passes it)
+ARG EXTRAS=""
+RUN pip install --no-cache-dir ".${EXTRAS:+[$EXTRAS]}" && rerun analytics disable
 EXPOSE ${ZGRASP_ROUTER_PORT}
 CMD ["grasp", "--help"]

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.backends import exit_on_backend_error
 from common.gripper import GripperSpec, load_gripper_spec
 from common.messages import JointState, JointTrajectory, MoveRequest, MoveResult
 from common.messages.fields import as_array
@@ -33,7 +34,6 @@ from services.arm.collision import CollisionModel
 from services.arm.ik import ArmKinematics, pose_error
 from services.arm.params import ArmParams
 from services.arm.trajectory import MotionPlanner, joint_limits, time_parameterize
-from services.camera.backends.registry import exit_on_backend_error
 
 log = logging.getLogger("zgrasp.arm")
 

@@ -6,7 +6,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from services.camera.backends.registry import fold_dotted_keys
+from common.backends import fold_dotted_keys
 
 
 class CameraParams(BaseModel):

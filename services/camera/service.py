@@ -13,13 +13,13 @@ import threading
 import numpy as np
 import rerun as rr
 
+from common.backends import exit_on_backend_error
 from common.messages import FrameRequest, JointState
 from common.messages.sensing import PointCloud
 from common.robot_model import RobotModel, load_robot_model
 from common.service_runtime import ServiceRuntime, run_service
 from common.transport import Latest, RemoteError, publisher, serve
 from services.camera.backends import CAMERA_BACKENDS, CameraBackend, CameraContext
-from services.camera.backends.registry import exit_on_backend_error
 from services.camera.params import CameraParams
 
 log = logging.getLogger("zgrasp.camera")

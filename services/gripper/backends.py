@@ -12,9 +12,9 @@ from typing import Any, Protocol
 
 from pydantic import BaseModel, ConfigDict
 
+from common.backends import BackendRegistry
 from common.messages import GripperDrive, GripperState
 from common.transport import request
-from services.camera.backends.registry import BackendRegistry
 
 GRIPPER_BACKENDS = BackendRegistry("gripper", {
     "sim": "services.gripper.backends:SimGripper",

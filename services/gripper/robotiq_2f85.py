@@ -18,8 +18,8 @@ import time
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from common.backends import BackendError
 from common.messages import GripperState
-from services.camera.backends.registry import BackendError
 
 _COUNT_MAX = 255
 _ACTIVE = 3

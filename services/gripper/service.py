@@ -6,11 +6,11 @@ import threading
 
 import rerun as rr
 
+from common.backends import exit_on_backend_error
 from common.gripper import GripperSpec, load_gripper_spec
 from common.messages import GripperCommand, GripperResult, GripperState
 from common.service_runtime import ServiceRuntime, run_service
 from common.transport import publisher, serve
-from services.camera.backends.registry import exit_on_backend_error
 from services.gripper.backends import GRIPPER_BACKENDS, GripperBackend, GripperContext
 from services.gripper.params import GripperParams
 

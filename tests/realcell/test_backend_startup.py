@@ -5,8 +5,8 @@ import socket
 
 import pytest
 
+from common.backends import BackendError
 from services.camera.backends.realsense import pick_serial
-from services.camera.backends.registry import BackendError
 from tests.realcell.conftest import run_grasp
 
 

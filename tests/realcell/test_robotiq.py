@@ -5,10 +5,10 @@ from types import SimpleNamespace
 
 import pytest
 
+from common.backends import BackendError
 from common.keys import Keys
 from common.messages import GripperCommand, GripperResult
 from common.transport import open_session, request, wait_alive
-from services.camera.backends.registry import BackendError
 from services.gripper.robotiq_2f85 import (
     Robotiq2F85,
     Robotiq2F85Config,

@@ -24,7 +24,9 @@ def compose_config() -> dict:
 
 
 def test_compose_validates_and_names_every_service(compose_config):
-    assert set(compose_config["services"]) == {"router", *START_ORDER}
+    """The default profile is the sim stack of `grasp up`; other profiles (the real cell) come on top."""
+    default = {n for n, s in compose_config["services"].items() if not s.get("profiles")}
+    assert default == {"router", *START_ORDER}
 
 
 def test_compose_runs_the_same_commands_as_grasp_up(compose_config):

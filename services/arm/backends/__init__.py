@@ -7,9 +7,9 @@ it reaches the hardware.
 
 from __future__ import annotations
 
+from common.backends import BackendError, BackendRegistry
 from services.arm.backends.base import ArmContext
 from services.arm.backends.limits import LimitedBackend
-from services.camera.backends.registry import BackendError, BackendRegistry
 
 ARM_BACKENDS = BackendRegistry("arm", {
     "sim": "services.arm.backends.sim:SimArmBackend",

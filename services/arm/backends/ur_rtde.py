@@ -16,6 +16,7 @@ import time
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from common.backends import BackendError, import_sdk
 from common.messages import ExecutionResult, JointState, JointTrajectory
 from common.robot_model import RobotModel
 from common.transport import RemoteError
@@ -23,7 +24,6 @@ from services.arm.backends.base import ArmContext
 from services.arm.backends.jerk import jerk_limited_commands, ruckig_available, straight_line
 from services.arm.params import ArmParams
 from services.arm.trajectory import finite_differences, joint_limits
-from services.camera.backends.registry import BackendError, import_sdk
 
 
 class URRtdeConfig(BaseModel):

@@ -4,8 +4,8 @@ Adding a sensor: a module with a class that has a pydantic ``Config`` and ``capt
 CameraFrame`` (see ``base.py`` and docs/backends.md), and one line here.
 """
 
+from common.backends import BackendError, BackendRegistry
 from services.camera.backends.base import CameraBackend, CameraContext, CameraFrame
-from services.camera.backends.registry import BackendError, BackendRegistry
 
 CAMERA_BACKENDS = BackendRegistry("camera", {
     "sim": "services.camera.backends.sim:SimCamera",

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from common.backends import BackendError, import_sdk
 from common.messages.sensing import CameraIntrinsics
 from common.transport import RemoteError
 from services.camera.backends.base import CameraContext, CameraFrame
 from services.camera.backends.realsense import pick_serial
-from services.camera.backends.registry import BackendError, import_sdk
 from services.camera.depth import DepthFilters, DepthPipeline
 
 _MM = 0.001

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from common.backends import BackendError, import_sdk
 from common.messages.sensing import CameraIntrinsics
 from common.transport import RemoteError
 from services.camera.backends.base import CameraContext, CameraFrame
-from services.camera.backends.registry import BackendError, import_sdk
 from services.camera.depth import DepthFilters, DepthPipeline
 
 

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from common.backends import BackendError
 from services.camera.backends.base import CameraContext, CameraFrame
-from services.camera.backends.registry import BackendError
 from services.camera.depth import DepthFilters, DepthPipeline
 
 
