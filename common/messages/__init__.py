@@ -7,8 +7,16 @@ and an attachment holding the JSON header (schema name, version, fields, array l
 from common.messages.codec import ArrayRule, ErrorReply, Message, MessageError, decode, decode_error, encode
 from common.messages.episode import EpisodeEvent, EpisodeRequest, EpisodeResult
 from common.messages.motion import (
-    ExecutionResult, GripperCommand, GripperDrive, GripperResult, GripperState, JointState,
-    JointTrajectory, MoveRequest, MoveResult, StateRequest,
+    ExecutionResult,
+    GripperCommand,
+    GripperDrive,
+    GripperResult,
+    GripperState,
+    JointState,
+    JointTrajectory,
+    MoveRequest,
+    MoveResult,
+    StateRequest,
 )
 from common.messages.planning import GraspPlan, NextView, NoGrasp, PlanReply, RankedGrasp, ViewCandidate, plan_reply_types
 from common.messages.sensing import DepthFrame, FrameRequest, PointCloud

@@ -16,8 +16,23 @@ import zenoh
 from common.geometry import look_at, make_transform
 from common.keys import Keys
 from common.messages import (
-    EpisodeEvent, EpisodeRequest, EpisodeResult, FrameRequest, GraspPlan, GripperCommand, GripperResult, GroundTruth,
-    GroundTruthRequest, MoveRequest, MoveResult, NextView, NoGrasp, PointCloud, SceneInfo, SceneReset, Verdict,
+    EpisodeEvent,
+    EpisodeRequest,
+    EpisodeResult,
+    FrameRequest,
+    GraspPlan,
+    GripperCommand,
+    GripperResult,
+    GroundTruth,
+    GroundTruthRequest,
+    MoveRequest,
+    MoveResult,
+    NextView,
+    NoGrasp,
+    PointCloud,
+    SceneInfo,
+    SceneReset,
+    Verdict,
     VerdictRequest,
 )
 from common.recording import EpisodeRecorder, merge_parts
@@ -171,7 +186,8 @@ class Episode:
         for _ in range(p.max_alternatives + 1):
             reply = self._timed("plan", lambda: self._plan(seq, view, max_views, alternative))
             if isinstance(reply, NoGrasp) or (isinstance(reply, NextView) and view + 1 == max_views):
-                raise EpisodeFailed("plan", reply.reason + (f" (after the arm refused: {'; '.join(refusals)})" if refusals else ""))
+                refused = f" (after the arm refused: {'; '.join(refusals)})" if refusals else ""
+                raise EpisodeFailed("plan", reply.reason + refused)
             if isinstance(reply, GraspPlan):
                 for ranked in ranked_plans(reply):
                     alternative += 1
@@ -206,7 +222,8 @@ class Episode:
         back = make_transform(np.eye(3), np.array([0.0, 0.0, -p.pregrasp_offset_m]))
         twins = sorted((T_grasp, T_grasp @ FLIP_ABOUT_APPROACH), key=lambda T: -T[2, 0])
         for candidate in twins:
-            pre = self._timed("pregrasp", lambda: self._move(candidate @ back, "tcp", "free", p.free_speed_scale, raise_on_fail=False))
+            pre = self._timed("pregrasp", lambda: self._move(candidate @ back, "tcp", "free", p.free_speed_scale,
+                                                             raise_on_fail=False))
             if not pre.ok:
                 refusals.append(f"pregrasp {pre.code}: {pre.reason}")
                 continue
@@ -242,7 +259,8 @@ class Episode:
         return result
 
     def _gripper(self, cmd: GripperCommand) -> GripperResult:
-        result = request(self.ctx.session, self.ctx.keys.gripper_command, cmd, GripperResult, timeout_s=self.ctx.params.move_timeout_s)
+        result = request(self.ctx.session, self.ctx.keys.gripper_command, cmd, GripperResult,
+                         timeout_s=self.ctx.params.move_timeout_s)
         if not result.ok:
             raise EpisodeFailed(self._phase, result.reason)
         return result

@@ -15,14 +15,18 @@ import pytest
 
 from common.keys import Keys
 from common.messages import (
-    JointState, MoveRequest, MoveResult, StateRequest, encode,
+    JointState,
+    MoveRequest,
+    MoveResult,
+    StateRequest,
+    encode,
 )
 from common.messages.fields import as_pose
 from common.robot_model import load_robot_model
 from common.transport import ROUTER_ENV, Latest, RemoteError, open_router, open_session, request, wait_alive
 from services.arm.ik import pose_error
-from zgrasp.stack import free_loopback_endpoint
 from tests.arm.poses import tcp_down
+from zgrasp.stack import free_loopback_endpoint
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -80,7 +80,8 @@ def test_recording_holds_every_service(water_bottle):
     for service in RECORDED:
         assert any(p.startswith(f"/{service}/") for p in found), f"nothing logged by {service}: {sorted(found)}"
     for needed in ("/camera/sensor/cloud", "/planner/world/grasp", "/planner/xoy/concave_hull",
-                   "/planner/force_balance/delta", "/arm/trajectory/tcp_path", "/gripper/width_m", "/executive/events", "/sim/object/mesh", "/sim/verdict"):
+                   "/planner/force_balance/delta", "/arm/trajectory/tcp_path", "/gripper/width_m", "/executive/events",
+                   "/sim/object/mesh", "/sim/verdict"):
         assert needed in found, needed
     assert RrdReader(rrd).blueprints(), "no blueprint in the recording"
 

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
+import tomllib
 import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-import tomllib
 
 from common.config import CONFIG_DIR
 from services.sim.objects import collision_hulls, get_object, object_names

@@ -12,8 +12,20 @@ import pytest
 
 from common.keys import Keys
 from common.messages import (
-    DepthFrame, ExecutionResult, FrameRequest, GripperDrive, GripperState, GroundTruth, GroundTruthRequest,
-    JointState, JointTrajectory, SceneInfo, SceneReset, StateRequest, Verdict, VerdictRequest,
+    DepthFrame,
+    ExecutionResult,
+    FrameRequest,
+    GripperDrive,
+    GripperState,
+    GroundTruth,
+    GroundTruthRequest,
+    JointState,
+    JointTrajectory,
+    SceneInfo,
+    SceneReset,
+    StateRequest,
+    Verdict,
+    VerdictRequest,
 )
 from common.transport import ROUTER_ENV, RemoteError, open_router, open_session, request, wait_alive
 from services.sim.params import SimParams
@@ -70,8 +82,9 @@ def test_execute_publishes_joint_states(sim_service):
     try:
         # every command publishes the states when it is done: drive the gripper where it is until both arrive
         width = request(session, keys.sim("gripper/state"), StateRequest(), GripperState).width_m
-        stay = lambda: request(session, keys.sim("gripper/drive"), GripperDrive(width_m=width, force_n=20.0),
-                               GripperState, timeout_s=30)
+        def stay():
+            return request(session, keys.sim("gripper/drive"), GripperDrive(width_m=width, force_n=20.0),
+                           GripperState, timeout_s=30)
         joints.wait_until_live(stay, timeout_s=30)
         grip.wait_until_live(stay, timeout_s=30)
         q0 = request(session, keys.sim("arm/state"), StateRequest(), JointState).positions

@@ -27,8 +27,8 @@ import time
 from pathlib import Path
 
 from common.transport import router_endpoint
-from services.planner.registry import DEFAULT_PLANNER
-from zgrasp.bench.episodes import PLANNERS, BenchDir, Manifest, atomic_write, make_episodes, new_bench_id, resolve_objects
+from services.planner.registry import DEFAULT_PLANNER, PLANNERS
+from zgrasp.bench.episodes import BenchDir, Manifest, atomic_write, make_episodes, new_bench_id, resolve_objects
 from zgrasp.bench.report import write_report
 from zgrasp.bench.runner import Coordinator, Progress, Reaper, live_robots, start_stacks, stop_stacks
 from zgrasp.stack import free_loopback_endpoint

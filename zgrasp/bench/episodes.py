@@ -23,7 +23,6 @@ from common.messages import EpisodeResult
 
 MANIFEST_VERSION = 1
 PAPER_OBJECTS = ("spray_bottle", "ikea_cup", "water_bottle", "oatmeal_box", "beer_bottle", "mayo_jar")
-from services.planner.registry import PLANNERS  # noqa: E402  (one registry of planner names)
 
 
 def episode_seed(bench_seed: int, object_name: str, pose_index: int) -> int:

@@ -163,7 +163,7 @@ _MESHES: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
 def _mesh(name: str) -> tuple[np.ndarray, np.ndarray]:
     if name not in _MESHES:
-        from services.sim.objects import get_object   # trimesh: only the evaluation needs the true mesh
+        from services.sim.objects import get_object  # trimesh: only the evaluation needs the true mesh
         m = get_object(name).visual_mesh()
         _MESHES[name] = (np.asarray(m.vertices, float), np.asarray(m.faces, np.int64))
     return _MESHES[name]

@@ -21,8 +21,8 @@ from typing import Callable
 from common.messages import EpisodeRequest, EpisodeResult
 from common.transport import RemoteError, open_session
 from zgrasp.bench.episodes import BenchDir, BenchEpisode, Manifest
-from zgrasp.episode import run_episode
 from zgrasp.bench.reaper import start_time
+from zgrasp.episode import run_episode
 from zgrasp.stack import Stack
 from zgrasp.status import live_services
 
