@@ -47,7 +47,8 @@ class PlannerParams(BaseModel):
     voxel_size_m: PositiveFloat = Field(0.003, description="Step A down sampling: voxel edge; one centroid per voxel.")
     ransac_sample_points: PositiveInt = Field(
         4000, description="Step A: points (evenly strided) the table RANSAC scores hypotheses on; the plane then classifies all.")
-    ransac_max_iterations: PositiveInt = Field(400, description="Step A/H RANSAC: hypothesis budget (early stop usually far sooner).")
+    ransac_max_iterations: PositiveInt = Field(
+        400, description="Step A/H RANSAC: hypothesis budget (early stop usually far sooner).")
     ransac_batch: PositiveInt = Field(32, description="RANSAC hypotheses scored per vectorised batch.")
     ransac_confidence: float = Field(0.999, gt=0, lt=1, description="RANSAC early stop: probability of an all-inlier sample.")
     ransac_seed: int = Field(0, description="Seed of every RANSAC, so plans repeat exactly.")
@@ -121,7 +122,8 @@ class PlannerParams(BaseModel):
         0.04, description="Collision: the unseen space this far behind each observed point, along its sensor ray, "
                           "counts as occupied (the hand must not reach into what the sensor could not see).")
     occlusion_samples: int = Field(4, ge=0, description="Collision: points sampled along each ray over that depth.")
-    point_clearance_m: NonNegativeFloat = Field(0.002, description="Collision: gripper boxes grown by this against observed points.")
+    point_clearance_m: NonNegativeFloat = Field(
+        0.002, description="Collision: gripper boxes grown by this against observed points.")
     approach_distance_m: NonNegativeFloat = Field(0.10, description="Collision: the straight approach along TCP z checked too.")
 
     # --- H. next view ---

@@ -19,10 +19,19 @@ import numpy as np
 from common.geometry import invert_transform
 from services.planner.acquire import Acquisition, acquire
 from services.planner.balance import (
-    SearchCurve, XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles,
+    SearchCurve,
+    XozBalance,
+    force_balance_xoy,
+    force_balance_xoz,
+    rank_rectangles,
 )
 from services.planner.collision import (
-    CollisionReport, hand_collisions, hand_half_extents_m, hand_reach_m, near_points, occlusion_shadow,
+    CollisionReport,
+    hand_collisions,
+    hand_half_extents_m,
+    hand_reach_m,
+    near_points,
+    occlusion_shadow,
 )
 from services.planner.contour import Contour, concave_hull, project_xoy
 from services.planner.frames import ObjectFrame, object_frame, to_world

@@ -63,7 +63,8 @@ def cloud_crc32(points: np.ndarray) -> int:
 
 def to_reply(result: PlanResult, cloud: PointCloud) -> Message:
     """The planner result as a GraspPlan / NextView / NoGrasp message."""
-    common = dict(cloud_seq=cloud.seq, cloud_crc32=cloud_crc32(cloud.points), cloud_stamp=cloud.stamp, timing_ms=dict(result.timing_ms))
+    common = dict(cloud_seq=cloud.seq, cloud_crc32=cloud_crc32(cloud.points), cloud_stamp=cloud.stamp,
+                  timing_ms=dict(result.timing_ms))
     data = result.to_dict()
     if result.kind == "grasp":
         g = result.grasp

@@ -12,7 +12,8 @@ from services.planner.next_view import rotated_sensor
 from services.planner.pipeline import plan
 
 from . import scenes as S
-from .conftest import TABLE_HEIGHT as TH, render
+from .conftest import TABLE_HEIGHT as TH
+from .conftest import render
 
 
 @pytest.mark.parametrize("seed", range(5))

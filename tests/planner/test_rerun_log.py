@@ -10,7 +10,8 @@ from services.planner.pipeline import plan
 from services.planner.rerun_log import log_plan
 
 from . import scenes as S
-from .conftest import TABLE_HEIGHT as TH, render
+from .conftest import TABLE_HEIGHT as TH
+from .conftest import render
 
 
 def logged_paths(tmp_path, result, prefix="/planner") -> set[str]:

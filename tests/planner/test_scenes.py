@@ -8,7 +8,8 @@ import pytest
 from services.planner.pipeline import plan
 
 from . import scenes as S
-from .conftest import TABLE_HEIGHT as TH, assert_grasp_collision_free, render, tcp_axes
+from .conftest import TABLE_HEIGHT as TH
+from .conftest import assert_grasp_collision_free, render, tcp_axes
 
 
 def horizontal(v: np.ndarray) -> np.ndarray:

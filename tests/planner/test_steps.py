@@ -48,9 +48,10 @@ def test_stray_voxels_have_no_neighbours():
 
 
 def test_stray_points_do_not_reach_the_object(params):
-    from .conftest import TABLE_HEIGHT as TH
-    from . import scenes as S
     from services.planner.acquire import acquire
+
+    from . import scenes as S
+    from .conftest import TABLE_HEIGHT as TH
 
     scene = S.Scene([S.on_table(S.cylinder(0.03, 0.14), TH)], TH)
     clean, T = S.render(scene, S.orbit_pose((0, 0, TH + 0.07), 0.5, 35, 10), S.Noise(stray_points=0), seed=3)

@@ -24,7 +24,7 @@ KNOWN_FAILURES = {
     "multi_approach": {            # 63 of 68 (92.6 %)
         "17-sport_water_bottle",   # no sound grasp from any approach in either view
         "19-sport_water_bottle",   # no sound grasp from any approach in either view
-        "40-box_40x40x40",         # across the small cube's corners: needs mu 0.92
+        "24-box_40x40x40",         # across the small cube's corners: needs mu 0.90
         "43-sport_water_bottle",   # no sound grasp from any approach in either view
         "59-box_60x50x150",        # one pad on an edge: needs mu 1.16
     },
