@@ -204,14 +204,17 @@ class MultiApproachPlanner(_Planner):
         """Steps G, pose, antipodality and score of rectangle ``i``; None (and why, in the trace) if unsound."""
         p, frame = self.params, approach.frame
         delta = float(curve.delta[i])
+        if approach.name != PAPER_APPROACH and delta > p.approach_max_xoy_angle_rad:   # F's veto first: cheap
+            self.trace.candidates.append(Candidate(
+                i, delta, np.nan, f"F: delta {delta:.3f} rad > {p.approach_max_xoy_angle_rad:.3f} rad off the "
+                "paper's frame", approach=approach.name))
+            return None
         with self.clock("force_balance_xoz"):
             xoz = force_balance_xoz(observed, curve, i, p.scan_step_m, p.xoz_boundary_band_m)
             if approach.name != PAPER_APPROACH:      # the paper's own G in its own frame
                 xoz = shared_xoz(xoz)
         reject = lambda why, depth=None: self.trace.candidates.append(  # noqa: E731
             Candidate(i, delta, xoz.diff, why, depth, approach=approach.name))
-        if approach.name != PAPER_APPROACH and delta > p.approach_max_xoy_angle_rad:
-            return reject(f"F: delta {delta:.3f} rad > {p.approach_max_xoy_angle_rad:.3f} rad off the paper's frame")
         if not xoz.diff < p.xoz_diff_max_m:
             return reject("G: |Z1-Z2| too large")
         with self.clock("grasp_pose"):

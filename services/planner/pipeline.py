@@ -350,9 +350,10 @@ def collision_free_grasp(frame: ObjectFrame, curve: SearchCurve, zone: Zone, i: 
     T_deepest = tcp_pose(frame, geometry, float(depths[0]))
     reports = hand_collisions(T_deepest, depths[0] - depths, obstacles, table, p.gripper,
                               geometry.opening_m, p.approach_distance_m, p.point_clearance_m, p.table_gap_m)
-    for depth, report in zip(depths, reports):
+    for k, (depth, report) in enumerate(zip(depths, reports)):
         if report.free:
-            return Grasp(tcp_pose(frame, geometry, float(depth)), geometry.width_m, geometry.opening_m,
+            T = T_deepest if k == 0 else tcp_pose(frame, geometry, float(depth))
+            return Grasp(T, geometry.width_m, geometry.opening_m,
                          float(curve.delta[i]), xoz.diff, i, geometry, report, float(depth))
     return reports[-1].reason
 
