@@ -42,7 +42,9 @@ def outermost(points_xy_closing: np.ndarray, share: float, outward_sign: float) 
     if len(points_xy_closing) == 0:
         return np.zeros(0, bool)
     key = outward_sign * points_xy_closing
-    return key >= np.quantile(key, 1.0 - share)
+    # key >= its linearly interpolated (1 - share) quantile  <=>  key >= the order statistic just above it
+    rank = min(len(key) - 1, int(np.ceil((len(key) - 1) * (1.0 - share))))
+    return key >= np.partition(key, rank)[rank]
 
 
 def side_normal(field: NormalField, contact_world: np.ndarray, outward: np.ndarray, min_cos: float
