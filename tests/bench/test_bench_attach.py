@@ -17,7 +17,8 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_attach_runs_on_a_stack_started_elsewhere(tmp_path):
     router = free_loopback_endpoint()
     robot = f"ext{os.getpid()}"
-    with Stack(robot=robot, router=router, log_dir=tmp_path / "logs"):
+    elsewhere = tmp_path / "elsewhere"   # the other machine's own runs directory
+    with Stack(robot=robot, router=router, log_dir=tmp_path / "logs", runs_dir=elsewhere):
         cmd = [sys.executable, "-m", "zgrasp.cli", "bench", "--attach", "--router", router, "--workers", "0",
                "--objects", "box", "--poses", "2", "--planner", "centroid", "--bench-id", "attach",
                "--runs-dir", str(tmp_path)]
@@ -28,6 +29,8 @@ def test_attach_runs_on_a_stack_started_elsewhere(tmp_path):
     manifest = bench.read_manifest()
     results = [bench.read_result(e) for e in manifest.episodes]
     assert len(results) == 2 and all(r is not None and r.planner == "centroid" for r in results)
+    remote = BenchDir(elsewhere, "attach")   # the executive wrote its own record where it runs
+    assert all(remote.read_result(e) is not None for e in manifest.episodes)
     summary = json.loads((bench.path / "summary.json").read_text())
     assert summary["planners"]["centroid"]["episodes"] == 2
     assert json.loads((bench.path / "sessions.jsonl").read_text().splitlines()[-1])["robots"] == [robot]

@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from common.messages import EpisodeResult
+from services.planner.registry import DEFAULT_PLANNER
 from zgrasp.bench.episodes import BenchDir
 from zgrasp.bench.metrics import failure_category
 from zgrasp.bench.reaper import start_time
@@ -96,13 +97,13 @@ def test_report_numbers_match_the_result_files(resumed_bench):
     manifest = bench.read_manifest()
     results = [EpisodeResult(**json.loads(p.read_text())) for p in result_files(bench.path)]
     summary = json.loads((bench.path / "summary.json").read_text())
-    fb = summary["planners"]["force_balance"]
+    fb = summary["planners"][DEFAULT_PLANNER]
     held = sum(r.success for r in results)
     assert (fb["episodes"], fb["success"]) == (4, held)
     assert fb["views"] == {str(v): sum(r.views_used == v for r in results) for v in {r.views_used for r in results}}
     for obj in manifest.objects:
         mine = [r for r in results if r.object == obj]
-        assert summary["objects"]["force_balance"][obj]["success"] == sum(r.success for r in mine)
+        assert summary["objects"][DEFAULT_PLANNER][obj]["success"] == sum(r.success for r in mine)
     cats = {}
     for r in results:
         cats[failure_category(r)] = cats.get(failure_category(r), 0) + 1
@@ -116,7 +117,7 @@ def test_report_numbers_match_the_result_files(resumed_bench):
     for r in results:   # ground truth recorded at reset and close, force closure computed for every grasp
         assert "T_world_object" in r.ground_truth["reset"]
         if r.plan:
-            assert r.episode_id in summary["force_closure"]["force_balance"]
+            assert r.episode_id in summary["force_closure"][DEFAULT_PLANNER]
     if summary["typical_episode"]:
         assert (bench.path / "xoy_search_curve.png").exists()
-    assert f"force_balance: {held}/4 held" in second.stdout
+    assert f"{DEFAULT_PLANNER}: {held}/4 held" in second.stdout

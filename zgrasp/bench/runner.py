@@ -226,7 +226,7 @@ class Coordinator:
                 return
             self.bench.clear_partial(ep)
             req = EpisodeRequest(object=ep.object, seed=ep.seed, max_views=self.manifest.max_views, planner=ep.planner,
-                                 episode_id=ep.episode_id, runs_dir=str(self.bench.path))
+                                 episode_id=ep.episode_id, runs_dir=self.bench.path.name)  # under each executive's own runs
             try:
                 result = run_episode(req, robot, self.router, timeout_s=self.episode_timeout_s)
             except RemoteError as e:
