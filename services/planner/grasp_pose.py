@@ -64,7 +64,10 @@ def depth_candidates(contact_z: float, params: PlannerParams) -> np.ndarray:
     return np.linspace(deepest, shallowest, params.depth_samples)
 
 
-def tcp_pose(frame: ObjectFrame, geometry: GraspGeometry, depth_z: float) -> np.ndarray:
-    """``T_world_tcp`` for the grasp ``geometry`` with the TCP at object-frame depth ``depth_z``."""
+def tcp_pose(frame: ObjectFrame, geometry: GraspGeometry, depth_z: float, rotation: np.ndarray | None = None
+             ) -> np.ndarray:
+    """``T_world_tcp`` for the grasp ``geometry`` with the TCP at object-frame depth ``depth_z``;
+    ``rotation``: the grasp's :func:`tcp_rotation` when the caller has it (it does not depend on depth)."""
     origin_object = np.array([geometry.centre_xy[0], geometry.centre_xy[1], depth_z])
-    return make_transform(tcp_rotation(frame, geometry.closing_xy), frame.to_world(origin_object[None])[0])
+    rotation = tcp_rotation(frame, geometry.closing_xy) if rotation is None else rotation
+    return make_transform(rotation, frame.to_world(origin_object[None])[0])

@@ -29,7 +29,7 @@ from services.planner.frames import to_world
 from services.planner.grasp_pose import depth_candidates
 from services.planner.hidden_back import centre_of_mass_estimate, hidden_back
 from services.planner.params import PlannerParams
-from services.planner.pipeline import Candidate, Grasp, PlanResult, _Planner, collision_free_grasp
+from services.planner.pipeline import Candidate, Grasp, PlanResult, _Planner, collision_free_grasp, y_sorted
 from services.planner.views import ranked_next_views
 from services.planner.zone import graspable_zone
 
@@ -177,7 +177,7 @@ class MultiApproachPlanner(_Planner):
             return []
         observed = frame.to_object(self.trace.object_world)
         obstacles = self.paper_obstacles if approach.name == PAPER_APPROACH else self.obstacles_world
-        obstacles_y = frame.to_object(obstacles)[:, 1]
+        obstacles, obstacles_y = y_sorted(obstacles, frame)
         found, tried_y = [], []
         for i in (int(i) for i in ranking):
             y_c = float(curve.y_centre[i])

@@ -266,8 +266,7 @@ class _Planner:
     def choose_grasp(self) -> Grasp | None:
         """Steps F-G and the pose: the first ranked rectangle balanced on XOZ with a collision-free hand."""
         p, t = self.params, self.trace
-        obstacles = self.obstacles()
-        obstacles_y = t.frame.to_object(obstacles)[:, 1]
+        obstacles, obstacles_y = y_sorted(self.obstacles(), t.frame)
         tried_y: list[float] = []
         passed_over = 0
         for i in t.ranking:
@@ -333,6 +332,14 @@ class _Planner:
         return self.result("next_view", view.reason, view=view, failed=step)
 
 
+def y_sorted(obstacles: np.ndarray, frame: ObjectFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Obstacles (world, m) in ascending order of their ``frame`` y, and those y: the input of
+    :func:`collision_free_grasp`, whose slab along Y is then one slice (sorted once per frame)."""
+    y = frame.to_object(obstacles)[:, 1]
+    order = np.argsort(y, kind="stable")
+    return obstacles[order], y[order]
+
+
 def collision_free_grasp(frame: ObjectFrame, curve: SearchCurve, zone: Zone, i: int, xoz: XozBalance,
                          obstacles: np.ndarray, obstacles_y: np.ndarray, table: Plane, params: PlannerParams,
                          depths: np.ndarray | None = None) -> Grasp | str:
@@ -340,19 +347,22 @@ def collision_free_grasp(frame: ObjectFrame, curve: SearchCurve, zone: Zone, i: 
     every depth collides (the hand boxes vs the observed points and the table plane).
 
     ``depths`` (object Z, m, deepest first) default to :func:`depth_candidates` of the contact line.
-    Only obstacles whose object-frame y (``obstacles_y``) is within the hand's reach along Y are checked."""
+    Only obstacles whose object-frame y (``obstacles_y``, ascending: :func:`y_sorted`) is within the
+    hand's reach along Y are checked: one slice of the sorted obstacles."""
     p = params
     geometry = grasp_geometry(curve, i, zone, p)
     half_x, half_y = hand_half_extents_m(p.gripper, geometry.opening_m)
     reach_y = half_x * abs(geometry.closing_xy[0]) + half_y * abs(geometry.closing_xy[1]) + p.point_clearance_m
-    obstacles = obstacles[np.abs(obstacles_y - geometry.centre_xy[1]) <= reach_y]
+    y_c = geometry.centre_xy[1]
+    obstacles = obstacles[np.searchsorted(obstacles_y, y_c - reach_y, "left"):
+                          np.searchsorted(obstacles_y, y_c + reach_y, "right")]
     depths = depth_candidates(xoz.contact_z, p) if depths is None else depths
     T_deepest = tcp_pose(frame, geometry, float(depths[0]))
     reports = hand_collisions(T_deepest, depths[0] - depths, obstacles, table, p.gripper,
                               geometry.opening_m, p.approach_distance_m, p.point_clearance_m, p.table_gap_m)
     for k, (depth, report) in enumerate(zip(depths, reports)):
         if report.free:
-            T = T_deepest if k == 0 else tcp_pose(frame, geometry, float(depth))
+            T = T_deepest if k == 0 else tcp_pose(frame, geometry, float(depth), T_deepest[:3, :3])
             return Grasp(T, geometry.width_m, geometry.opening_m,
                          float(curve.delta[i]), xoz.diff, i, geometry, report, float(depth))
     return reports[-1].reason
