@@ -16,8 +16,12 @@ import pytest
 
 ADDRESS_SPACE_BYTES = 3 << 30   # a bomb that slips through fails fast instead of taking the machine
 PEAK_RSS_BYTES = 256 << 20      # a refused bomb costs about an interpreter with numpy
+# The child reports its own peak (VmHWM of the exec'd image: ru_maxrss would count the forked copy
+# of the test process too).
 READ = ("import sys\nfrom pathlib import Path\nfrom services.planner.io import CloudError, load_cloud\n"
-        "try:\n    load_cloud(Path(sys.argv[1]))\nexcept CloudError as e:\n    print(e)\n    sys.exit(2)\n")
+        "def peak():\n    print(next(l for l in open('/proc/self/status') if l.startswith('VmHWM')), end='')\n"
+        "try:\n    load_cloud(Path(sys.argv[1]))\nexcept CloudError as e:\n    print(e)\n    peak()\n    sys.exit(2)\n"
+        "peak()\n")
 XYZ = "property float x\nproperty float y\nproperty float z\n"
 
 
@@ -27,9 +31,11 @@ def read_in_child(path: Path) -> tuple[int, str, int]:
     child = subprocess.Popen([sys.executable, "-c", READ, str(path)], preexec_fn=limit, stdout=subprocess.PIPE,
                              stderr=subprocess.STDOUT, text=True, cwd=Path(__file__).resolve().parents[2])
     output = child.stdout.read()
-    _, status, usage = os.wait4(child.pid, 0)
+    _, status, _ = os.wait4(child.pid, 0)
     child.returncode = os.waitstatus_to_exitcode(status)
-    return child.returncode, output, usage.ru_maxrss * 1024
+    lines = output.splitlines()
+    peak_kib = int(lines[-1].split()[1]) if lines and lines[-1].startswith("VmHWM") else 1 << 40
+    return child.returncode, "\n".join(lines[:-1]), peak_kib * 1024
 
 
 def npy_header(shape: tuple[int, ...]) -> bytes:
