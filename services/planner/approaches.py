@@ -12,6 +12,7 @@ principal axis across Z, and the axis perpendicular to it. Pure numpy.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,18 +72,18 @@ def approach_directions(view_dir: np.ndarray, up: np.ndarray, params: PlannerPar
 
 
 def approach_family(points_world: np.ndarray, paper_frame: ObjectFrame, sensor_position: np.ndarray,
-                    up: np.ndarray, params: PlannerParams) -> list[Approach]:
+                    up: np.ndarray, params: PlannerParams) -> Iterator[Approach]:
     """Every approach frame, the paper's own frame of eq. (1) first, then its 90-degree twin about
-    Z, then for each further direction the cloud's principal axis across it and its perpendicular."""
+    Z, then for each further direction the cloud's principal axis across it and its perpendicular.
+    Made one at a time (a generator): a plan that stops early pays for no principal axis it skips."""
     origin = paper_frame.origin
     view_dir = origin - sensor_position
     view_dir /= np.linalg.norm(view_dir)
     paper_y, paper_z = paper_frame.rotation[:, 1], paper_frame.rotation[:, 2]
-    family = [Approach(PAPER_APPROACH, paper_frame, 0.0),
-              Approach("line_of_sight_across", frame_from_axes(origin, paper_z, np.cross(paper_z, paper_y)), 0.0)]
+    yield Approach(PAPER_APPROACH, paper_frame, 0.0)
+    yield Approach("line_of_sight_across", frame_from_axes(origin, paper_z, np.cross(paper_z, paper_y)), 0.0)
     for name, z in approach_directions(view_dir, up, params)[1:]:
         y = axis_across_view(points_world, z)
         tilt = float(np.arccos(np.clip(z @ view_dir, -1.0, 1.0)))
-        family.append(Approach(name, frame_from_axes(origin, z, y), tilt))
-        family.append(Approach(f"{name}_across", frame_from_axes(origin, z, np.cross(z, y)), tilt))
-    return family
+        yield Approach(name, frame_from_axes(origin, z, y), tilt)
+        yield Approach(f"{name}_across", frame_from_axes(origin, z, np.cross(z, y)), tilt)

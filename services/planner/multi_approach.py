@@ -124,7 +124,7 @@ class MultiApproachPlanner(_Planner):
                                     p.hidden_back_samples, p.hidden_back_margin_share)
             self.com = centre_of_mass_estimate(t.object_world, self.back)
             self.outline = np.concatenate([self.raw_object_world(), self.back])
-            self.obstacles_world = self.obstacles_with_back()
+            self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
         sound: list[Grasp] = []
@@ -147,7 +147,9 @@ class MultiApproachPlanner(_Planner):
 
     def obstacles_with_back(self) -> np.ndarray:
         """What the hand must not touch (world): the observed voxels near the object, the unseen
-        space behind other objects (the occlusion shadow) and the object's modelled back."""
+        space behind other objects (the occlusion shadow) and the object's modelled back (made once)."""
+        if self._obstacles_with_back is not None:
+            return self._obstacles_with_back
         p, acq, t = self.params, self.trace.acquisition, self.trace
         sizes = np.bincount(acq.cluster_labels) if len(acq.cluster_labels) else np.zeros(0, int)
         big = sizes[acq.cluster_labels] >= p.obstacle_min_points
@@ -156,7 +158,8 @@ class MultiApproachPlanner(_Planner):
         reach = extent + hand_reach_m(p.gripper, p.max_opening_m, p.approach_distance_m)
         others = near_points(others, t.frame.origin, reach)
         shadow = occlusion_shadow(others, self.T[:3, 3], p.occlusion_depth_m, p.occlusion_samples)
-        return np.concatenate([t.object_world, self.back, others, shadow])
+        self._obstacles_with_back = np.concatenate([t.object_world, self.back, others, shadow])
+        return self._obstacles_with_back
 
     # -- one approach: steps D-G and the pose -------------------------------------------------
     def scan(self, approach: Approach, wanted: int) -> list[Grasp]:
@@ -176,7 +179,7 @@ class MultiApproachPlanner(_Planner):
             self.trace.candidates.append(Candidate(-1, np.nan, np.nan, why, approach=approach.name))
             return []
         observed = frame.to_object(self.trace.object_world)
-        obstacles = self.paper_obstacles if approach.name == PAPER_APPROACH else self.obstacles_world
+        obstacles = self.paper_obstacles if approach.name == PAPER_APPROACH else self.obstacles_with_back()
         obstacles, obstacles_y = y_sorted(obstacles, frame)
         found, tried_y = [], []
         for i in (int(i) for i in ranking):
