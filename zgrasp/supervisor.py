@@ -4,8 +4,10 @@
 ``restart_backoff_initial_s`` up to ``restart_backoff_max_s``, back to the start once it ran
 ``restart_backoff_reset_after_s``), and the log says so; the executive keeps running, so the
 episode that was in progress fails with the phase it was in and still writes its result, index
-line and recording, and the next episode runs on the restarted service. Clients reconnect to a
-restarted router by themselves.
+line and recording, and the next episode runs on the restarted service. When the executive itself
+dies mid-episode, the supervisor writes that episode's result, index line and recording (merged from
+the parts the other services finished) before restarting it. Clients reconnect to a restarted
+router by themselves.
 
 ``stop``: the stack stops. Whenever the stack stops (this, Ctrl-C, SIGTERM) the services stop
 first, then the executive once the episode in progress (if any) has its result on disk (at most
@@ -14,6 +16,7 @@ first, then the executive once the episode in progress (if any) has its result o
 
 from __future__ import annotations
 
+import subprocess
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,10 +25,11 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from common.keys import Keys
-from common.messages import EpisodeEvent
-from common.recording import episode_dir
-from common.transport import open_session, subscribe
+from common.keys import SERVICES, Keys
+from common.messages import EpisodeEvent, EpisodeResult
+from common.recording import episode_dir, merge_parts
+from common.transport import open_session, subscribe, wait_gone
+from services.executive.results import write_result
 from zgrasp.stack import OPERATOR, Stack
 
 
@@ -40,6 +44,8 @@ class SupervisorParams(BaseModel):
     restart_backoff_reset_after_s: float = Field(60.0, gt=0,
                                                  description="a process that ran this long restarts with the initial back-off")
     max_restarts: int = Field(10, ge=0, description="give up (and stop the stack) after this many restarts in a row")
+    parts_wait_s: float = Field(10.0, gt=0, description="executive died mid-episode: how long the other services "
+                                                        "may take to close their recording parts before the merge")
     episode_grace_s: float = Field(120.0, gt=0,
                                    description="on stopping: how long the episode in progress may take to write its result")
     poll_interval_s: float = Field(0.2, gt=0, description="how often the processes are checked")
@@ -58,21 +64,46 @@ class EpisodeWatch:
     def __init__(self, stack: Stack, runs_dir: Path):
         self.runs_dir = runs_dir
         self.episode_id = ""
+        self.begin: EpisodeEvent | None = None
+        self.phase = ""
         self._result: Path | None = None
-        self._session = open_session(stack.router, config_file=stack.config_for(OPERATOR))
-        self._sub = subscribe(self._session, Keys(stack.robot).executive_events, EpisodeEvent, self._on_event)
+        self.keys = Keys(stack.robot)
+        self.session = open_session(stack.router, config_file=stack.config_for(OPERATOR))
+        self._sub = subscribe(self.session, self.keys.executive_events, EpisodeEvent, self._on_event)
 
     def _on_event(self, ev: EpisodeEvent) -> None:
         if ev.phase == "begin":
-            self.episode_id = ev.episode_id
+            self.episode_id, self.begin, self.phase = ev.episode_id, ev, "begin"
             self._result = episode_dir(self.runs_dir, ev.runs_subdir, ev.episode_id) / "result.json"
+        elif ev.episode_id == self.episode_id and ev.phase not in ("end", "done"):
+            self.phase = ev.phase
+
+    def write_lost_record(self, why: str, parts_wait_s: float) -> Path | None:
+        """The executive died mid-episode: write the result it could not (failed in the phase it was
+        in), its index line, and the recording merged from the parts the other services finished
+        (they close them when the executive's liveliness token goes). None when no episode was open."""
+        begin = self.begin
+        if begin is None or not self.in_progress():
+            return None
+        folder = self._result.parent
+        recorders = [self.keys.recording(s) for s in SERVICES if s != "executive"]
+        wait_gone(self.session, recorders, parts_wait_s)
+        try:
+            recording = str(merge_parts(folder))
+        except (OSError, subprocess.CalledProcessError):
+            recording = ""   # no finished part, or the merge failed: the result still says what happened
+        result = EpisodeResult(episode_id=begin.episode_id, object=begin.object or "unknown", seed=begin.seed,
+                               planner=begin.planner or "unknown", success=False, failure_phase=self.phase,
+                               failure_reason=f"{why} during {self.phase}: the supervisor wrote this record",
+                               recording=recording, wall_time_s=max(0.0, time.time() - begin.start_wall_s))
+        return write_result(folder.parent, result)
 
     def in_progress(self) -> bool:
         result = self._result
         return result is not None and not result.exists()
 
     def close(self) -> None:
-        self._session.close()
+        self.session.close()
 
 
 class Supervisor:
@@ -115,7 +146,8 @@ class Supervisor:
         code = self.stack.processes[name].returncode
         died = f"{name} died ({_exit(code)})"
         if name == "executive" and self.watch.in_progress():
-            died += f" during episode {self.watch.episode_id}, which has no result"
+            written = self.watch.write_lost_record(f"the executive died ({_exit(code)})", self.params.parts_wait_s)
+            died += f" during episode {self.watch.episode_id}; its record is written: {written}"
         if self.params.on_service_death == "stop":
             self.say(f"{died}; stopping the stack (the episode in progress first writes its result)")
             return False

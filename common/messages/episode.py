@@ -10,6 +10,7 @@ from common.messages.codec import Message
 from common.messages.selectors import MAX_VIEWS
 
 EPISODE_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$"  # the same set as common.recording.NAME_PATTERN
+NAME_OR_EMPTY = r"^(?:[A-Za-z0-9][A-Za-z0-9_.-]{0,127})?$"
 
 
 class EpisodeRequest(Message):
@@ -42,6 +43,10 @@ class EpisodeEvent(Message):
     recording_id: str = Field(default="", pattern=r"^[A-Za-z0-9-]{0,64}$")
     runs_subdir: str = Field(default="", max_length=4 * 129)
     start_wall_s: float = 0.0
+    # ``begin`` only: what the episode is, so a supervisor can still write its result if the executive dies
+    object: str = Field(default="", pattern=NAME_OR_EMPTY)
+    seed: int = 0
+    planner: str = Field(default="", pattern=NAME_OR_EMPTY)
 
 
 class EpisodeResult(Message):

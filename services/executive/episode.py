@@ -283,7 +283,8 @@ class Episode:
     def _begin_recording(self) -> None:
         self.episode_dir.mkdir(parents=True, exist_ok=True)
         self.ctx.publish_event(EpisodeEvent(
-            episode_id=self.episode_id, phase="begin", recording_id=str(uuid.uuid4()), start_wall_s=self.start_wall_s))
+            episode_id=self.episode_id, phase="begin", recording_id=str(uuid.uuid4()), start_wall_s=self.start_wall_s,
+            object=self.req.object, seed=self.req.seed, planner=self.req.planner))
         live = set(alive_keys(self.ctx.session, self.ctx.keys.alive_all))
         self._recorders = [s for s in self.ctx.params.recorded_services if self.ctx.keys.alive(s) in live]
         wait_alive(self.ctx.session, [self.ctx.keys.recording(s) for s in self._recorders], self.ctx.params.recording_wait_s)

@@ -6,10 +6,12 @@ command line; the kills land while the executive is in a known phase (from its e
 
 from __future__ import annotations
 
+import json
 import re
 import signal
 
 import pytest
+from rerun.chunk import RrdReader
 
 from common.keys import Keys
 from common.transport import wait_alive, wait_gone
@@ -48,6 +50,29 @@ def test_a_service_killed_mid_episode_leaves_a_full_record(up, service):
     log = up.log_path.read_text()
     assert re.search(rf"\[supervisor\] {service} died \(killed by signal 9\); restarting it", log), log[-2000:]
     assert re.search(rf"\[supervisor\] {service} restarted \(pid \d+", log), log[-2000:]
+
+
+def test_the_executive_killed_mid_episode_still_gets_its_record_from_the_supervisor(up):
+    """The one process that writes records dies: the supervisor writes the result, the index line and
+    the recording from the other services' finished parts, then restarts the executive."""
+    earlier = {ev.episode_id for ev in up.events.messages}
+    run = up.run(seed=0)
+    started = up.events.wait_for(lambda ev: ev.phase == "approach" and ev.detail == "start"
+                                 and ev.episode_id not in earlier, EPISODE_TIMEOUT_S)
+    assert started is not None, "the episode never reached the approach"
+    up.kill("executive")
+    _, err = run.communicate(timeout=EPISODE_TIMEOUT_S)
+    assert run.returncode == 2 and "executive" in err, err
+    up.wait_ready(["executive"])   # restarted only after the supervisor wrote the record
+    episode_dir = up.runs_dir / started.episode_id
+    result = json.loads((episode_dir / "result.json").read_text())
+    assert not result["success"] and result["failure_phase"] == "approach", result
+    assert "the executive died (killed by signal 9)" in result["failure_reason"], result["failure_reason"]
+    index = [json.loads(line)["episode_id"] for line in (up.runs_dir / "index.jsonl").read_text().splitlines()]
+    assert index.count(started.episode_id) == 1
+    entities = {str(chunk.entity_path) for chunk in RrdReader(episode_dir / "episode.rrd").stream()}
+    assert any(e.startswith("/sim/") for e in entities) and any(e.startswith("/camera/") for e in entities), entities
+    assert result["recording"] == str(episode_dir / "episode.rrd")
 
 
 def test_the_next_episode_succeeds_on_the_restarted_services(up):
