@@ -46,6 +46,8 @@ def add_episode_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs-dir", default="runs")
     parser.add_argument("--zenoh-config", default=None, help="Zenoh config file (default $ZGRASP_ZENOH_CONFIG)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="look, plan and check every move with the arm's own checks, record it all, move nothing")
 
 
 def object_name(text: str) -> str:
@@ -64,7 +66,7 @@ def run_with_stack(args: argparse.Namespace) -> EpisodeResult:
     """Use the running stack if there is one, else start one for this episode."""
     chosen = {"planner": args.planner} if args.planner else {}
     req = EpisodeRequest(object=object_name(args.object), seed=args.seed, max_views=args.max_views,
-                         runs_dir=str(Path(args.runs_dir).resolve()), **chosen)
+                         runs_dir=str(Path(args.runs_dir).resolve()), dry_run=args.dry_run, **chosen)
     router = args.router or router_endpoint()
     if "executive" in live_services(router, zenoh_config=args.zenoh_config).get(args.robot, []):
         return run_episode(req, args.robot, router, zenoh_config=args.zenoh_config)

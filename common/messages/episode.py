@@ -27,6 +27,7 @@ class EpisodeRequest(Message):
     episode_id: str | None = Field(default=None, max_length=128)
     planner: str = "multi_approach"
     runs_dir: str | None = Field(default=None, max_length=1024)
+    dry_run: bool = False   # plan, check every move and record, but move nothing (also the executive's dry_run)
 
 
 class EpisodeEvent(Message):

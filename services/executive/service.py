@@ -56,7 +56,7 @@ class ExecutiveService:
             self.ctx.runs_subdir = subdir
             self._lease = Lease.new(self.params.exclusive_robot, self._lease)
             with acting_under(self._lease):
-                return episode_class(self.ctx, self.params.dry_run)(self.ctx, placed).run()
+                return episode_class(self.ctx, self.params.dry_run or req.dry_run)(self.ctx, placed).run()
         finally:
             self._busy.release()
 

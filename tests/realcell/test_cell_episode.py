@@ -98,14 +98,16 @@ def test_a_cell_without_a_simulator_runs_to_the_grippers_verdict(sim_stack, tmp_
     assert "SET ACT 1" in urcap.log and urcap.log.count("SET GTO 1") >= 3  # open, close, close again
 
 
-def test_the_executive_service_runs_a_dry_run_when_asked(sim_stack):
+@pytest.mark.parametrize("asked_by", ["executive parameter", "episode request"])
+def test_the_executive_service_runs_a_dry_run_when_asked(sim_stack, asked_by):
     stack, client, runs, logs = sim_stack
     moves_before = (logs / f"{stack.robot}-arm.log").read_text().count("move ")
-    args = ["--set", "dry_run=true", "--runs-dir", str(runs)]
+    by_param = asked_by == "executive parameter"
+    args = (["--set", "dry_run=true"] if by_param else []) + ["--runs-dir", str(runs)]
     with service_process("executive", stack.robot, stack.router, args):
         assert not wait_alive(client, [Keys(stack.robot).alive("executive")], timeout_s=120)
-        result = request(client, Keys(stack.robot).executive_run, EpisodeRequest(object="water_bottle", seed=1),
-                         EpisodeResult, timeout_s=300)
+        req = EpisodeRequest(object="water_bottle", seed=1, dry_run=not by_param)
+        result = request(client, Keys(stack.robot).executive_run, req, EpisodeResult, timeout_s=300)
     assert result.failure_reason.startswith("dry run: a grasp was planned"), result.failure_reason
     assert (runs / result.episode_id / "result.json").exists()
     assert (logs / f"{stack.robot}-arm.log").read_text().count("move ") == moves_before  # the arm got nothing
