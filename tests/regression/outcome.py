@@ -33,6 +33,7 @@ class Outcome:
     mu_needed: float
     why: str
     unsafe: str = ""
+    xoz_diffs_m: tuple[float, ...] = ()   # |Z1 - Z2| of every ranked grasp the planner returned
 
 
 _FIRST_VIEWS: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -89,4 +90,5 @@ def judge(case: Case, planner: str, params: PlannerParams, spec: GripperSpec) ->
     problem = unsafe
     if not problem and not closure.mu_needed <= MU_MAX:
         problem = f"force closure needs mu {closure.mu_needed:.2f} > {MU_MAX} ({closure.reason})"
-    return Outcome(case.name, not problem, views, closure.mu_needed, problem, unsafe)
+    xoz = tuple(float(g.xoz_diff_m) for g in result.ranked_grasps)
+    return Outcome(case.name, not problem, views, closure.mu_needed, problem, unsafe, xoz)

@@ -74,6 +74,17 @@ def test_no_planned_hand_touches_the_true_table_or_object(outcomes):
     assert not unsafe, f"{planner}: grasps that would hit the scene:\n" + "\n".join(f"  {o.name}: {o.unsafe}" for o in unsafe)
 
 
+def test_every_ranked_grasp_passes_the_xoz_balance(outcomes, params):
+    """Step G is a hard check, not a score: no grasp any planner ranks may have |Z1 - Z2| at or
+    over ``xoz_diff_max_m`` (eq. 6), whichever approach found it."""
+    planner, by_case = outcomes
+    unbalanced = {o.name: [round(d * 1000, 2) for d in o.xoz_diffs_m if not d < params.xoz_diff_max_m]
+                  for o, _ in by_case.values()}
+    unbalanced = {name: mm for name, mm in unbalanced.items() if mm}
+    assert not unbalanced, (f"{planner}: ranked grasps over the XOZ limit {params.xoz_diff_max_m * 1000:.1f} mm "
+                            f"(|Z1-Z2| in mm): {unbalanced}")
+
+
 def test_two_view_cases_grasp_within_two_views(outcomes):
     """Wide or rotated boxes: the paper's planner has no balanced grasp in the first view and takes
     step H's view; every planner must grasp them within two views."""
