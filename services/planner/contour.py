@@ -121,3 +121,10 @@ def concave_hull(points2d: np.ndarray, cell_m: float, alpha_m: float, band_cells
     vertices = vertex[band & ~isolated]
     edges, kept = alpha_shape(vertices, alpha_m)
     return Contour(vertices, edges, int(grid.sum()), kept)
+
+
+def turned_contour(contour: Contour, rotation_2d: np.ndarray) -> Contour:
+    """Step D's contour of the same projection seen in an XOY frame turned about Z: the vertices
+    mapped by the 2x2 ``rotation_2d`` (new xy = rotation_2d @ old xy), the edges unchanged (the
+    hull of a plane figure does not depend on the axes it is drawn in; only the grid does)."""
+    return Contour(contour.vertices @ rotation_2d.T, contour.edges, contour.cell_points, contour.triangles_kept)

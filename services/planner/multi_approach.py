@@ -24,7 +24,7 @@ from services.planner.antipodal import NormalField, grasp_friction, score, score
 from services.planner.approaches import PAPER_APPROACH, Approach, approach_family
 from services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
 from services.planner.collision import hand_reach_m, near_points, occlusion_shadow
-from services.planner.contour import concave_hull
+from services.planner.contour import Contour, concave_hull, turned_contour
 from services.planner.frames import to_world
 from services.planner.grasp_pose import depth_candidates
 from services.planner.hidden_back import centre_of_mass_estimate, hidden_back
@@ -127,6 +127,7 @@ class MultiApproachPlanner(_Planner):
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
+        self._last_contour: tuple | None = None   # (frame, contour) of the last approach off the paper's frame
         sound: list[Grasp] = []
         self.intermediates: dict[int, tuple] = {}   # id(grasp) -> (frame, contour, zone, curve, xoz), for the log
         for approach in approach_family(t.object_world, t.frame, self.T[:3, 3], t.table_world.normal, p):
@@ -167,7 +168,7 @@ class MultiApproachPlanner(_Planner):
         kept in the trace."""
         p, frame = self.params, approach.frame
         with self.clock("contour"):
-            contour = concave_hull(self.outline_xoy(approach), p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
+            contour = self.contour(approach)
         with self.clock("graspable_zone"):
             zone = graspable_zone(contour.segments, p.scan_step_m, p.max_graspable_width_m)
         with self.clock("force_balance_xoy"):
@@ -193,6 +194,18 @@ class MultiApproachPlanner(_Planner):
                 if len(found) >= wanted:
                     break
         return found
+
+    def contour(self, approach: Approach) -> Contour:
+        """Step D on ``approach``'s XOY; an approach off the paper's frame with the same Z as the one
+        before it (its ``_across`` twin, the XOY axes turned 90 degrees) reuses that one's hull, turned."""
+        p, last = self.params, self._last_contour
+        if (last is not None and approach.name != PAPER_APPROACH
+                and last[0].rotation[:, 2] @ approach.frame.rotation[:, 2] > 1.0 - 1e-12):
+            turn = approach.frame.rotation[:, :2].T @ last[0].rotation[:, :2]   # old xy -> new xy
+            return turned_contour(last[1], turn)
+        contour = concave_hull(self.outline_xoy(approach), p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
+        self._last_contour = None if approach.name == PAPER_APPROACH else (approach.frame, contour)
+        return contour
 
     def outline_xoy(self, approach: Approach) -> np.ndarray:
         """Step D's input on ``approach``'s XOY: in the paper's own frame exactly the paper's (the

@@ -1,13 +1,16 @@
 """The planner's fast paths give what the plain definitions give: the contact share of a side by
-order statistic against numpy's interpolated quantile."""
+order statistic against numpy's interpolated quantile; a hull turned with its axes against the hull
+drawn afresh in the turned axes."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from services.planner.antipodal import outermost
+from services.planner.contour import concave_hull, turned_contour
 
 coordinates = st.lists(st.floats(-0.25, 0.25, allow_nan=False), min_size=1, max_size=60)
 
@@ -19,3 +22,23 @@ def test_outermost_is_the_quantile_share(values, share, sign, rounded):
     x = np.round(np.array(values), 2) if rounded else np.array(values)   # rounded: many ties
     expected = sign * x >= np.quantile(sign * x, 1.0 - share)
     np.testing.assert_array_equal(outermost(x, share, sign), expected)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_turned_contour_matches_the_hull_drawn_in_the_turned_axes(params, seed):
+    """The ``_across`` twin of an approach reuses its hull turned 90 degrees: it must bound the same
+    figure as the hull computed afresh in the turned axes, to within a grid cell."""
+    rng = np.random.default_rng(seed)
+    radii = rng.uniform(0.02, 0.06, 2)
+    angle, r = rng.uniform(0, 2 * np.pi, 6000), np.sqrt(rng.uniform(0, 1, 6000))
+    xy = np.column_stack([radii[0] * r * np.cos(angle), radii[1] * r * np.sin(angle)])
+    bump = rng.uniform(0, 0.02, (1500, 2)) + radii * 0.6      # off-centre: no mirror symmetry to hide a wrong turn
+    xy = np.concatenate([xy, bump])
+    quarter = np.array([[0.0, 1.0], [-1.0, 0.0]])          # the twin's axes: x' = y, y' = -x
+    hull = lambda pts: concave_hull(pts, params.hull_cell_m, params.hull_alpha_m, params.hull_band_cells)  # noqa: E731
+    turned = turned_contour(hull(xy), quarter)
+    fresh = hull(xy @ quarter.T)
+    for a, b in ((turned, fresh), (fresh, turned)):      # every vertex of each lies near the other's
+        gaps = np.linalg.norm(a.vertices[:, None] - b.vertices[None], axis=2).min(axis=1)
+        assert gaps.max() <= 2 * params.hull_cell_m
+    np.testing.assert_allclose(turned.vertices.min(axis=0), fresh.vertices.min(axis=0), atol=params.hull_cell_m)
