@@ -8,7 +8,9 @@ is one vectorised pass over the same cloud (``np.isfinite`` on every point plus 
 transform of every point to the world), the least any planner must spend on it; the ratio is
 planner p50 / floor p50. Parameters: ``config/planner.toml`` (the service's). The Table-I-style
 table gives the paper's two balance values (XOY angle in rad, |Z1 - Z2| in mm) of the paper's
-planner for our versions of the paper's objects, beside the paper's.
+planner for our versions of the paper's objects, beside the paper's. The same timing runs again on
+``HELDOUT`` first-view clouds of the procedural held-out family (``proc-heldout-NNNN``, ray-cast as
+``zgrasp.bench.offline`` does from the executive's survey view), where the harder shapes cost more.
 
 Prints markdown and writes it to ``bench/out/planner.md`` (``bench/results/`` with UPDATE_REFERENCE=1).
 """
@@ -36,6 +38,7 @@ from tests.planner import scenes as S  # noqa: E402
 from report_path import report_path  # noqa: E402  (bench/, beside this script)
 
 RUNS = int(os.environ.get("BENCH_PLANNER_RUNS", "20"))
+HELDOUT = int(os.environ.get("BENCH_PLANNER_HELDOUT", "16"))   # procedural held-out clouds (0: none)
 PLANNERS = ("multi_approach", "force_balance")
 TABLE = 0.75
 RESULTS = report_path("planner.md")
@@ -73,6 +76,36 @@ def clouds_for_timing(poses_per_object: int = 3):
             points, T = S.render(scene, S.orbit_pose((0, 0, TABLE + height), 0.5, elevation, azimuth), seed=k)
             out.append((name, points, T))
     return out
+
+
+def clouds_heldout(count: int):
+    """(name, points, T_world_sensor): the first-view cloud of each of the first ``count`` procedural
+    held-out objects, placed and ray-cast by the offline bench's evaluator (pose seed = index)."""
+    from zgrasp.bench.offline import Evaluator
+
+    ev = Evaluator()
+    out = []
+    for index in range(count):
+        name = f"proc-heldout-{index:04d}"
+        _, _, world_mesh = ev.place(name, index)
+        points, T = ev.cloud([*ev.table_meshes(), world_mesh], ev.survey_pose(), index, 0)
+        out.append((name, points, T))
+    return out
+
+
+def heldout_section(params: PlannerParams) -> str:
+    """Per planner on the held-out clouds: p50 total, ratio to the floor, ranked grasps per plan."""
+    clouds = clouds_heldout(HELDOUT)
+    rows, _, ranked, floors = time_plans(clouds, params)
+    floor = float(np.median(floors))
+    lines = [f"Procedural held-out clouds: {len(clouds)} first views (`proc-heldout-0000`..) x {RUNS} runs, "
+             f"floor p50 {floor:.3f} ms:", "", "| planner | p50 total (ms) | p90 total (ms) | p50 / floor | "
+             "ranked grasps per plan (median, min) |", "|---|---:|---:|---:|---|"]
+    for name in PLANNERS:
+        totals = [r["total"] for r in rows[name]]
+        lines.append(f"| {name} | {pct(totals, 50):.2f} | {pct(totals, 90):.2f} | **{pct(totals, 50) / floor:.1f}x** "
+                     f"| {np.median(ranked[name]):.0f}, {min(ranked[name])} |")
+    return "\n".join([*lines, "", ratio_line(rows)])
 
 
 def floor_ms(points: np.ndarray, T: np.ndarray, runs: int) -> float:
@@ -195,7 +228,10 @@ def main() -> int:
     parts = ["# Planner benchmark", machine()]
     for name in PLANNERS:
         parts += [timing_table(name, rows[name], floors, len(clouds), ranked[name]), per_object_table(rows[name], kinds[name])]
-    report = "\n\n".join([*parts, ratio_line(rows), table_one(params)]) + "\n"
+    parts.append(ratio_line(rows))
+    if HELDOUT:
+        parts.append(heldout_section(params))
+    report = "\n\n".join([*parts, table_one(params)]) + "\n"
     print(report)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(report)
