@@ -20,6 +20,7 @@ import numpy as np
 
 from common.gripper import load_gripper_spec
 from common.messages import EpisodeResult
+from services.planner.registry import DEFAULT_PLANNER, PAPER_PLANNER
 from zgrasp.bench.episodes import PAPER_OBJECTS, BenchDir, Manifest, atomic_write
 from zgrasp.bench.force_closure import MU_SWEEP, grasp_quality
 from zgrasp.bench.metrics import CATEGORIES, PHASES, SUCCESS, GroupStats, aggregate, failure_category
@@ -34,6 +35,7 @@ PAPER_TABLES = {
     "mayo_jar": {"II": (0.326855, 0.00208144)},
 }
 GOAL_SUCCESS = 0.95
+GOAL_FIRST_VIEW = 0.80
 GOAL_LIBRARY_MIN = 30.0
 SEARCH_CURVE_ENTITY = "/planner/force_balance/delta"
 PLANNER_ORDER = ("force_balance", "centroid", "min_width")
@@ -331,20 +333,26 @@ CLOSURE_COLUMNS = [f"{mu:.1f}" for mu in MU_SWEEP] + ["no closure <= 1.2", "hand
 
 
 def goals(data: BenchData, by_planner: dict[str, GroupStats], by_object) -> list[list[str]]:
+    """Issue 8's targets for the default planner (the paper's when the default was not benched)."""
     rows = []
-    fb = by_planner.get("force_balance")
+    name = DEFAULT_PLANNER if DEFAULT_PLANNER in by_planner else PAPER_PLANNER
+    fb = by_planner.get(name)
     paper_set = set(PAPER_OBJECTS)
     paper_fb = GroupStats()
-    for r in data.results:
-        if r.planner == "force_balance" and r.object in paper_set:
-            paper_fb.add(r)
+    on_paper = [r for r in data.results if r.planner == name and r.object in paper_set]
+    for r in on_paper:
+        paper_fb.add(r)
     if paper_fb.n:
-        poses = paper_fb.n / len({r.object for r in data.results if r.planner == "force_balance" and r.object in paper_set})
-        rows.append([f"force_balance >= 95% success on the paper's objects ({paper_fb.n} episodes, "
+        poses = paper_fb.n / len({r.object for r in on_paper})
+        rows.append([f"{name} >= 95% success on the paper's objects ({paper_fb.n} episodes, "
                      f"{poses:.0f} poses each)", f"{100 * paper_fb.rate:.1f}% ({paper_fb.success}/{paper_fb.n})",
                      "yes" if paper_fb.rate >= GOAL_SUCCESS else "**no**"])
+        first = sum(r.success and r.views_used == 1 for r in on_paper)
+        rows.append([f"{name} first-view success >= {100 * GOAL_FIRST_VIEW:.0f}% on the paper's objects",
+                     f"{100 * first / paper_fb.n:.1f}% ({first}/{paper_fb.n})",
+                     "yes" if first / paper_fb.n >= GOAL_FIRST_VIEW else "**no**"])
     if fb and fb.success:
-        rows.append(["100% of force_balance successes with <= 2 views",
+        rows.append([f"100% of {name} successes with <= 2 views",
                      f"{100 * fb.success_within_two_views / fb.success:.1f}% ({fb.success_within_two_views}/{fb.success})",
                      "yes" if fb.success_within_two_views == fb.success else "**no**"])
     if fb and "centroid" in by_planner:
