@@ -167,6 +167,7 @@ class MultiApproachPlanner(_Planner):
         """Steps D-G in ``approach``'s frame: the sound grasps found (at most ``wanted``), rejections
         kept in the trace."""
         p, frame = self.params, approach.frame
+        self._sorted_obstacles = None    # this frame's y-sorted obstacles, made when a rectangle first passes G
         with self.clock("contour"):
             contour = self.contour(approach)
         with self.clock("graspable_zone"):
@@ -180,15 +181,13 @@ class MultiApproachPlanner(_Planner):
             self.trace.candidates.append(Candidate(-1, np.nan, np.nan, why, approach=approach.name))
             return []
         observed = frame.to_object(self.trace.object_world)
-        obstacles = self.paper_obstacles if approach.name == PAPER_APPROACH else self.obstacles_with_back()
-        obstacles, obstacles_y = y_sorted(obstacles, frame)
         found, tried_y = [], []
         for i in (int(i) for i in ranking):
             y_c = float(curve.y_centre[i])
             if any(abs(y_c - y) < p.candidate_min_spacing_m for y in tried_y):
                 continue
             tried_y.append(y_c)
-            grasp = self.try_rectangle(approach, observed, contour, curve, zone, i, obstacles, obstacles_y)
+            grasp = self.try_rectangle(approach, observed, contour, curve, zone, i)
             if grasp is not None:
                 found.append(grasp)
                 if len(found) >= wanted:
@@ -207,6 +206,15 @@ class MultiApproachPlanner(_Planner):
         self._last_contour = None if approach.name == PAPER_APPROACH else (approach.frame, contour)
         return contour
 
+    def sorted_obstacles(self, approach: Approach) -> tuple[np.ndarray, np.ndarray]:
+        """What the hand must not touch in ``approach`` (the paper's own set in its frame), sorted by
+        the frame's y (:func:`services.planner.pipeline.y_sorted`), once per frame."""
+        if self._sorted_obstacles is None:
+            paper = approach.name == PAPER_APPROACH
+            self._sorted_obstacles = y_sorted(self.paper_obstacles if paper else self.obstacles_with_back(),
+                                              approach.frame)
+        return self._sorted_obstacles
+
     def outline_xoy(self, approach: Approach) -> np.ndarray:
         """Step D's input on ``approach``'s XOY: in the paper's own frame exactly the paper's (the
         object's raw points; the hidden back lies behind them along Z), else the raw points and the
@@ -216,7 +224,7 @@ class MultiApproachPlanner(_Planner):
         return approach.frame.to_object(self.outline)[:, :2]
 
     def try_rectangle(self, approach: Approach, observed: np.ndarray, contour, curve, zone, i: int,
-                      obstacles: np.ndarray, obstacles_y: np.ndarray) -> Grasp | None:
+) -> Grasp | None:
         """Steps G, pose, antipodality and score of rectangle ``i``; None (and why, in the trace) if unsound."""
         p, frame = self.params, approach.frame
         delta = float(curve.delta[i])
@@ -235,7 +243,7 @@ class MultiApproachPlanner(_Planner):
             return reject("G: |Z1-Z2| too large")
         with self.clock("grasp_pose"):
             paper = approach.name == PAPER_APPROACH    # the paper's frame: the paper's depths too
-            found = collision_free_grasp(frame, curve, zone, i, xoz, obstacles, obstacles_y,
+            found = collision_free_grasp(frame, curve, zone, i, xoz, *self.sorted_obstacles(approach),
                                          self.trace.table_world, p, None if paper else sliding_depths(xoz, p))
         if isinstance(found, str):
             return reject(f"collision: {found}")
