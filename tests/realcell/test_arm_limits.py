@@ -138,7 +138,6 @@ def test_only_straight_joint_moves_count_as_straight():
 
 
 def test_jerk_limited_stream_keeps_the_path_and_every_limit():
-    pytest.importorskip("ruckig", reason="ruckig is not installed (the ur extra should pin it)")
     traj = planned(0.4, speed_scale=0.5)
     vmax, amax = joint_limits(MODEL, PARAMS)
     jmax = np.full(6, 40.0)
