@@ -3,24 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
-from common.gripper import load_gripper_spec
-from services.planner.params import PlannerParams
 
 from . import scenes as S
 
 TABLE_HEIGHT = 0.75
-
-
-@pytest.fixture(scope="session")
-def params() -> PlannerParams:
-    return PlannerParams()
-
-
-@pytest.fixture(scope="session")
-def spec():
-    return load_gripper_spec()
 
 
 def hand_sample_points(T_world_tcp: np.ndarray, opening: float, spec, approach: float = 0.10,
