@@ -16,3 +16,15 @@ def params() -> PlannerParams:
 @pytest.fixture(scope="session")
 def spec():
     return load_gripper_spec()
+
+
+@pytest.fixture(scope="module")
+def router() -> str:
+    """A Zenoh router of the test module's own on a free loopback port: its endpoint."""
+    from common.transport import open_router
+    from zgrasp.stack import free_loopback_endpoint
+
+    endpoint = free_loopback_endpoint()
+    hub = open_router(endpoint)
+    yield endpoint
+    hub.close()

@@ -23,7 +23,6 @@ from common.transport import (
     RemoteError,
     alive_keys,
     declare_alive,
-    open_router,
     open_session,
     publisher,
     request,
@@ -37,14 +36,6 @@ from zgrasp.stack import free_loopback_endpoint
 
 KEY = "zgrasp/transporttest"
 READY_S = 30.0          # generous bounds on event waits (a loaded CI machine), never a timing assertion
-
-
-@pytest.fixture(scope="module")
-def router():
-    endpoint = free_loopback_endpoint()
-    r = open_router(endpoint)
-    yield endpoint
-    r.close()
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,6 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from common.config import CONFIG_DIR, load_params
 from common.geometry import look_at
@@ -16,19 +15,11 @@ from common.keys import Keys
 from common.messages import FrameRequest, MoveRequest, MoveResult
 from common.messages.sensing import PointCloud
 from common.messages.sim import SceneInfo, SceneReset
-from common.transport import ROUTER_ENV, open_router, request, subscribe
+from common.transport import ROUTER_ENV, request, subscribe
 from services.executive.params import ExecutiveParams
-from zgrasp.stack import free_loopback_endpoint, service_command
+from zgrasp.stack import service_command
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-@pytest.fixture(scope="module")
-def router():
-    endpoint = free_loopback_endpoint()
-    session = open_router(endpoint)
-    yield endpoint
-    session.close()
 
 
 def run_grasp(args: list[str], router: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess:

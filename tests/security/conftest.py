@@ -12,17 +12,9 @@ import pytest
 import zenoh
 
 from common.service_runtime import RUNS_DIR_ENV
-from common.transport import open_router, open_session
+from common.transport import open_session
 from tests.common.inbox import wait_matching
 from zgrasp.stack import Stack, free_loopback_endpoint
-
-
-@pytest.fixture(scope="module")
-def router():
-    endpoint = free_loopback_endpoint()
-    hub = open_router(endpoint)
-    yield endpoint
-    hub.close()
 
 
 @pytest.fixture()
