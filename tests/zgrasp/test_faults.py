@@ -18,13 +18,14 @@ from common.transport import wait_alive, wait_gone
 from tests.zgrasp.up import EPISODE_TIMEOUT_S, READY_TIMEOUT_S, Up, assert_recorded, finished, kill_mid_episode
 
 # service -> (the executive phase during which it is killed, the phase the episode then fails in):
-# the arm and the sim die while executing a move; the planner and the gripper die in the phase
+# the arm and the sim die while executing a move; the planner, the gripper and the camera die in the phase
 # before the one that needs them.
 KILLS = {
     "arm": ("pregrasp", "pregrasp"),
     "sim": ("lift", "lift"),
     "planner": ("look", "plan"),
     "gripper": ("approach", "close"),
+    "camera": ("survey", "look"),
 }
 
 
