@@ -41,6 +41,16 @@ PLANNERS: dict[str, PlannerFn] = {
 }
 
 
+def planner_names(spec: str) -> list[str]:
+    """The planners of a comma-separated ``spec`` (order kept, repeats dropped); ValueError naming
+    the unknown ones and the known ones."""
+    names = list(dict.fromkeys(p.strip() for p in spec.split(",") if p.strip()))
+    unknown = [p for p in names if p not in PLANNERS]
+    if unknown or not names:
+        raise ValueError(f"unknown planner(s) {', '.join(unknown) or '(none)'}; known: {', '.join(PLANNERS)}")
+    return names
+
+
 def get_planner(name: str) -> PlannerFn:
     """The planner called ``name``; KeyError naming the known ones otherwise."""
     if name not in PLANNERS:

@@ -33,7 +33,8 @@ def test_every_design_reference_is_the_one_in_docs():
 
 
 def test_nothing_points_outside_the_repository():
-    outside = [name for name in tracked_text_files() if "../shared" in (REPO / name).read_text(errors="replace")]
+    sibling = "/".join(("..", "shared"))   # spelt in parts so this file does not name it itself
+    outside = [name for name in tracked_text_files() if sibling in (REPO / name).read_text(errors="replace")]
     assert outside == []
 
 

@@ -27,8 +27,16 @@ import time
 from pathlib import Path
 
 from common.transport import router_endpoint
-from services.planner.registry import DEFAULT_PLANNER, PLANNERS
-from zgrasp.bench.episodes import BenchDir, Manifest, atomic_write, make_episodes, new_bench_id, resolve_objects
+from services.planner.registry import DEFAULT_PLANNER, PLANNERS, planner_names
+from zgrasp.bench.episodes import (
+    BenchDir,
+    Manifest,
+    atomic_write,
+    check_episode_counts,
+    make_episodes,
+    new_bench_id,
+    resolve_objects,
+)
 from zgrasp.bench.report import write_report
 from zgrasp.bench.runner import Coordinator, Progress, Reaper, live_robots, start_stacks, stop_stacks
 from zgrasp.stack import free_loopback_endpoint
@@ -70,12 +78,8 @@ def build_manifest(args: argparse.Namespace, bench_id: str) -> Manifest:
     from services.sim.objects import object_names
 
     v = {k: getattr(args, k) if getattr(args, k) is not None else d for k, d in DEFAULTS.items()}
-    planners = list(dict.fromkeys(p.strip() for p in v["planner"].split(",") if p.strip()))
-    unknown = [p for p in planners if p not in PLANNERS]
-    if unknown or not planners:
-        raise ValueError(f"unknown planner(s) {', '.join(unknown) or '(none)'}; known: {', '.join(PLANNERS)}")
-    if v["poses"] < 1 or not 1 <= v["max_views"] <= 5:
-        raise ValueError("--poses must be >= 1 and --max-views 1..5")
+    planners = planner_names(v["planner"])
+    check_episode_counts(v["poses"], v["max_views"])
     objects = resolve_objects(v["objects"], object_names())
     return Manifest(bench_id=bench_id, planners=planners, objects=objects, poses=v["poses"], seed=v["seed"],
                     max_views=v["max_views"], episodes=make_episodes(planners, objects, v["poses"], v["seed"]),

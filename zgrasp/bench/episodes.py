@@ -103,6 +103,12 @@ class BenchEpisode:
         return f"{self.planner}-{self.object}-p{self.pose_index:03d}-s{self.seed}"
 
 
+def check_episode_counts(poses: int, max_views: int) -> None:
+    """ValueError unless there is at least one pose and 1..5 views (the bench and the offline evaluator)."""
+    if poses < 1 or not 1 <= max_views <= 5:
+        raise ValueError("--poses must be >= 1 and --max-views 1..5")
+
+
 def make_episodes(planners: list[str], objects: list[str], poses: int, bench_seed: int) -> list[BenchEpisode]:
     """Objects x poses for each planner; pose-major order so a partial bench covers every object."""
     return [BenchEpisode(p, o, i, episode_seed(bench_seed, o, i))

@@ -321,14 +321,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         from services.planner.params import load_planner_params
-        from services.planner.registry import DEFAULT_PLANNER, PLANNERS
+        from services.planner.registry import DEFAULT_PLANNER, planner_names
+        from zgrasp.bench.episodes import check_episode_counts
 
-        planners = list(dict.fromkeys(p.strip() for p in (args.planner or DEFAULT_PLANNER).split(",") if p.strip()))
-        unknown = [p for p in planners if p not in PLANNERS]
-        if unknown or not planners:
-            raise ValueError(f"unknown planner(s) {', '.join(unknown) or '(none)'}; known: {', '.join(PLANNERS)}")
-        if args.poses < 1 or not 1 <= args.max_views <= 5:
-            raise ValueError("--poses must be >= 1 and --max-views 1..5")
+        planners = planner_names(args.planner or DEFAULT_PLANNER)
+        check_episode_counts(args.poses, args.max_views)
         from services.sim.objects import object_names
 
         objects = resolve_objects(args.objects, object_names())
