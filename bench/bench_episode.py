@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.messages import EpisodeRequest
+from zgrasp.common.messages import EpisodeRequest
 from zgrasp.episode import run_episode
 from zgrasp.stack import Stack, free_loopback_endpoint
 

@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from common.keys import Keys
-from common.messages import PointCloud, plan_reply_types
-from common.transport import RemoteError, open_router, open_session, publisher, request, wait_alive
-from services.planner.sample import sample_cloud
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import PointCloud, plan_reply_types
+from zgrasp.common.transport import RemoteError, open_router, open_session, publisher, request, wait_alive
+from zgrasp.services.planner.sample import sample_cloud
 from zgrasp.stack import free_loopback_endpoint
 
 from report_path import report_path  # bench/, beside this script

@@ -30,10 +30,10 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from services.planner.params import PlannerParams, load_planner_params  # noqa: E402
-from services.planner.pipeline import STEPS, plan  # noqa: E402
-from services.planner.registry import PLANNERS as REGISTRY  # noqa: E402
 from tests.planner import scenes as S  # noqa: E402
+from zgrasp.services.planner.params import PlannerParams, load_planner_params  # noqa: E402
+from zgrasp.services.planner.pipeline import STEPS, plan  # noqa: E402
+from zgrasp.services.planner.registry import PLANNERS as REGISTRY  # noqa: E402
 
 from report_path import report_path  # noqa: E402  (bench/, beside this script)
 

@@ -35,9 +35,9 @@ def _median_ms(fn, n: int = FRAMES) -> float:
 
 def main() -> int:
     t_import = time.perf_counter()
-    from services.sim.params import load_sim_params
-    from services.sim.scripted import scripted_grasp
-    from services.sim.world import SimWorld
+    from zgrasp.services.sim.params import load_sim_params
+    from zgrasp.services.sim.scripted import scripted_grasp
+    from zgrasp.services.sim.world import SimWorld
     import_s = time.perf_counter() - t_import
 
     rows = []

@@ -13,9 +13,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from common.messages import EpisodeRequest
-from services.sim.render_env import STATE_DIR_ENV
+from zgrasp.common.messages import EpisodeRequest
 from zgrasp.episode import run_episode
+from zgrasp.services.sim.render_env import STATE_DIR_ENV
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 from report_path import report_path  # bench/, beside this script

@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from common.keys import Keys
-from common.messages import FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud
-from common.transport import ZENOH_CONFIG_ENV, open_router, open_session, publisher, request, subscribe, wait_alive
-from services.planner.sample import sample_cloud
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud
+from zgrasp.common.transport import ZENOH_CONFIG_ENV, open_router, open_session, publisher, request, subscribe, wait_alive
+from zgrasp.services.planner.sample import sample_cloud
 from zgrasp.stack import free_loopback_endpoint
 
 from report_path import report_path  # bench/, beside this script

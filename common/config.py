@@ -15,10 +15,12 @@ from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
+import zgrasp
+
 CONFIG_ENV = "ZGRASP_CONFIG_DIR"
 # The default parameter files: `config/` of the source tree, shipped in the wheel as package data
 # `zgrasp/config` (in the tree a link to `config/`); $ZGRASP_CONFIG_DIR names a directory to use instead.
-_DEFAULTS = Path(__file__).resolve().parent.parent / "zgrasp" / "config"
+_DEFAULTS = Path(zgrasp.__file__).resolve().parent / "config"
 CONFIG_DIR = Path(os.environ.get(CONFIG_ENV) or _DEFAULTS.resolve())
 
 M = TypeVar("M", bound=BaseModel)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, NonNegativeFloat, PositiveFloat
 
-from common.config import CONFIG_DIR, load_toml
+from zgrasp.common.config import CONFIG_DIR, load_toml
 
 GRIPPER_TOML = CONFIG_DIR / "gripper_spec.toml"
 

@@ -12,8 +12,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.spatial.transform import Rotation
 
-from common.config import CONFIG_DIR, load_toml
-from common.geometry import make_transform
+from zgrasp.common.config import CONFIG_DIR, load_toml
+from zgrasp.common.geometry import make_transform
 
 ROBOT_TOML = CONFIG_DIR / "robot.toml"
 N_JOINTS = 6

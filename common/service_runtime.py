@@ -15,12 +15,12 @@ from typing import Callable, TypeVar
 import zenoh
 from pydantic import BaseModel
 
-from common.config import ConfigError, add_param_flags, service_params
-from common.keys import DEFAULT_ROBOT, Keys
-from common.messages import EpisodeEvent
-from common.messages.lease import Credential, LeaseGuard
-from common.recording import EpisodeRecorder, PathError, episode_dir
-from common.transport import declare_alive, guard_session, open_session, subscribe, unguard_session
+from zgrasp.common.config import ConfigError, add_param_flags, service_params
+from zgrasp.common.keys import DEFAULT_ROBOT, Keys
+from zgrasp.common.messages import EpisodeEvent
+from zgrasp.common.messages.lease import Credential, LeaseGuard
+from zgrasp.common.recording import EpisodeRecorder, PathError, episode_dir
+from zgrasp.common.transport import declare_alive, guard_session, open_session, subscribe, unguard_session
 
 RUNS_DIR_ENV = "ZGRASP_RUNS_DIR"
 DEFAULT_RUNS_DIR = "runs"

@@ -20,9 +20,9 @@ from typing import Callable, TypeVar
 import zenoh
 from pydantic import ValidationError
 
-from common.config import ConfigError
-from common.messages.codec import ErrorReply, Message, MessageError, decode, decode_error, encode, encode_error
-from common.messages.lease import (
+from zgrasp.common.config import ConfigError
+from zgrasp.common.messages.codec import ErrorReply, Message, MessageError, decode, decode_error, encode, encode_error
+from zgrasp.common.messages.lease import (
     NO_CREDENTIAL,
     Credential,
     LeaseGuard,
@@ -31,8 +31,8 @@ from common.messages.lease import (
     read_credential,
     request_credential,
 )
-from common.messages.selectors import SELECTORS
-from common.shm import shared_payload
+from zgrasp.common.messages.selectors import SELECTORS
+from zgrasp.common.shm import shared_payload
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 ROUTER_ENV = "ZGRASP_ROUTER"

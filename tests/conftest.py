@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from common.gripper import load_gripper_spec
-from services.planner.params import PlannerParams
+from zgrasp.common.gripper import load_gripper_spec
+from zgrasp.services.planner.params import PlannerParams
 
 
 @pytest.fixture(scope="session")
@@ -21,7 +21,7 @@ def spec():
 @pytest.fixture(scope="module")
 def router() -> str:
     """A Zenoh router of the test module's own on a free loopback port: its endpoint."""
-    from common.transport import open_router
+    from zgrasp.common.transport import open_router
     from zgrasp.stack import free_loopback_endpoint
 
     endpoint = free_loopback_endpoint()

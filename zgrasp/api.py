@@ -1,7 +1,7 @@
 """The planner as a Python function: ``plan(points, T_world_sensor) -> PlanResult`` with ranked grasps.
 
 The same planners, parameters and checks as the planner service and ``grasp plan`` (one registry,
-``services.planner.registry``; one parameter loader, ``load_planner_params``), with no process,
+``zgrasp.services.planner.registry``; one parameter loader, ``load_planner_params``), with no process,
 no Zenoh and no files written::
 
     from zgrasp import plan
@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from services.planner.io import validate_points, validate_pose
-from services.planner.params import PlannerParams, load_planner_params
-from services.planner.pipeline import PlanResult
-from services.planner.registry import DEFAULT_PLANNER, PLANNERS, get_planner
+from zgrasp.services.planner.io import validate_points, validate_pose
+from zgrasp.services.planner.params import PlannerParams, load_planner_params
+from zgrasp.services.planner.pipeline import PlanResult
+from zgrasp.services.planner.registry import DEFAULT_PLANNER, PLANNERS, get_planner
 
 __all__ = ["PLANNERS", "DEFAULT_PLANNER", "PlanResult", "plan"]
 

@@ -25,9 +25,9 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
-from common.geometry import make_transform, rigid_transform_error
-from common.robot_model import ROBOT_TOML
-from services.camera.frames import body_to_optical
+from zgrasp.common.geometry import make_transform, rigid_transform_error
+from zgrasp.common.robot_model import ROBOT_TOML
+from zgrasp.services.camera.frames import body_to_optical
 
 FLANGE_FRAMES = ("tool0", "tool0_controller", "flange_dh")
 _UNIT_QUATERNION_TOLERANCE = 1e-3

@@ -25,8 +25,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from common.config import CONFIG_DIR
-from common.keys import SERVICES
+from zgrasp.common.config import CONFIG_DIR
+from zgrasp.common.keys import SERVICES
 
 PROFILE_DIR = CONFIG_DIR / "zenoh"
 ROUTER_PROFILE = PROFILE_DIR / "secure-router.json5"

@@ -11,8 +11,8 @@ OFFLINE = ("plan", "doctor", "replay", "certs", "calibrate")  # no Zenoh session
 
 # subcommand -> (module with a ``main(argv) -> int``, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "plan": ("services.planner.cli", "plan a grasp from one point cloud file (offline)"),
-    "doctor": ("services.sim.doctor", "say which Vulkan device renders, or why none does"),
+    "plan": ("zgrasp.services.planner.cli", "plan a grasp from one point cloud file (offline)"),
+    "doctor": ("zgrasp.services.sim.doctor", "say which Vulkan device renders, or why none does"),
     "serve": ("zgrasp.serve", "run one service process (sim, camera, planner, arm, gripper, executive, router)"),
     "up": ("zgrasp.launcher", "start the whole stack as local processes"),
     "status": ("zgrasp.status", "list the live services"),
@@ -45,7 +45,7 @@ def package_version() -> str:
 def bad_endpoint(argv: list[str]) -> str | None:
     """The error for the first ``--router``/``--listen`` value (or ``$ZGRASP_ROUTER``) that is not an
     endpoint, checked before any subcommand starts a process with it."""
-    from common.transport import ROUTER_ENV, check_endpoint
+    from zgrasp.common.transport import ROUTER_ENV, check_endpoint
 
     values = [(f"${ROUTER_ENV}", os.environ[ROUTER_ENV])] if os.environ.get(ROUTER_ENV) else []
     for i, arg in enumerate(argv):

@@ -7,9 +7,9 @@ import json
 import sys
 from pathlib import Path
 
-from common.keys import Keys
-from common.messages import EpisodeRequest, EpisodeResult
-from common.transport import RemoteError, open_session, request, router_endpoint
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import EpisodeRequest, EpisodeResult
+from zgrasp.common.transport import RemoteError, open_session, request, router_endpoint
 from zgrasp.replay import replay_hint
 from zgrasp.stack import Stack
 from zgrasp.status import live_services
@@ -52,12 +52,12 @@ def add_episode_flags(parser: argparse.ArgumentParser) -> None:
 
 def object_name(text: str) -> str:
     """The name to send for ``--object``: a mesh file is checked and registered with the sim here, on
-    the client, by content hash (``services.sim.mesh_object``); the request carries only its name."""
-    from services.sim import mesh_object
+    the client, by content hash (``zgrasp.services.sim.mesh_object``); the request carries only its name."""
+    from zgrasp.services.sim import mesh_object
 
     if not mesh_object.looks_like_mesh_path(text):
         return text
-    from services.sim.params import load_sim_params
+    from zgrasp.services.sim.params import load_sim_params
 
     return mesh_object.register_mesh_file(text, load_sim_params())
 

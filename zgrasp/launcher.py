@@ -12,8 +12,8 @@ import sys
 import threading
 from pathlib import Path
 
-from common.config import ConfigError, add_param_flags, service_params
-from common.transport import (
+from zgrasp.common.config import ConfigError, add_param_flags, service_params
+from zgrasp.common.transport import (
     ZENOH_CONFIG_ENV,
     router_endpoint,
     session_config,

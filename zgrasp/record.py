@@ -24,11 +24,11 @@ from pathlib import Path
 
 from mcap.writer import CompressionType, Writer
 
-from common.keys import DEFAULT_ROBOT, Keys
-from common.messages import FrameRequest, JointState
-from common.messages.sensing import PointCloud
-from common.transport import RemoteError, open_session, request, subscribe
-from services.ros_bridge import ros2
+from zgrasp.common.keys import DEFAULT_ROBOT, Keys
+from zgrasp.common.messages import FrameRequest, JointState
+from zgrasp.common.messages.sensing import PointCloud
+from zgrasp.common.transport import RemoteError, open_session, request, subscribe
+from zgrasp.services.ros_bridge import ros2
 
 
 class McapRos2Writer:

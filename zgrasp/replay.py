@@ -14,7 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from common.recording import rerun_cli
+from zgrasp.common.recording import rerun_cli
 
 DEFAULT_RUNS_DIR = "runs"
 LOOPBACK = "127.0.0.1"

@@ -8,7 +8,7 @@ import signal
 import sys
 import threading
 
-from common.keys import SERVICES
+from zgrasp.common.keys import SERVICES
 
 ROLES = {
     "router": "the Zenoh router every service connects to",
@@ -32,8 +32,8 @@ def usage() -> str:
 
 
 def serve_router(argv: list[str]) -> int:
-    from common.config import ConfigError
-    from common.transport import open_router, router_endpoint
+    from zgrasp.common.config import ConfigError
+    from zgrasp.common.transport import open_router, router_endpoint
 
     parser = argparse.ArgumentParser(prog="grasp serve router", description=ROLES["router"])
     parser.add_argument("--listen", default=None, help="endpoint to listen on (default $ZGRASP_ROUTER or tcp/127.0.0.1:7447)")
@@ -65,4 +65,4 @@ def main(argv: list[str]) -> int:
     name, rest = argv[0], argv[1:]
     if name == "router":
         return serve_router(rest)
-    return int(importlib.import_module(f"services.{name}.service").main(rest) or 0)
+    return int(importlib.import_module(f"zgrasp.services.{name}.service").main(rest) or 0)

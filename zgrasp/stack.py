@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Self, TextIO
 
-from common.keys import SERVICES, Keys
-from common.service_runtime import RUNS_DIR_ENV
-from common.transport import ROUTER_ENV, ZENOH_CONFIG_ENV, RemoteError, open_session, wait_alive
-from services.sim.render_env import pipeline_cache_note
+from zgrasp.common.keys import SERVICES, Keys
+from zgrasp.common.service_runtime import RUNS_DIR_ENV
+from zgrasp.common.transport import ROUTER_ENV, ZENOH_CONFIG_ENV, RemoteError, open_session, wait_alive
+from zgrasp.services.sim.render_env import pipeline_cache_note
 
 START_ORDER = ("sim", "arm", "gripper", "camera", "planner", "executive")  # all started at once
 OPERATOR = "operator"  # the name the stack's own sessions (and grasp run) use in a per-name Zenoh config

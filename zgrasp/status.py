@@ -6,9 +6,9 @@ import argparse
 import sys
 from collections import defaultdict
 
-from common.config import ConfigError
-from common.keys import ALL_ROBOTS_ALIVE, SERVICES
-from common.transport import (
+from zgrasp.common.config import ConfigError
+from zgrasp.common.keys import ALL_ROBOTS_ALIVE, SERVICES
+from zgrasp.common.transport import (
     ZENOH_CONFIG_ENV,
     RemoteError,
     alive_keys,

@@ -25,11 +25,11 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from common.keys import SERVICES, Keys
-from common.messages import EpisodeEvent, EpisodeResult
-from common.recording import episode_dir, merge_parts
-from common.transport import open_session, subscribe, wait_gone
-from services.executive.results import write_result
+from zgrasp.common.keys import SERVICES, Keys
+from zgrasp.common.messages import EpisodeEvent, EpisodeResult
+from zgrasp.common.recording import episode_dir, merge_parts
+from zgrasp.common.transport import open_session, subscribe, wait_gone
+from zgrasp.services.executive.results import write_result
 from zgrasp.stack import OPERATOR, Stack
 
 

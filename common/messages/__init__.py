@@ -4,9 +4,9 @@ On the wire a message is a Zenoh payload holding the arrays' little-endian bytes
 and an attachment holding the JSON header (schema name, version, fields, array layout).
 """
 
-from common.messages.codec import ArrayRule, ErrorReply, Message, MessageError, decode, decode_error, encode
-from common.messages.episode import EpisodeEvent, EpisodeRequest, EpisodeResult
-from common.messages.motion import (
+from zgrasp.common.messages.codec import ArrayRule, ErrorReply, Message, MessageError, decode, decode_error, encode
+from zgrasp.common.messages.episode import EpisodeEvent, EpisodeRequest, EpisodeResult
+from zgrasp.common.messages.motion import (
     ExecutionResult,
     GripperCommand,
     GripperDrive,
@@ -18,9 +18,9 @@ from common.messages.motion import (
     MoveResult,
     StateRequest,
 )
-from common.messages.planning import GraspPlan, NextView, NoGrasp, PlanReply, RankedGrasp, ViewCandidate, plan_reply_types
-from common.messages.sensing import DepthFrame, FrameRequest, PointCloud
-from common.messages.sim import GroundTruth, GroundTruthRequest, SceneInfo, SceneReset, Verdict, VerdictRequest
+from zgrasp.common.messages.planning import GraspPlan, NextView, NoGrasp, PlanReply, RankedGrasp, ViewCandidate, plan_reply_types
+from zgrasp.common.messages.sensing import DepthFrame, FrameRequest, PointCloud
+from zgrasp.common.messages.sim import GroundTruth, GroundTruthRequest, SceneInfo, SceneReset, Verdict, VerdictRequest
 
 __all__ = [
     "ArrayRule", "DepthFrame", "EpisodeEvent", "EpisodeRequest", "EpisodeResult", "ErrorReply",

@@ -6,10 +6,10 @@ from typing import ClassVar
 
 from pydantic import Field
 
-from common.messages.codec import Message
-from common.messages.selectors import MAX_VIEWS
+from zgrasp.common.messages.codec import Message
+from zgrasp.common.messages.selectors import MAX_VIEWS
 
-EPISODE_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$"  # the same set as common.recording.NAME_PATTERN
+EPISODE_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$"  # the same set as zgrasp.common.recording.NAME_PATTERN
 NAME_OR_EMPTY = r"^(?:[A-Za-z0-9][A-Za-z0-9_.-]{0,127})?$"
 
 

@@ -7,7 +7,7 @@ from typing import Annotated
 import numpy as np
 from pydantic import AfterValidator, Field
 
-from common.geometry import rigid_transform_error
+from zgrasp.common.geometry import rigid_transform_error
 
 
 def _rigid(value: list[list[float]]) -> list[list[float]]:

@@ -22,8 +22,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Iterator
 
-from common.messages.codec import Message
-from common.messages.episode import EpisodeEvent
+from zgrasp.common.messages.codec import Message
+from zgrasp.common.messages.episode import EpisodeEvent
 
 LEASE_HEADER = "lease"
 # The robot's command keys (relative to ``zgrasp/<robot>/``); reads (states, frames, plans) stay open.

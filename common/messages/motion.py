@@ -7,8 +7,8 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from common.messages.codec import ArrayRule, Message
-from common.messages.fields import Pose, Seq, Stamp
+from zgrasp.common.messages.codec import ArrayRule, Message
+from zgrasp.common.messages.fields import Pose, Seq, Stamp
 
 
 class JointState(Message):

@@ -6,8 +6,8 @@ from typing import ClassVar, Union
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from common.messages.codec import Message
-from common.messages.fields import Pose, Seq
+from zgrasp.common.messages.codec import Message
+from zgrasp.common.messages.fields import Pose, Seq
 
 
 class RankedGrasp(BaseModel):

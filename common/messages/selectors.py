@@ -1,6 +1,6 @@
 """Selector parameters (``key?name=value;…``) a queryable accepts, checked before its handler runs.
 
-``common.transport.serve`` validates the parameters of every query on a key listed in
+``zgrasp.common.transport.serve`` validates the parameters of every query on a key listed in
 :data:`SELECTORS` (relative to ``zgrasp/<robot>/``); a bad one gets a ``bad_request`` reply naming it.
 """
 

@@ -7,8 +7,8 @@ from typing import ClassVar
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
 
-from common.messages.codec import ArrayRule, Message
-from common.messages.fields import Pose, Seq, Stamp
+from zgrasp.common.messages.codec import ArrayRule, Message
+from zgrasp.common.messages.fields import Pose, Seq, Stamp
 
 
 class CameraIntrinsics(BaseModel):

@@ -6,8 +6,8 @@ from typing import ClassVar
 
 from pydantic import Field, NonNegativeFloat
 
-from common.messages.codec import Message
-from common.messages.fields import Pose
+from zgrasp.common.messages.codec import Message
+from zgrasp.common.messages.fields import Pose
 
 
 class SceneReset(Message):

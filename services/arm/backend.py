@@ -10,8 +10,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from common.messages import ExecutionResult, JointState, JointTrajectory
-from common.robot_model import RobotModel
+from zgrasp.common.messages import ExecutionResult, JointState, JointTrajectory
+from zgrasp.common.robot_model import RobotModel
 
 
 @runtime_checkable

@@ -22,10 +22,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from common.gripper import GripperSpec
-from common.robot_model import RobotModel
-from services.arm.ik import ArmKinematics
-from services.arm.params import ArmParams
+from zgrasp.common.gripper import GripperSpec
+from zgrasp.common.robot_model import RobotModel
+from zgrasp.services.arm.ik import ArmKinematics
+from zgrasp.services.arm.params import ArmParams
 
 # Out-of-plane offsets of the UR5 links along the shoulder/elbow axes (the DH model folds them
 # into d4): shoulder-to-upper-arm 0.13585 m, elbow back by 0.1197 m.

@@ -1,6 +1,6 @@
 """Analytic UR5 inverse kinematics from the DH parameters, refined by damped Gauss-Newton.
 
-Standard DH (``common.robot_model.dh_transform``), the closed-form solution of the UR family
+Standard DH (``zgrasp.common.robot_model.dh_transform``), the closed-form solution of the UR family
 (shoulder offset d4, spherical-less wrist with d5, d6): up to 8 solutions per flange pose,
 from two shoulder (q1), two wrist (q5) and two elbow (q3) branches. Each joint is then wrapped
 by multiples of 2 pi into its limits nearest the seed (the current joints), and every solution
@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from common.geometry import invert_transform
-from common.robot_model import N_JOINTS, RobotModel, dh_transform
-from services.arm.params import ArmParams
+from zgrasp.common.geometry import invert_transform
+from zgrasp.common.robot_model import N_JOINTS, RobotModel, dh_transform
+from zgrasp.services.arm.params import ArmParams
 
 TWO_PI = 2.0 * np.pi
 _DOMAIN_SLACK = 1e-9  # acos / asin arguments this far outside [-1, 1] are clamped (rounding)

@@ -14,9 +14,9 @@ from pydantic import (
     model_validator,
 )
 
-from common.backends import fold_dotted_keys
-from common.config import CONFIG_DIR, load_params
-from common.gripper import load_gripper_spec
+from zgrasp.common.backends import fold_dotted_keys
+from zgrasp.common.config import CONFIG_DIR, load_params
+from zgrasp.common.gripper import load_gripper_spec
 
 ARM_TOML = CONFIG_DIR / "arm.toml"
 

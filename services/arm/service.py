@@ -8,7 +8,7 @@ forward kinematics of the joints the backend reports. Failures are replies, neve
 ``execution_failed`` or ``timeout``; a request that does not decode gets an error reply with
 code ``bad_request``.
 
-Run: ``grasp serve arm --robot sim0`` or ``python -m services.arm.service``.
+Run: ``grasp serve arm --robot sim0`` or ``python -m zgrasp.services.arm.service``.
 """
 
 from __future__ import annotations
@@ -21,19 +21,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.backends import exit_on_backend_error
-from common.gripper import GripperSpec, load_gripper_spec
-from common.messages import JointState, JointTrajectory, MoveRequest, MoveResult
-from common.messages.fields import as_array
-from common.robot_model import RobotModel, load_robot_model
-from common.service_runtime import ServiceRuntime, run_service
-from common.transport import RemoteError, publisher, serve, subscribe
-from services.arm.backend import ArmBackend, positions_in_model_order
-from services.arm.backends import ArmContext, make_arm_backend
-from services.arm.collision import CollisionModel
-from services.arm.ik import ArmKinematics, pose_error
-from services.arm.params import ArmParams
-from services.arm.trajectory import MotionPlanner, joint_limits, time_parameterize
+from zgrasp.common.backends import exit_on_backend_error
+from zgrasp.common.gripper import GripperSpec, load_gripper_spec
+from zgrasp.common.messages import JointState, JointTrajectory, MoveRequest, MoveResult
+from zgrasp.common.messages.fields import as_array
+from zgrasp.common.robot_model import RobotModel, load_robot_model
+from zgrasp.common.service_runtime import ServiceRuntime, run_service
+from zgrasp.common.transport import RemoteError, publisher, serve, subscribe
+from zgrasp.services.arm.backend import ArmBackend, positions_in_model_order
+from zgrasp.services.arm.backends import ArmContext, make_arm_backend
+from zgrasp.services.arm.collision import CollisionModel
+from zgrasp.services.arm.ik import ArmKinematics, pose_error
+from zgrasp.services.arm.params import ArmParams
+from zgrasp.services.arm.trajectory import MotionPlanner, joint_limits, time_parameterize
 
 log = logging.getLogger("zgrasp.arm")
 
@@ -49,7 +49,7 @@ class ArmService:
         self.kin = ArmKinematics(model, params)
         self.collision = CollisionModel(model, gripper, params, self.kin)
         self.planner = MotionPlanner(self.kin, self.collision, params)
-        # common.recording.EpisodeRecorder (or anything with .active and .with_stream(fn(rec)))
+        # zgrasp.common.recording.EpisodeRecorder (or anything with .active and .with_stream(fn(rec)))
         self.recorder = recorder
         self._lock = threading.Lock()
 

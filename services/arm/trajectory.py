@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from common.messages import JointTrajectory
-from services.arm.collision import CollisionModel, densify
-from services.arm.ik import ArmKinematics, pose_error
-from services.arm.params import ArmParams
+from zgrasp.common.messages import JointTrajectory
+from zgrasp.services.arm.collision import CollisionModel, densify
+from zgrasp.services.arm.ik import ArmKinematics, pose_error
+from zgrasp.services.arm.params import ArmParams
 
 _CORNER_FRACTION = 0.5  # share of the acceleration limit a corner's velocity change may use
 

@@ -16,7 +16,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from common.messages.sensing import CameraIntrinsics
+from zgrasp.common.messages.sensing import CameraIntrinsics
 
 HoleFilling = Literal["none", "fill_from_left", "farthest_from_around", "nearest_from_around"]
 

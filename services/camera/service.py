@@ -13,14 +13,14 @@ import threading
 import numpy as np
 import rerun as rr
 
-from common.backends import exit_on_backend_error
-from common.messages import FrameRequest, JointState
-from common.messages.sensing import PointCloud
-from common.robot_model import RobotModel, load_robot_model
-from common.service_runtime import ServiceRuntime, run_service
-from common.transport import Latest, RemoteError, publisher, serve
-from services.camera.backends import CAMERA_BACKENDS, CameraBackend, CameraContext
-from services.camera.params import CameraParams
+from zgrasp.common.backends import exit_on_backend_error
+from zgrasp.common.messages import FrameRequest, JointState
+from zgrasp.common.messages.sensing import PointCloud
+from zgrasp.common.robot_model import RobotModel, load_robot_model
+from zgrasp.common.service_runtime import ServiceRuntime, run_service
+from zgrasp.common.transport import Latest, RemoteError, publisher, serve
+from zgrasp.services.camera.backends import CAMERA_BACKENDS, CameraBackend, CameraContext
+from zgrasp.services.camera.params import CameraParams
 
 log = logging.getLogger("zgrasp.camera")
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
-from common.blueprint import planner_views
+from zgrasp.common.blueprint import planner_views
 
 
 def episode_blueprint() -> rrb.Blueprint:

@@ -23,15 +23,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.gripper import load_gripper_spec
-from common.messages import GripperCommand, GripperResult, JointState, MoveRequest, MoveResult, Verdict
-from common.robot_model import load_robot_model
-from common.transport import Latest, RemoteError, alive_keys, wait_alive
-from services.arm.backends import ArmContext, LimitedBackend
-from services.arm.backends.virtual import VirtualArm, VirtualArmConfig
-from services.arm.params import load_arm_params
-from services.arm.service import ArmService
-from services.executive.episode import Episode, EpisodeContext, EpisodeFailed
+from zgrasp.common.gripper import load_gripper_spec
+from zgrasp.common.messages import GripperCommand, GripperResult, JointState, MoveRequest, MoveResult, Verdict
+from zgrasp.common.robot_model import load_robot_model
+from zgrasp.common.transport import Latest, RemoteError, alive_keys, wait_alive
+from zgrasp.services.arm.backends import ArmContext, LimitedBackend
+from zgrasp.services.arm.backends.virtual import VirtualArm, VirtualArmConfig
+from zgrasp.services.arm.params import load_arm_params
+from zgrasp.services.arm.service import ArmService
+from zgrasp.services.executive.episode import Episode, EpisodeContext, EpisodeFailed
 
 SIM = "sim"
 

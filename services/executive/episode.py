@@ -13,9 +13,9 @@ import numpy as np
 import rerun as rr
 import zenoh
 
-from common.geometry import look_at, make_transform
-from common.keys import Keys
-from common.messages import (
+from zgrasp.common.geometry import look_at, make_transform
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import (
     EpisodeEvent,
     EpisodeRequest,
     EpisodeResult,
@@ -35,11 +35,11 @@ from common.messages import (
     Verdict,
     VerdictRequest,
 )
-from common.recording import EpisodeRecorder, merge_parts
-from common.transport import RemoteError, alive_keys, publisher, request, wait_alive, wait_gone
-from services.executive.blueprint import episode_blueprint
-from services.executive.params import ExecutiveParams
-from services.executive.results import new_episode_id, write_result
+from zgrasp.common.recording import EpisodeRecorder, merge_parts
+from zgrasp.common.transport import RemoteError, alive_keys, publisher, request, wait_alive, wait_gone
+from zgrasp.services.executive.blueprint import episode_blueprint
+from zgrasp.services.executive.params import ExecutiveParams
+from zgrasp.services.executive.results import new_episode_id, write_result
 
 FLIP_ABOUT_APPROACH = make_transform(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
 GROUND_TRUTH_TIMEOUT_S = 5.0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from common.messages.selectors import MAX_ALTERNATIVES, MAX_VIEWS
+from zgrasp.common.messages.selectors import MAX_ALTERNATIVES, MAX_VIEWS
 
 
 class ExecutiveParams(BaseModel):

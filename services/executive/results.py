@@ -8,8 +8,8 @@ import secrets
 import time
 from pathlib import Path
 
-from common.messages import EpisodeResult
-from common.recording import check_name, episode_dir
+from zgrasp.common.messages import EpisodeResult
+from zgrasp.common.recording import check_name, episode_dir
 
 OBJECT_IN_ID_CHARS = 64  # an episode id stays within the 128 characters of a name
 

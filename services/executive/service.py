@@ -13,16 +13,16 @@ import re
 import threading
 from dataclasses import dataclass
 
-from common.messages import EpisodeEvent, EpisodeRequest, EpisodeResult
-from common.messages.lease import Lease, acting_under
-from common.messages.selectors import NAME_PATTERN
-from common.recording import PathError, check_name, subdir_within
-from common.service_runtime import ServiceRuntime, run_service
-from common.transport import RemoteError, serve
-from services.executive.cell import episode_class
-from services.executive.episode import EpisodeContext
-from services.executive.params import ExecutiveParams
-from services.executive.results import new_episode_id
+from zgrasp.common.messages import EpisodeEvent, EpisodeRequest, EpisodeResult
+from zgrasp.common.messages.lease import Lease, acting_under
+from zgrasp.common.messages.selectors import NAME_PATTERN
+from zgrasp.common.recording import PathError, check_name, subdir_within
+from zgrasp.common.service_runtime import ServiceRuntime, run_service
+from zgrasp.common.transport import RemoteError, serve
+from zgrasp.services.executive.cell import episode_class
+from zgrasp.services.executive.episode import EpisodeContext
+from zgrasp.services.executive.params import ExecutiveParams
+from zgrasp.services.executive.results import new_episode_id
 
 
 @dataclass

@@ -12,13 +12,13 @@ from typing import Any, Protocol
 
 from pydantic import BaseModel, ConfigDict
 
-from common.backends import BackendRegistry
-from common.messages import GripperDrive, GripperState
-from common.transport import request
+from zgrasp.common.backends import BackendRegistry
+from zgrasp.common.messages import GripperDrive, GripperState
+from zgrasp.common.transport import request
 
 GRIPPER_BACKENDS = BackendRegistry("gripper", {
-    "sim": "services.gripper.backends:SimGripper",
-    "robotiq_2f85": "services.gripper.robotiq_2f85:Robotiq2F85",
+    "sim": "zgrasp.services.gripper.backends:SimGripper",
+    "robotiq_2f85": "zgrasp.services.gripper.robotiq_2f85:Robotiq2F85",
 })
 
 

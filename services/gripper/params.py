@@ -6,7 +6,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from common.backends import fold_dotted_keys
+from zgrasp.common.backends import fold_dotted_keys
 
 
 class GripperParams(BaseModel):

@@ -18,8 +18,8 @@ import time
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from common.backends import BackendError
-from common.messages import GripperState
+from zgrasp.common.backends import BackendError
+from zgrasp.common.messages import GripperState
 
 _COUNT_MAX = 255
 _ACTIVE = 3

@@ -6,13 +6,13 @@ import threading
 
 import rerun as rr
 
-from common.backends import exit_on_backend_error
-from common.gripper import GripperSpec, load_gripper_spec
-from common.messages import GripperCommand, GripperResult, GripperState
-from common.service_runtime import ServiceRuntime, run_service
-from common.transport import publisher, serve
-from services.gripper.backends import GRIPPER_BACKENDS, GripperBackend, GripperContext
-from services.gripper.params import GripperParams
+from zgrasp.common.backends import exit_on_backend_error
+from zgrasp.common.gripper import GripperSpec, load_gripper_spec
+from zgrasp.common.messages import GripperCommand, GripperResult, GripperState
+from zgrasp.common.service_runtime import ServiceRuntime, run_service
+from zgrasp.common.transport import publisher, serve
+from zgrasp.services.gripper.backends import GRIPPER_BACKENDS, GripperBackend, GripperContext
+from zgrasp.services.gripper.params import GripperParams
 
 
 class GripperService:

@@ -18,9 +18,9 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from services.planner.arrays import column_max, column_min, finite_rows
-from services.planner.params import PlannerParams
-from services.planner.plane import Plane, RansacSettings, ransac_plane
+from zgrasp.services.planner.arrays import column_max, column_min, finite_rows
+from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.plane import Plane, RansacSettings, ransac_plane
 
 # the 13 "forward" neighbours of a grid cell: with their mirror images, all 26
 _FORWARD_NEIGHBOURS = np.array(

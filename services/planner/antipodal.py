@@ -14,7 +14,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from services.planner.params import PlannerParams
+from zgrasp.services.planner.params import PlannerParams
+
+
+ORDER_TOLERANCE = 1e-9   # rounding slack of a quantile's position, in order-statistic steps
 
 
 class NormalField:
@@ -42,8 +45,9 @@ def outermost(points_xy_closing: np.ndarray, share: float, outward_sign: float) 
     if len(points_xy_closing) == 0:
         return np.zeros(0, bool)
     key = outward_sign * points_xy_closing
-    # key >= its linearly interpolated (1 - share) quantile  <=>  key >= the order statistic just above it
-    rank = min(len(key) - 1, int(np.ceil((len(key) - 1) * (1.0 - share))))
+    # key >= its linearly interpolated (1 - share) quantile  <=>  key >= the order statistic just above it;
+    # the tolerance keeps a position such as 0.7 * 10 = 7.000000000000001 on its order statistic
+    rank = min(len(key) - 1, int(np.ceil((len(key) - 1) * (1.0 - share) - ORDER_TOLERANCE)))
     return key >= np.partition(key, rank)[rank]
 
 

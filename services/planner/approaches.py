@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.planner.frames import ObjectFrame, axis_across_view
-from services.planner.params import PlannerParams
+from zgrasp.services.planner.frames import ObjectFrame, axis_across_view
+from zgrasp.services.planner.params import PlannerParams
 
 PAPER_APPROACH = "line_of_sight"   # the paper's own frame of eq. (1)
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.planner.zone import Zone
+from zgrasp.services.planner.zone import Zone
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """Baseline grasp planners for the benchmark, served beside the paper's algorithm (``planner=...``).
 
-Both take the same input and give the same :class:`~services.planner.pipeline.PlanResult` as
-:func:`services.planner.pipeline.plan`, so the service, the executive and the Rerun log treat them
+Both take the same input and give the same :class:`~zgrasp.services.planner.pipeline.PlanResult` as
+:func:`zgrasp.services.planner.pipeline.plan`, so the service, the executive and the Rerun log treat them
 alike. Both reuse the planner's own steps A-C (acquisition, world transform, object frame), its
 obstacle set (observed points plus the occlusion shadow) and its hand collision check; they differ
 only in how the grasp is chosen. Each uses one view: when it finds nothing it answers ``no_grasp``
@@ -29,11 +29,11 @@ from typing import Callable
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from common.geometry import make_transform
-from services.planner.collision import hand_collisions
-from services.planner.grasp_pose import GraspGeometry, depth_candidates, tcp_pose
-from services.planner.params import PlannerParams
-from services.planner.pipeline import Grasp, PlanResult, _Planner
+from zgrasp.common.geometry import make_transform
+from zgrasp.services.planner.collision import hand_collisions
+from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates, tcp_pose
+from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.pipeline import Grasp, PlanResult, _Planner
 
 NO_BALANCE = "baseline: no force-balance numbers"
 HEIGHT_SAMPLES = 8

@@ -13,9 +13,9 @@ import json
 import sys
 import uuid
 
-from common.config import ConfigError, add_param_flags
-from services.planner.io import CloudError, load_cloud
-from services.planner.params import load_planner_params
+from zgrasp.common.config import ConfigError, add_param_flags
+from zgrasp.services.planner.io import CloudError, load_cloud
+from zgrasp.services.planner.params import load_planner_params
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 1
@@ -60,9 +60,9 @@ def summary(result) -> str:
 
 def write_recording(result, path: str) -> None:
     """Log ``result`` to a new Rerun recording at ``path``."""
-    from common.blueprint import plan_blueprint
-    from common.recording import open_recording
-    from services.planner.rerun_log import log_plan
+    from zgrasp.common.blueprint import plan_blueprint
+    from zgrasp.common.recording import open_recording
+    from zgrasp.services.planner.rerun_log import log_plan
 
     rec = open_recording("zgrasp_plan", str(uuid.uuid4()), path)
     rec.send_blueprint(plan_blueprint())
@@ -76,7 +76,7 @@ def run(argv: list[str]) -> int:
     cloud = load_cloud(args.cloud, args.sensor_pose)
     if args.view_index < 0:
         raise CloudError(f"--view-index must be >= 0, got {args.view_index}")
-    from services.planner.registry import PLANNERS  # after validation: bad input fails fast
+    from zgrasp.services.planner.registry import PLANNERS  # after validation: bad input fails fast
 
     name = args.planner or params.planner
     if name not in PLANNERS:

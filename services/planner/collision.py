@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.geometry import invert_transform, transform_points
-from common.gripper import GripperSpec
-from services.planner.plane import Plane
+from zgrasp.common.geometry import invert_transform, transform_points
+from zgrasp.common.gripper import GripperSpec
+from zgrasp.services.planner.plane import Plane
 
 BOX_NAMES = ("finger_minus_y", "finger_plus_y", "palm")
 

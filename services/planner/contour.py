@@ -20,7 +20,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import Delaunay, QhullError
 
-from services.planner.arrays import column_max, column_min
+from zgrasp.services.planner.arrays import column_max, column_min
 
 _NEIGHBOURS_3X3 = np.ones((3, 3), dtype=np.uint8)
 

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.geometry import make_transform, transform_points
-from services.planner.arrays import column_mean
-from services.planner.params import PlannerParams
+from zgrasp.common.geometry import make_transform, transform_points
+from zgrasp.services.planner.arrays import column_mean
+from zgrasp.services.planner.params import PlannerParams
 
 
 @dataclass(frozen=True)

@@ -13,11 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.geometry import make_transform
-from services.planner.balance import SearchCurve
-from services.planner.frames import ObjectFrame
-from services.planner.params import PlannerParams
-from services.planner.zone import Zone
+from zgrasp.common.geometry import make_transform
+from zgrasp.services.planner.balance import SearchCurve
+from zgrasp.services.planner.frames import ObjectFrame
+from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.zone import Zone
 
 
 @dataclass(frozen=True)

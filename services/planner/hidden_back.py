@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.planner.collision import occlusion_shadow
-from services.planner.plane import Plane
+from zgrasp.services.planner.collision import occlusion_shadow
+from zgrasp.services.planner.plane import Plane
 
 
 def horizontal_view_direction(sensor_position: np.ndarray, centre: np.ndarray, up: np.ndarray) -> np.ndarray | None:

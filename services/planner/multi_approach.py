@@ -1,18 +1,18 @@
 """The default planner, ``multi_approach``: the paper's steps C-G over a family of approaches, ranked.
 
 Steps A-C are the paper's (``_Planner.segment``). Then, for each approach frame of
-:mod:`services.planner.approaches` (the paper's frame of eq. (1) first), the same segmented cloud,
-with the modelled hidden back (:mod:`services.planner.hidden_back`), is re-projected onto that
+:mod:`zgrasp.services.planner.approaches` (the paper's frame of eq. (1) first), the same segmented cloud,
+with the modelled hidden back (:mod:`zgrasp.services.planner.hidden_back`), is re-projected onto that
 frame's XOY and run through the paper's own step functions: concave hull (D), graspable zone (E),
 force balance on XOY (F) and XOZ (G), then the TCP pose with the deepest collision-free depth
 (table-aware: the depth slides back along the approach until the fingertips clear the table with
 ``table_clearance_m``; higher rectangles slide the grasp up the object). Every sound grasp
 (balanced, collision-free, friction needed <= ``max_friction_mu``, closing line near the centre of
-mass) is scored (:mod:`services.planner.antipodal`) and the top ``top_k`` distinct ones are returned,
+mass) is scored (:mod:`zgrasp.services.planner.antipodal`) and the top ``top_k`` distinct ones are returned,
 best first by score (in the paper's own frame with the paper's steps exactly: its hull, G, obstacle
 set and depths); each rejected candidate with why.
 Approaches stop once ``enough_sound_grasps`` are found. Only when no approach gives a sound grasp
-does the plan ask for another view, with ranked candidate views (:mod:`services.planner.views`).
+does the plan ask for another view, with ranked candidate views (:mod:`zgrasp.services.planner.views`).
 Pure numpy: no I/O.
 """
 
@@ -20,18 +20,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.planner.antipodal import NormalField, grasp_friction, score, score_parts
-from services.planner.approaches import PAPER_APPROACH, Approach, approach_family
-from services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
-from services.planner.collision import hand_reach_m, near_points, occlusion_shadow
-from services.planner.contour import Contour, concave_hull, turned_contour
-from services.planner.frames import to_world
-from services.planner.grasp_pose import depth_candidates
-from services.planner.hidden_back import centre_of_mass_estimate, hidden_back
-from services.planner.params import PlannerParams
-from services.planner.pipeline import Candidate, Grasp, PlanResult, _Planner, collision_free_grasp, y_sorted
-from services.planner.views import ranked_next_views
-from services.planner.zone import graspable_zone
+from zgrasp.services.planner.antipodal import NormalField, grasp_friction, score, score_parts
+from zgrasp.services.planner.approaches import PAPER_APPROACH, Approach, approach_family
+from zgrasp.services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
+from zgrasp.services.planner.collision import hand_reach_m, near_points, occlusion_shadow
+from zgrasp.services.planner.contour import Contour, concave_hull, turned_contour
+from zgrasp.services.planner.frames import to_world
+from zgrasp.services.planner.grasp_pose import depth_candidates
+from zgrasp.services.planner.hidden_back import centre_of_mass_estimate, hidden_back
+from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.pipeline import Candidate, Grasp, PlanResult, _Planner, collision_free_grasp, y_sorted
+from zgrasp.services.planner.views import ranked_next_views
+from zgrasp.services.planner.zone import graspable_zone
 
 
 def shared_xoz(xoz: XozBalance) -> XozBalance:
@@ -208,7 +208,7 @@ class MultiApproachPlanner(_Planner):
 
     def sorted_obstacles(self, approach: Approach) -> tuple[np.ndarray, np.ndarray]:
         """What the hand must not touch in ``approach`` (the paper's own set in its frame), sorted by
-        the frame's y (:func:`services.planner.pipeline.y_sorted`), once per frame."""
+        the frame's y (:func:`zgrasp.services.planner.pipeline.y_sorted`), once per frame."""
         if self._sorted_obstacles is None:
             paper = approach.name == PAPER_APPROACH
             self._sorted_obstacles = y_sorted(self.paper_obstacles if paper else self.obstacles_with_back(),
@@ -310,6 +310,6 @@ class MultiApproachPlanner(_Planner):
 def plan_multi_approach(points: np.ndarray, T_world_sensor: np.ndarray, params: PlannerParams | None = None,
                         view_index: int = 0, alternative: int = 0) -> PlanResult:
     """Plan ranked grasps from one cloud (module docstring); same inputs and result as
-    :func:`services.planner.pipeline.plan`, with ``result.grasps`` (best first, ``top_k``) or
+    :func:`zgrasp.services.planner.pipeline.plan`, with ``result.grasps`` (best first, ``top_k``) or
     ``result.next_views`` (best first). ``alternative`` = k drops the first k ranked grasps."""
     return MultiApproachPlanner(points, T_world_sensor, params or PlannerParams(), view_index, alternative).run()

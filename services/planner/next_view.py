@@ -14,11 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.geometry import look_at, rotate_point_about_line, rotation_about_axis
-from services.planner.acquire import ransac_settings
-from services.planner.frames import ObjectFrame
-from services.planner.params import PlannerParams
-from services.planner.plane import Plane, ransac_plane
+from zgrasp.common.geometry import look_at, rotate_point_about_line, rotation_about_axis
+from zgrasp.services.planner.acquire import ransac_settings
+from zgrasp.services.planner.frames import ObjectFrame
+from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.plane import Plane, ransac_plane
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,8 @@
 """Planner parameters: one pydantic model, units in every name, the paper's meaning in each description.
 
 Defaults are for the docs/DESIGN.md gripper (``config/gripper_spec.toml``, read through
-:func:`common.gripper.load_gripper_spec`) and a Kinect/Xtion-class depth sensor.
-Load with :func:`common.config.load_params` (TOML file, then ``--set name=value`` overrides).
+:func:`zgrasp.common.gripper.load_gripper_spec`) and a Kinect/Xtion-class depth sensor.
+Load with :func:`zgrasp.common.config.load_params` (TOML file, then ``--set name=value`` overrides).
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
-from common.config import CONFIG_DIR, load_params
-from common.gripper import GripperSpec, load_gripper_spec
+from zgrasp.common.config import CONFIG_DIR, load_params
+from zgrasp.common.gripper import GripperSpec, load_gripper_spec
 
 
 class PlannerParams(BaseModel):

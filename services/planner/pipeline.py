@@ -16,16 +16,16 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from common.geometry import invert_transform
-from services.planner.acquire import Acquisition, acquire
-from services.planner.balance import (
+from zgrasp.common.geometry import invert_transform
+from zgrasp.services.planner.acquire import Acquisition, acquire
+from zgrasp.services.planner.balance import (
     SearchCurve,
     XozBalance,
     force_balance_xoy,
     force_balance_xoz,
     rank_rectangles,
 )
-from services.planner.collision import (
+from zgrasp.services.planner.collision import (
     CollisionReport,
     hand_collisions,
     hand_half_extents_m,
@@ -33,13 +33,13 @@ from services.planner.collision import (
     near_points,
     occlusion_shadow,
 )
-from services.planner.contour import Contour, concave_hull, project_xoy
-from services.planner.frames import ObjectFrame, object_frame, to_world
-from services.planner.grasp_pose import GraspGeometry, depth_candidates, grasp_geometry, tcp_pose
-from services.planner.next_view import NextView, plan_next_view
-from services.planner.params import PlannerParams
-from services.planner.plane import Plane
-from services.planner.zone import Zone, graspable_zone
+from zgrasp.services.planner.contour import Contour, concave_hull, project_xoy
+from zgrasp.services.planner.frames import ObjectFrame, object_frame, to_world
+from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates, grasp_geometry, tcp_pose
+from zgrasp.services.planner.next_view import NextView, plan_next_view
+from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.plane import Plane
+from zgrasp.services.planner.zone import Zone, graspable_zone
 
 STEPS = ("acquire", "world_transform", "object_frame", "hidden_back", "contour", "graspable_zone",
          "force_balance_xoy", "force_balance_xoz", "grasp_pose", "antipodality", "next_view")

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.planner.arrays import column_mean
+from zgrasp.services.planner.arrays import column_mean
 
 
 @dataclass(frozen=True)

@@ -11,10 +11,10 @@ from typing import Callable
 
 import numpy as np
 
-from services.planner.baselines import BASELINES
-from services.planner.multi_approach import plan_multi_approach
-from services.planner.params import PlannerParams
-from services.planner.pipeline import PlanResult, plan
+from zgrasp.services.planner.baselines import BASELINES
+from zgrasp.services.planner.multi_approach import plan_multi_approach
+from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.pipeline import PlanResult, plan
 
 PlannerFn = Callable[[np.ndarray, np.ndarray, PlannerParams, int, int], PlanResult]
 DEFAULT_PLANNER = "multi_approach"

@@ -21,8 +21,8 @@ import json
 import numpy as np
 import rerun as rr
 
-from services.planner.collision import BOX_NAMES, gripper_boxes
-from services.planner.pipeline import PlanResult, PlanTrace
+from zgrasp.services.planner.collision import BOX_NAMES, gripper_boxes
+from zgrasp.services.planner.pipeline import PlanResult, PlanTrace
 
 MM = 1000.0
 GREY, BLUE, GREEN, RED, ORANGE, PURPLE = (

@@ -1,6 +1,6 @@
 """A sample cloud for demonstrating ``grasp plan``: a box on a table, ray-cast from a wrist camera.
 
-``python -m services.planner.sample OUT.npz`` (or :func:`write_sample_cloud`) writes ``points``
+``python -m zgrasp.services.planner.sample OUT.npz`` (or :func:`write_sample_cloud`) writes ``points``
 (480x640x3 float32, sensor optical frame, NaN where no return) and ``T_world_sensor`` in the
 docs/DESIGN.md .npz format, with Kinect-like depth noise.
 """
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.geometry import look_at
+from zgrasp.common.geometry import look_at
 
 WIDTH, HEIGHT, HFOV_RAD = 640, 480, np.radians(60.0)
 TABLE_TOP_M = 0.74

@@ -14,15 +14,15 @@ from collections import OrderedDict
 
 import numpy as np
 
-from common.messages import GraspPlan, Message, NextView, NoGrasp, PointCloud
-from common.messages.planning import RankedGrasp, ViewCandidate
-from common.service_runtime import ServiceRuntime, run_service
-from common.transport import SERVE_BACKLOG, SERVE_WORKERS, RemoteError, serve, subscribe
-from services.planner.io import CloudError, validate_points, validate_pose
-from services.planner.params import PlannerParams
-from services.planner.pipeline import PlanResult
-from services.planner.registry import PLANNERS, NoAlternative
-from services.planner.rerun_log import log_plan
+from zgrasp.common.messages import GraspPlan, Message, NextView, NoGrasp, PointCloud
+from zgrasp.common.messages.planning import RankedGrasp, ViewCandidate
+from zgrasp.common.service_runtime import ServiceRuntime, run_service
+from zgrasp.common.transport import SERVE_BACKLOG, SERVE_WORKERS, RemoteError, serve, subscribe
+from zgrasp.services.planner.io import CloudError, validate_points, validate_pose
+from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.pipeline import PlanResult
+from zgrasp.services.planner.registry import PLANNERS, NoAlternative
+from zgrasp.services.planner.rerun_log import log_plan
 
 KEPT_CLOUDS = max(4, SERVE_WORKERS + SERVE_BACKLOG)  # every query in flight finds its cloud
 CLOUD_WAIT_S = 10.0

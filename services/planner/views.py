@@ -1,7 +1,7 @@
 """Ranked candidate next views (``multi_approach``): the paper's step H views first, then an orbit.
 
 The executive tries them in order until the arm reaches one. First the views of the paper's step H
-(:func:`services.planner.next_view.plan_next_view`: the rotation toward the main plane's
+(:func:`zgrasp.services.planner.next_view.plan_next_view`: the rotation toward the main plane's
 direction, the other way round, then nearer), then sensor poses on an orbit about the table
 normal through Oc: each rotation of ``view_rotations_rad`` from the current azimuth, at each
 elevation of ``view_elevations_rad`` above the table, at the current distance and at
@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from common.geometry import look_at, rotation_about_axis
-from services.planner.frames import ObjectFrame
-from services.planner.next_view import NextView, next_views_above_table
-from services.planner.params import PlannerParams
-from services.planner.plane import Plane
+from zgrasp.common.geometry import look_at, rotation_about_axis
+from zgrasp.services.planner.frames import ObjectFrame
+from zgrasp.services.planner.next_view import NextView, next_views_above_table
+from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.plane import Plane
 
 
 def paper_views(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane,

@@ -17,8 +17,8 @@ import numpy as np
 from rosbags.typesys import Stores, get_typestore
 from scipy.spatial.transform import Rotation
 
-from common.geometry import make_transform
-from common.messages.sensing import CameraIntrinsics
+from zgrasp.common.geometry import make_transform
+from zgrasp.common.messages.sensing import CameraIntrinsics
 
 POINTCLOUD2 = "sensor_msgs/msg/PointCloud2"
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"

@@ -19,13 +19,13 @@ import time
 import numpy as np
 import zenoh
 
-from common.messages import GraspPlan, NextView, NoGrasp
-from common.messages.sensing import PointCloud
-from common.service_runtime import ServiceRuntime, run_service
-from common.transport import RemoteError, request
-from services.ros_bridge import ros2
-from services.ros_bridge.keys import rmw_zenoh_attachment, topic_key
-from services.ros_bridge.params import RosBridgeParams
+from zgrasp.common.messages import GraspPlan, NextView, NoGrasp
+from zgrasp.common.messages.sensing import PointCloud
+from zgrasp.common.service_runtime import ServiceRuntime, run_service
+from zgrasp.common.transport import RemoteError, request
+from zgrasp.services.ros_bridge import ros2
+from zgrasp.services.ros_bridge.keys import rmw_zenoh_attachment, topic_key
+from zgrasp.services.ros_bridge.params import RosBridgeParams
 
 log = logging.getLogger("zgrasp.ros_bridge")
 _NO_HASH = "TypeHashNotSupported"

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from common.messages import ExecutionResult
-from common.robot_model import RobotModel
-from services.sim.errors import BadTrajectory
-from services.sim.params import SimParams
-from services.sim.physics import Physics
-from services.sim.robot import SimRobot
+from zgrasp.common.messages import ExecutionResult
+from zgrasp.common.robot_model import RobotModel
+from zgrasp.services.sim.errors import BadTrajectory
+from zgrasp.services.sim.params import SimParams
+from zgrasp.services.sim.physics import Physics
+from zgrasp.services.sim.robot import SimRobot
 
 PROTECTIVE_STOP_HOLD_S = 0.1  # let the arm come to rest on its stopped targets before replying
 MOVE_SPEED_FRACTION = 0.5  # move_joints: peak speed as a fraction of each joint's limit

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import sapien
 
-from common.messages import DepthFrame
-from services.sim import depth as depthlib
-from services.sim.errors import SimError
-from services.sim.params import SimParams
+from zgrasp.common.messages import DepthFrame
+from zgrasp.services.sim import depth as depthlib
+from zgrasp.services.sim.errors import SimError
+from zgrasp.services.sim.params import SimParams
 
 
 class WristCamera:

@@ -2,7 +2,7 @@
 
 coacd aborts the whole process (SIGABRT, exit 134) on some meshes and can run for minutes on
 others, so it never runs in the sim's own process: the parent writes the mesh and the settings to
-a temporary ``.npz``, runs ``python -m services.sim.decompose IN OUT`` and reads the hulls back.
+a temporary ``.npz``, runs ``python -m zgrasp.services.sim.decompose IN OUT`` and reads the hulls back.
 When the child crashes, times out or writes nothing usable, the part collides as its convex hull
 (logged as a warning); the caller caches either answer, so a mesh that crashed once is not retried.
 """
@@ -20,8 +20,11 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+import zgrasp
+
 log = logging.getLogger("zgrasp.sim.decompose")
-REPO_ROOT = Path(__file__).resolve().parents[2]
+# The directory `zgrasp` is imported from: the source tree, or site-packages for the wheel.
+IMPORT_ROOT = Path(zgrasp.__file__).resolve().parents[1]
 
 
 def decompose_in_child(mesh: trimesh.Trimesh, settings: dict, timeout_s: float, work_dir: Path) -> list[np.ndarray]:
@@ -47,10 +50,10 @@ def decompose_in_child(mesh: trimesh.Trimesh, settings: dict, timeout_s: float, 
 
 def _run_child(src: Path, dst: Path, timeout_s: float) -> str | None:
     """None when the child wrote ``dst``; otherwise why not."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO_ROOT), os.environ.get("PYTHONPATH", "")])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(IMPORT_ROOT), os.environ.get("PYTHONPATH", "")])}
     try:
-        proc = subprocess.run([sys.executable, "-m", "services.sim.decompose", str(src), str(dst)], check=False,
-                              cwd=REPO_ROOT,
+        proc = subprocess.run([sys.executable, "-m", "zgrasp.services.sim.decompose", str(src), str(dst)], check=False,
+                              cwd=IMPORT_ROOT,
                               env=env, capture_output=True, text=True, timeout=timeout_s)
     except subprocess.TimeoutExpired:
         return f"coacd took longer than {timeout_s:g} s"

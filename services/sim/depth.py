@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.sim.params import SimParams
+from zgrasp.services.sim.params import SimParams
 
 
 def intrinsics(params: SimParams) -> tuple[float, float, float, float]:

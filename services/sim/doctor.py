@@ -19,6 +19,9 @@ import os
 import subprocess
 import sys
 from dataclasses import dataclass
+from pathlib import Path
+
+import zgrasp
 
 ICD_DIRS = ("/etc/vulkan/icd.d", "/usr/share/vulkan/icd.d", "/usr/local/share/vulkan/icd.d")
 DEVICE_TYPES = {0: "other", 1: "integrated GPU", 2: "discrete GPU", 3: "virtual GPU", 4: "CPU"}
@@ -147,7 +150,7 @@ def probe_vulkan() -> tuple[list[VkDevice] | None, str]:
 
 _RENDER_PROBE = r"""
 import json, sys, time
-from services.sim.render_env import prepare_environment
+from zgrasp.services.sim.render_env import prepare_environment
 prepare_environment()
 import numpy as np, sapien
 out = {"summary": sapien.render.get_device_summary()}
@@ -172,7 +175,7 @@ print("DOCTOR-JSON " + json.dumps(out))
 
 def render_probe(timeout_s: float = 120.0) -> tuple[dict | None, str]:
     env = dict(os.environ)
-    env.setdefault("PYTHONPATH", os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+    env.setdefault("PYTHONPATH", str(Path(zgrasp.__file__).resolve().parents[1]))
     try:
         r = subprocess.run([sys.executable, "-c", _RENDER_PROBE], capture_output=True, text=True, timeout=timeout_s, env=env)
     except subprocess.TimeoutExpired:
@@ -188,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="grasp doctor", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.parse_args(argv)
-    from services.sim.render_env import prepare_environment
+    from zgrasp.services.sim.render_env import prepare_environment
 
     prepare_environment()
     ok = True

@@ -1,4 +1,4 @@
-"""The commands a :class:`~services.sim.world.SimWorld` refuses; each carries its error reply's code."""
+"""The commands a :class:`~zgrasp.services.sim.world.SimWorld` refuses; each carries its error reply's code."""
 
 from __future__ import annotations
 

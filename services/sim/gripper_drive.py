@@ -12,10 +12,10 @@ from typing import Callable
 import numpy as np
 import sapien
 
-from common.gripper import GripperSpec
-from services.sim.errors import BadGripperCommand
-from services.sim.params import SimParams
-from services.sim.robot import SimRobot
+from zgrasp.common.gripper import GripperSpec
+from zgrasp.services.sim.errors import BadGripperCommand
+from zgrasp.services.sim.params import SimParams
+from zgrasp.services.sim.robot import SimRobot
 
 WIDTH_TOLERANCE_M = 1e-9  # float slack on the command limits
 FORCE_TOLERANCE_N = 1e-9

@@ -1,4 +1,4 @@
-"""A small numeric IK on ``common.robot_model`` (damped least squares) for tests, benchmarks, demos.
+"""A small numeric IK on ``zgrasp.common.robot_model`` (damped least squares) for tests, benchmarks, demos.
 
 The arm service has its own planner; this only places the simulated arm for hand-made scenes.
 """
@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from common.robot_model import RobotModel
+from zgrasp.common.robot_model import RobotModel
 
 
 def pose_error(T: np.ndarray, T_goal: np.ndarray) -> np.ndarray:

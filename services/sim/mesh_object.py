@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from services.sim.objects import GraspHint, ObjectSpec, Part
-from services.sim.params import SimParams
+from zgrasp.services.sim.objects import GraspHint, ObjectSpec, Part
+from zgrasp.services.sim.params import SimParams
 
 MESH_NAME = re.compile(r"^mesh-([0-9a-f]{16})$")
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")

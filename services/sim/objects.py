@@ -2,10 +2,10 @@
 
 Real sizes, metres and kilograms. Each object is a list of parts; a convex part collides as its
 own hull, a concave part (a hollow cup body, a handle, a bottle profile with a waist or a neck)
-is split with ``coacd`` (in a child process, ``services.sim.decompose``; the convex hull when coacd
+is split with ``coacd`` (in a child process, ``zgrasp.services.sim.decompose``; the convex hull when coacd
 crashes or times out) and the hulls are cached on disk, keyed by a hash of the mesh and the
 decomposition settings. Besides the library, ``get_object`` knows the procedural family
-(``services.sim.procedural``) and meshes registered by content hash (``services.sim.mesh_object``).
+(``zgrasp.services.sim.procedural``) and meshes registered by content hash (``zgrasp.services.sim.mesh_object``).
 The object frame has its origin at the centre of the base footprint, z up: the object rests
 upright on the table in that frame.
 
@@ -27,8 +27,8 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from services.sim.decompose import decompose_in_child
-from services.sim.params import SimParams
+from zgrasp.services.sim.decompose import decompose_in_child
+from zgrasp.services.sim.params import SimParams
 
 log = logging.getLogger("zgrasp.sim.objects")
 CACHE_VERSION = 1
@@ -226,8 +226,8 @@ def object_names() -> list[str]:
 
 def get_object(name: str, params: SimParams | None = None) -> ObjectSpec:
     """The object called ``name``: a library object, a procedural one (``proc-train-0042``,
-    ``services.sim.procedural``) or a registered mesh (``mesh-<content hash>``,
-    ``services.sim.mesh_object``). KeyError (one line) for anything else."""
+    ``zgrasp.services.sim.procedural``) or a registered mesh (``mesh-<content hash>``,
+    ``zgrasp.services.sim.mesh_object``). KeyError (one line) for anything else."""
     lib = library()
     if name in lib:
         return lib[name]
@@ -240,7 +240,7 @@ _BUILT: dict[str, ObjectSpec] = {}  # procedural and mesh objects built so far (
 
 
 def _build_named(name: str, params: SimParams) -> ObjectSpec:
-    from services.sim import mesh_object, procedural
+    from zgrasp.services.sim import mesh_object, procedural
 
     if procedural.is_procedural(name):
         return procedural.procedural_object(name, params.object_density_kg_m3)

@@ -1,7 +1,7 @@
 """Parameters of the simulated world (``config/sim.toml``): physics, table, camera, noise, drives, verdict.
 
 Every number the sim uses lives here, with its unit in its name. Load with
-``common.config.load_params(SimParams, SIM_TOML, overrides)``.
+``zgrasp.common.config.load_params(SimParams, SIM_TOML, overrides)``.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
-from common.config import CONFIG_DIR, load_params
+from zgrasp.common.config import CONFIG_DIR, load_params
 
 SIM_TOML = CONFIG_DIR / "sim.toml"
 Vec6 = list[float]

@@ -6,9 +6,9 @@ from typing import Callable
 
 import sapien
 
-from services.sim.gripper_drive import GripperDrive
-from services.sim.params import SimParams
-from services.sim.robot import SimRobot
+from zgrasp.services.sim.gripper_drive import GripperDrive
+from zgrasp.services.sim.params import SimParams
+from zgrasp.services.sim.robot import SimRobot
 
 
 class Physics:

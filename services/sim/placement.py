@@ -8,11 +8,11 @@ from typing import Callable
 import numpy as np
 import sapien
 
-from services.sim.errors import SimError
-from services.sim.objects import ObjectSpec, collision_hulls, hull_volume, seeded_object_pose
-from services.sim.params import SimParams
-from services.sim.poses import matrix_to_pose
-from services.sim.scene import G_ARM, G_OBJECT, G_TABLE
+from zgrasp.services.sim.errors import SimError
+from zgrasp.services.sim.objects import ObjectSpec, collision_hulls, hull_volume, seeded_object_pose
+from zgrasp.services.sim.params import SimParams
+from zgrasp.services.sim.poses import matrix_to_pose
+from zgrasp.services.sim.scene import G_ARM, G_OBJECT, G_TABLE
 
 log = logging.getLogger("zgrasp.sim.world")
 

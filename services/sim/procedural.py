@@ -23,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 import trimesh
 
-from services.sim.objects import GraspHint, ObjectSpec, Part, d_handle, revolve_profile
+from zgrasp.services.sim.objects import GraspHint, ObjectSpec, Part, d_handle, revolve_profile
 
 HELDOUT_MODULUS = 5
 SPLITS = ("train", "heldout")

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from common.messages import GroundTruth, Verdict
-from common.messages.fields import as_array
-from services.sim.objects import get_object
-from services.sim.params import SimParams
+from zgrasp.common.messages import GroundTruth, Verdict
+from zgrasp.common.messages.fields import as_array
+from zgrasp.services.sim.objects import get_object
+from zgrasp.services.sim.params import SimParams
 
 
 def _transform(T: np.ndarray) -> rr.Transform3D:

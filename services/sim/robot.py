@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import sapien
 
-from common.gripper import GripperSpec
-from common.robot_model import RobotModel
-from services.sim.params import SimParams
-from services.sim.poses import matrix_to_pose, pose_to_matrix
-from services.sim.scene import G_ARM, G_OBJECT, G_TABLE
-from services.sim.urdf import FINGER_JOINTS, FINGERS, write_urdf
+from zgrasp.common.gripper import GripperSpec
+from zgrasp.common.robot_model import RobotModel
+from zgrasp.services.sim.params import SimParams
+from zgrasp.services.sim.poses import matrix_to_pose, pose_to_matrix
+from zgrasp.services.sim.scene import G_ARM, G_OBJECT, G_TABLE
+from zgrasp.services.sim.urdf import FINGER_JOINTS, FINGERS, write_urdf
 
 ARM_NO_TABLE = ("base_link", "shoulder_link")  # they stand on the table
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import sapien
 
-from services.sim import depth as depthlib
-from services.sim.params import SimParams
-from services.sim.poses import matrix_to_pose
-from services.sim.render_env import prepare_environment
+from zgrasp.services.sim import depth as depthlib
+from zgrasp.services.sim.params import SimParams
+from zgrasp.services.sim.poses import matrix_to_pose
+from zgrasp.services.sim.render_env import prepare_environment
 
 # Collision groups: shapes A, B collide iff (A.g0 & B.g1) or (A.g1 & B.g0).
 G_ARM, G_TABLE, G_OBJECT = 1, 2, 4

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from common.messages import GripperState, Verdict
-from services.sim.kinematics import solve_ik, top_down_tcp
-from services.sim.world import SimWorld
+from zgrasp.common.messages import GripperState, Verdict
+from zgrasp.services.sim.kinematics import solve_ik, top_down_tcp
+from zgrasp.services.sim.world import SimWorld
 
 
 class ScriptError(RuntimeError):

@@ -15,8 +15,8 @@ import time
 from concurrent.futures import Future
 from typing import Callable, TypeVar
 
-from common.keys import Keys
-from common.messages import (
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import (
     DepthFrame,
     ExecutionResult,
     FrameRequest,
@@ -33,12 +33,12 @@ from common.messages import (
     Verdict,
     VerdictRequest,
 )
-from common.messages.fields import as_array
-from common.recording import EpisodeRecorder
-from common.service_runtime import ServiceRuntime, run_service
-from common.transport import RemoteError, publisher, serve
-from services.sim.params import SimParams
-from services.sim.rerun_log import log_scene, log_truth, log_verdict
+from zgrasp.common.messages.fields import as_array
+from zgrasp.common.recording import EpisodeRecorder
+from zgrasp.common.service_runtime import ServiceRuntime, run_service
+from zgrasp.common.transport import RemoteError, publisher, serve
+from zgrasp.services.sim.params import SimParams
+from zgrasp.services.sim.rerun_log import log_scene, log_truth, log_verdict
 
 log = logging.getLogger("zgrasp.sim.service")
 T = TypeVar("T")
@@ -128,7 +128,7 @@ class SimService:
             log.exception("publishing states failed")
 
     def _run(self, fn: Callable[[object], Message], publish_after: bool = False) -> Message:
-        from services.sim.world import SimError  # sapien is imported by the worker's world
+        from zgrasp.services.sim.world import SimError  # sapien is imported by the worker's world
 
         def job(world):
             try:
@@ -208,7 +208,7 @@ class RunningSim:
 
 def make_world(params: SimParams):
     """The world, with its first picture taken: that builds the render pipelines (seconds), paid now."""
-    from services.sim.world import SimWorld
+    from zgrasp.services.sim.world import SimWorld
 
     t0 = time.perf_counter()
     world = SimWorld(params, render=params.render)

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from common.gripper import GripperSpec
-from common.robot_model import RobotModel
-from services.sim.params import SimParams
+from zgrasp.common.gripper import GripperSpec
+from zgrasp.common.robot_model import RobotModel
+from zgrasp.services.sim.params import SimParams
 
 ARM_LINKS = ("base_link", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link")
 FLANGE, TCP, CAMERA = "flange", "tcp_link", "camera_link"

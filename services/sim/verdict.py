@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from common.gripper import GripperSpec
-from common.messages import Verdict
-from services.sim.params import SimParams
+from zgrasp.common.gripper import GripperSpec
+from zgrasp.common.messages import Verdict
+from zgrasp.services.sim.params import SimParams
 
 
 @dataclass

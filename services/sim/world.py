@@ -19,9 +19,9 @@ from typing import Callable
 import numpy as np
 import sapien
 
-from common.geometry import invert_transform
-from common.gripper import GripperSpec, load_gripper_spec
-from common.messages import (
+from zgrasp.common.geometry import invert_transform
+from zgrasp.common.gripper import GripperSpec, load_gripper_spec
+from zgrasp.common.messages import (
     DepthFrame,
     ExecutionResult,
     GripperState,
@@ -30,22 +30,22 @@ from common.messages import (
     SceneInfo,
     Verdict,
 )
-from common.messages.fields import as_pose
-from common.robot_model import RobotModel, load_robot_model
-from services.sim.arm import ArmController
-from services.sim.camera import WristCamera
-from services.sim.errors import BadGripperCommand, BadTrajectory, NoObject, SimError, UnknownObject  # noqa: F401
-from services.sim.gripper_drive import GripperDrive
-from services.sim.objects import ObjectSpec, get_object
-from services.sim.params import SimParams, load_sim_params
-from services.sim.physics import Physics
-from services.sim.placement import check_object_pose, make_object, random_object_pose, settle
-from services.sim.poses import matrix_to_pose as _matrix_to_pose  # noqa: F401  (tests import it from here)
-from services.sim.poses import pose_to_matrix as _pose_to_matrix
-from services.sim.robot import SimRobot
-from services.sim.scene import build_camera, build_table, make_scene
-from services.sim.urdf import CAMERA, FLANGE, TCP
-from services.sim.verdict import HoldRecord, judge, pose_drift
+from zgrasp.common.messages.fields import as_pose
+from zgrasp.common.robot_model import RobotModel, load_robot_model
+from zgrasp.services.sim.arm import ArmController
+from zgrasp.services.sim.camera import WristCamera
+from zgrasp.services.sim.errors import BadGripperCommand, BadTrajectory, NoObject, SimError, UnknownObject  # noqa: F401
+from zgrasp.services.sim.gripper_drive import GripperDrive
+from zgrasp.services.sim.objects import ObjectSpec, get_object
+from zgrasp.services.sim.params import SimParams, load_sim_params
+from zgrasp.services.sim.physics import Physics
+from zgrasp.services.sim.placement import check_object_pose, make_object, random_object_pose, settle
+from zgrasp.services.sim.poses import matrix_to_pose as _matrix_to_pose  # noqa: F401  (tests import it from here)
+from zgrasp.services.sim.poses import pose_to_matrix as _pose_to_matrix
+from zgrasp.services.sim.robot import SimRobot
+from zgrasp.services.sim.scene import build_camera, build_table, make_scene
+from zgrasp.services.sim.urdf import CAMERA, FLANGE, TCP
+from zgrasp.services.sim.verdict import HoldRecord, judge, pose_drift
 
 log = logging.getLogger("zgrasp.sim.world")
 

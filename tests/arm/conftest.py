@@ -2,8 +2,8 @@
 
 import pytest
 
-from common.robot_model import load_robot_model
-from services.arm.params import ArmParams
+from zgrasp.common.robot_model import load_robot_model
+from zgrasp.services.arm.params import ArmParams
 
 
 @pytest.fixture(scope="module")

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from common.gripper import load_gripper_spec
-from services.arm.collision import CollisionModel, segment_distance
-from services.arm.ik import ArmKinematics
 from tests.arm.poses import tcp_down
+from zgrasp.common.gripper import load_gripper_spec
+from zgrasp.services.arm.collision import CollisionModel, segment_distance
+from zgrasp.services.arm.ik import ArmKinematics
 
 
 @pytest.fixture(scope="module")

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from services.arm.ik import ArmKinematics, pose_error
-from services.arm.params import ArmParams
+from zgrasp.services.arm.ik import ArmKinematics, pose_error
+from zgrasp.services.arm.params import ArmParams
 
 POS_TOL_M = 1e-4
 ANG_TOL_RAD = np.radians(0.01)

@@ -3,10 +3,10 @@
 import numpy as np
 import rerun.chunk
 
-from common.messages import JointTrajectory
-from common.recording import open_recording
-from common.robot_model import load_robot_model
-from services.arm.service import log_trajectory
+from zgrasp.common.messages import JointTrajectory
+from zgrasp.common.recording import open_recording
+from zgrasp.common.robot_model import load_robot_model
+from zgrasp.services.arm.service import log_trajectory
 
 
 def test_log_trajectory_draws_the_tcp_path(tmp_path):

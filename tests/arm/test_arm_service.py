@@ -13,19 +13,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from common.keys import Keys
-from common.messages import (
+from tests.arm.poses import tcp_down
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import (
     JointState,
     MoveRequest,
     MoveResult,
     StateRequest,
     encode,
 )
-from common.messages.fields import as_pose
-from common.robot_model import load_robot_model
-from common.transport import ROUTER_ENV, Latest, RemoteError, open_router, open_session, request, wait_alive
-from services.arm.ik import pose_error
-from tests.arm.poses import tcp_down
+from zgrasp.common.messages.fields import as_pose
+from zgrasp.common.robot_model import load_robot_model
+from zgrasp.common.transport import ROUTER_ENV, Latest, RemoteError, open_router, open_session, request, wait_alive
+from zgrasp.services.arm.ik import pose_error
 from zgrasp.stack import free_loopback_endpoint
 
 REPO = Path(__file__).resolve().parents[2]
@@ -38,7 +38,7 @@ def stack():
     robot = f"armtest{os.getpid()}"
     env = dict(os.environ, **{ROUTER_ENV: endpoint, "PYTHONPATH": str(REPO)})
     proc = subprocess.Popen(
-        [sys.executable, "-m", "services.arm.service", "--robot", robot, "--set", "state_timeout_s=0.5"],
+        [sys.executable, "-m", "zgrasp.services.arm.service", "--robot", robot, "--set", "state_timeout_s=0.5"],
         cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     client = open_session(endpoint)
@@ -104,7 +104,7 @@ def test_bad_requests_and_unreachable_targets_without_a_sim(stack):
 def sim(stack):
     proc, client, keys, endpoint = stack
     env = dict(os.environ, **{ROUTER_ENV: endpoint, "PYTHONPATH": str(REPO)})
-    sim_proc = subprocess.Popen([sys.executable, "-m", "services.sim.service", "--robot", keys.robot, "--no-render"],
+    sim_proc = subprocess.Popen([sys.executable, "-m", "zgrasp.services.sim.service", "--robot", keys.robot, "--no-render"],
                                 cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         if wait_alive(client, [keys.alive("sim")], timeout_s=60.0):

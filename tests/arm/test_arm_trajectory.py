@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from common.gripper import load_gripper_spec
-from services.arm.collision import CollisionModel, densify
-from services.arm.ik import ArmKinematics, pose_error
-from services.arm.trajectory import MotionPlanner, finite_differences, joint_limits, time_parameterize
 from tests.arm.poses import tcp_down
+from zgrasp.common.gripper import load_gripper_spec
+from zgrasp.services.arm.collision import CollisionModel, densify
+from zgrasp.services.arm.ik import ArmKinematics, pose_error
+from zgrasp.services.arm.trajectory import MotionPlanner, finite_differences, joint_limits, time_parameterize
 
 
 @pytest.fixture(scope="module")

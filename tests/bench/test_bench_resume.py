@@ -19,12 +19,12 @@ from pathlib import Path
 
 import pytest
 
-from common.messages import EpisodeResult
-from services.planner.registry import DEFAULT_PLANNER
 from zgrasp.bench.episodes import BenchDir
 from zgrasp.bench.metrics import failure_category
 from zgrasp.bench.reaper import start_time
 from zgrasp.bench.runner import router_up
+from zgrasp.common.messages import EpisodeResult
+from zgrasp.services.planner.registry import DEFAULT_PLANNER
 
 ROOT = Path(__file__).resolve().parents[2]
 OBJECTS = "water_bottle,box"

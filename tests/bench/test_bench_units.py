@@ -7,11 +7,6 @@ import json
 import numpy as np
 import pytest
 
-from common.messages import EpisodeResult
-from services.planner.baselines import BASELINES, min_width_direction
-from services.planner.params import PlannerParams
-from services.planner.registry import DEFAULT_PLANNER, PAPER_PLANNER
-from services.planner.service import PLANNERS
 from tests.planner import scenes as S
 from zgrasp.bench import metrics as M
 from zgrasp.bench.episodes import (
@@ -23,6 +18,11 @@ from zgrasp.bench.episodes import (
     resolve_objects,
 )
 from zgrasp.bench.metrics import aggregate, failure_category, wilson_interval
+from zgrasp.common.messages import EpisodeResult
+from zgrasp.services.planner.baselines import BASELINES, min_width_direction
+from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.registry import DEFAULT_PLANNER, PAPER_PLANNER
+from zgrasp.services.planner.service import PLANNERS
 
 LIBRARY = ["beer_bottle", "box", "ikea_cup", "mayo_jar", "oatmeal_box", "spray_bottle", "water_bottle"]
 
@@ -74,7 +74,7 @@ TH = 0.75
 
 def _planner_reasons() -> dict[str, str]:
     """The reasons the planner itself gives when each step fails (real plans on ray-cast scenes)."""
-    from services.planner.pipeline import plan
+    from zgrasp.services.planner.pipeline import plan
 
     wide = S.Scene([S.on_table(S.box((0.20, 0.15, 0.10)), TH)], TH)       # wider than the range everywhere
     can = S.Scene([S.on_table(S.cylinder(0.03, 0.12), TH)], TH)
@@ -100,9 +100,9 @@ def _planner_reasons() -> dict[str, str]:
 
 def _verdict_reasons() -> dict[str, str]:
     """The sim's verdict reasons for each way a lifted grasp fails (services/sim/verdict.py)."""
-    from common.gripper import load_gripper_spec
-    from services.sim.params import SimParams
-    from services.sim.verdict import HoldRecord, judge
+    from zgrasp.common.gripper import load_gripper_spec
+    from zgrasp.services.sim.params import SimParams
+    from zgrasp.services.sim.verdict import HoldRecord, judge
 
     p, spec = SimParams(), load_gripper_spec()
     pad = np.array([[0.0, 0.0, 0.0]])

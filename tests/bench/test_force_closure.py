@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from common.geometry import make_transform
-from common.gripper import load_gripper_spec
 from zgrasp.bench.force_closure import MU_SWEEP, ray_mesh_first_hit, required_friction
+from zgrasp.common.geometry import make_transform
+from zgrasp.common.gripper import load_gripper_spec
 
 SPEC = load_gripper_spec()
 

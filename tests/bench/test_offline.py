@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from common.gripper import load_gripper_spec
-from services.planner.registry import DEFAULT_PLANNER
 from zgrasp.bench.grasp_check import VERDICTS, TrueObject, score_grasp
 from zgrasp.bench.offline import run, summarize
+from zgrasp.common.gripper import load_gripper_spec
+from zgrasp.services.planner.registry import DEFAULT_PLANNER
 
 REPO = Path(__file__).resolve().parents[2]
 SPEC = load_gripper_spec()

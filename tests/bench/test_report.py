@@ -7,11 +7,11 @@ import json
 import tomllib
 from pathlib import Path
 
-from common.messages import EpisodeResult
-from services.sim import procedural
 from zgrasp.bench.episodes import BenchDir, Manifest, make_episodes
 from zgrasp.bench.offline import main as offline_main
 from zgrasp.bench.report import write_report
+from zgrasp.common.messages import EpisodeResult
+from zgrasp.services.sim import procedural
 
 ROOT = Path(__file__).resolve().parents[2]
 OBJECTS = ["proc-heldout-0000", "proc-heldout-0001", "proc-heldout-0002", "cylinder"]

@@ -8,9 +8,9 @@ import tomllib
 import pytest
 import zenoh
 
-from common.keys import SERVICES
-from common.transport import check_endpoint
 from zgrasp.cli import SUBCOMMANDS
+from zgrasp.common.keys import SERVICES
+from zgrasp.common.transport import check_endpoint
 from zgrasp.serve import PROCESSES
 
 from .conftest import REPO

@@ -12,13 +12,13 @@ import pytest
 
 PROBE = r"""
 import json, os, pkgutil, importlib, sys
-import services.sim
-names = sorted(m.name for m in pkgutil.walk_packages(services.sim.__path__, "services.sim."))
+import zgrasp.services.sim
+names = sorted(m.name for m in pkgutil.walk_packages(zgrasp.services.sim.__path__, "zgrasp.services.sim."))
 for name in names:
     importlib.import_module(name)
 seen = {"modules": names, "after_import": os.environ.get("MESA_SHADER_CACHE_DIR")}
 if "--start-world" in sys.argv:
-    from services.sim.world import SimWorld
+    from zgrasp.services.sim.world import SimWorld
     SimWorld(render=True)
     seen["after_world"] = os.environ.get("MESA_SHADER_CACHE_DIR")
 print(json.dumps(seen))
@@ -36,7 +36,7 @@ def probe(tmp_path, *flags: str) -> dict:
 
 def test_importing_the_sim_changes_nothing(tmp_path):
     seen = probe(tmp_path)
-    assert "services.sim.world" in seen["modules"] and "services.sim.scene" in seen["modules"]
+    assert "zgrasp.services.sim.world" in seen["modules"] and "zgrasp.services.sim.scene" in seen["modules"]
     assert seen["after_import"] is None
     assert not (tmp_path / "state").exists() and not (tmp_path / "home").exists()
 

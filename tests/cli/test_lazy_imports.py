@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from services.planner.sample import sample_cloud
+from zgrasp.services.planner.sample import sample_cloud
 
 NOT_FOR_PLANNING = {"zenoh", "rerun", "open3d", "sapien", "matplotlib", "trimesh", "coacd", "pyarrow"}
 PROBE = """

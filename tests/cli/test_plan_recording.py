@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 from rerun.chunk import RrdReader
 
-from services.planner.sample import sample_cloud
+from zgrasp.services.planner.sample import sample_cloud
 
 from .conftest import GRASP
 

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.planner.sample import sample_cloud
 from zgrasp.replay import replay_hint
+from zgrasp.services.planner.sample import sample_cloud
 from zgrasp.stack import free_loopback_endpoint
 
 from .conftest import GRASP

@@ -44,3 +44,14 @@ def test_relative_links_resolve(page):
     targets = [t for t in MARKDOWN_LINK.findall(text) if "://" not in t]
     missing = [t for t in targets if not ((REPO / page).parent / t).exists()]
     assert missing == []
+
+
+GENERIC_IMPORT = re.compile(r"^\s*(?:from|import)\s+(common|services)\b", re.M)
+
+
+def test_code_imports_the_shared_folders_through_the_package():
+    """`common/` and `services/` are imported as `zgrasp.common` and `zgrasp.services` (links in
+    `zgrasp/`), the names the wheel installs; a bare `import common` works only inside the tree."""
+    bare = [f"{name}: {m.group(0).strip()}" for name in tracked_text_files() if name.endswith((".py", ".md"))
+            for m in GENERIC_IMPORT.finditer((REPO / name).read_text(errors="replace"))]
+    assert bare == []

@@ -16,13 +16,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.planner.sample import sample_cloud
+from zgrasp.services.planner.sample import sample_cloud
 
 from .conftest import REPO
 
 PLAN_KINDS = {"grasp", "next_view", "no_grasp"}
-WHERE_FROM = ("import json, common.config as c, services, zgrasp; "
-              "print(json.dumps([c.__file__, services.__path__[0], zgrasp.__file__, str(c.CONFIG_DIR)]))")
+WHERE_FROM = ("import json, zgrasp.common.config as c, zgrasp.services, zgrasp; "
+              "print(json.dumps([c.__file__, zgrasp.services.__path__[0], zgrasp.__file__, str(c.CONFIG_DIR)]))")
+TOP_LEVEL_OF = ("import json, pathlib, sys; site = pathlib.Path(sys.argv[1]); "
+                "print(json.dumps(sorted(p.name for p in site.iterdir() if p.is_dir() and (p / '__init__.py').exists())))")
 
 
 def copy_source_tree(dest: Path) -> None:
@@ -75,6 +77,16 @@ def test_wheel_imports_only_itself_and_its_packaged_config(installed, elsewhere)
         assert Path(path).resolve().is_relative_to(installed.resolve()), f"{path} is not from the installed wheel"
     config_dir = Path(paths[-1])
     assert sorted(p.name for p in config_dir.glob("*.toml")) == sorted(p.name for p in (REPO / "config").glob("*.toml"))
+
+
+def test_wheel_installs_one_top_level_package(installed, elsewhere):
+    """No generic names (`common`, `services`) in site-packages: everything lives under `zgrasp`."""
+    (site_dir,) = (installed / "lib").glob("python3*/site-packages")
+    assert json.loads(run(installed / "bin" / "python", "-c", TOP_LEVEL_OF, site_dir, cwd=elsewhere).stdout) == ["zgrasp"]
+    for generic in ("common", "services"):
+        out = subprocess.run([installed / "bin" / "python", "-c", f"import {generic}"], cwd=elsewhere,
+                             capture_output=True, text=True, env={"PATH": os.environ["PATH"]})
+        assert out.returncode != 0 and "ModuleNotFoundError" in out.stderr
 
 
 def test_wheel_grasp_plan_works_with_no_repository_around(installed, elsewhere):

@@ -9,8 +9,8 @@ from typing import Generic, TypeVar
 
 import zenoh
 
-from common.messages import Message
-from common.transport import subscribe
+from zgrasp.common.messages import Message
+from zgrasp.common.transport import subscribe
 
 M = TypeVar("M", bound=Message)
 

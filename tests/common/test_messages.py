@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from common.messages import (
+from zgrasp.common.messages import (
     DepthFrame,
     EpisodeResult,
     GraspPlan,

@@ -8,7 +8,7 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from common.recording import (
+from zgrasp.common.recording import (
     APP_ID,
     EPISODE_TIMELINE,
     EpisodeRecorder,

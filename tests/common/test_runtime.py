@@ -10,11 +10,11 @@ import time
 
 import pytest
 
-from common.keys import Keys
-from common.messages import EpisodeEvent
-from common.recording import part_path
-from common.transport import open_router, open_session, publisher, wait_alive, wait_gone
 from tests.common.inbox import wait_matching
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import EpisodeEvent
+from zgrasp.common.recording import part_path
+from zgrasp.common.transport import open_router, open_session, publisher, wait_alive, wait_gone
 from zgrasp.stack import free_loopback_endpoint, service_command
 
 READY_S = 60.0   # bounds on event waits on a loaded machine, not timing assertions

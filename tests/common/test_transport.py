@@ -8,7 +8,8 @@ import threading
 import numpy as np
 import pytest
 
-from common.messages import (
+from tests.common.inbox import Inbox, wait_matching
+from zgrasp.common.messages import (
     ErrorReply,
     FrameRequest,
     GripperCommand,
@@ -17,8 +18,8 @@ from common.messages import (
     decode_error,
     encode,
 )
-from common.messages.codec import MAX_ATTACHMENT_BYTES, MAX_PAYLOAD_BYTES, encode_error
-from common.transport import (
+from zgrasp.common.messages.codec import MAX_ATTACHMENT_BYTES, MAX_PAYLOAD_BYTES, encode_error
+from zgrasp.common.transport import (
     Latest,
     RemoteError,
     alive_keys,
@@ -31,7 +32,6 @@ from common.transport import (
     wait_alive,
     wait_gone,
 )
-from tests.common.inbox import Inbox, wait_matching
 from zgrasp.stack import free_loopback_endpoint
 
 KEY = "zgrasp/transporttest"

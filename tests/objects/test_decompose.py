@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from services.sim.decompose import decompose_in_child
-from services.sim.objects import coacd_settings, cup_profile, revolve_profile
-from services.sim.params import SimParams
+from zgrasp.services.sim.decompose import decompose_in_child
+from zgrasp.services.sim.objects import coacd_settings, cup_profile, revolve_profile
+from zgrasp.services.sim.params import SimParams
 
 
 def cup() -> trimesh.Trimesh:

@@ -14,8 +14,8 @@ import pytest
 import trimesh
 from rerun.chunk import RrdReader
 
-from common.gripper import load_gripper_spec
-from services.sim.render_env import default_mesa_cache
+from zgrasp.common.gripper import load_gripper_spec
+from zgrasp.services.sim.render_env import default_mesa_cache
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 REPO = Path(__file__).resolve().parents[2]

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from services.sim import mesh_object as M
-from services.sim.objects import get_object
-from services.sim.params import SimParams
+from zgrasp.services.sim import mesh_object as M
+from zgrasp.services.sim.objects import get_object
+from zgrasp.services.sim.params import SimParams
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -8,9 +8,9 @@ import zlib
 import numpy as np
 import pytest
 
-from services.sim import procedural as P
-from services.sim.objects import get_object
-from services.sim.params import SimParams
+from zgrasp.services.sim import procedural as P
+from zgrasp.services.sim.objects import get_object
+from zgrasp.services.sim.params import SimParams
 
 COUNT = 200
 GRIPPER_OPENING_M = 0.085

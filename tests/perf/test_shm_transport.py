@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 import zenoh
 
-from common.keys import Keys
-from common.messages import GraspPlan, NextView, NoGrasp, PointCloud, encode
-from common.shm import is_shared
-from common.transport import open_session, publisher, request
-from services.planner.sample import sample_cloud
 from tests.common.inbox import wait_matching
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import GraspPlan, NextView, NoGrasp, PointCloud, encode
+from zgrasp.common.shm import is_shared
+from zgrasp.common.transport import open_session, publisher, request
+from zgrasp.services.planner.sample import sample_cloud
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 READY_S = 120.0   # generous bounds on event waits (a loaded machine), never a timing assertion

@@ -5,7 +5,7 @@ from __future__ import annotations
 import io
 import os
 
-from services.sim.render_env import pipeline_cache_note
+from zgrasp.services.sim.render_env import pipeline_cache_note
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 READY_S = 120.0

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.messages import PointCloud, decode, encode
-from common.messages.codec import MessageError
-from common.shm import SHM_MIN_PAYLOAD_BYTES, SHM_POOL_BYTES, is_shared, shared_payload
+from zgrasp.common.messages import PointCloud, decode, encode
+from zgrasp.common.messages.codec import MessageError
+from zgrasp.common.shm import SHM_MIN_PAYLOAD_BYTES, SHM_POOL_BYTES, is_shared, shared_payload
 
 
 def test_decoded_points_are_a_read_only_view_on_the_payload():

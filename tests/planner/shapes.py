@@ -12,8 +12,8 @@ import os
 import numpy as np
 import trimesh
 
-from services.planner.registry import PLANNERS
 from zgrasp.bench.force_closure import required_friction
+from zgrasp.services.planner.registry import PLANNERS
 
 from . import scenes as S
 from .conftest import TABLE_HEIGHT as TH

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from services.planner.pipeline import PASSED_OVER, plan
 from tests.planner import scenes as S
 from tests.planner.conftest import assert_grasp_collision_free, render
+from zgrasp.services.planner.pipeline import PASSED_OVER, plan
 
 TH = 0.75
 

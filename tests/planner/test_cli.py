@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.planner.sample import sample_cloud
 from tests.planner.shapes import ranked_in_order
+from zgrasp.services.planner.sample import sample_cloud
 
 GRASP = str(Path(sys.executable).parent / "grasp")
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from services.planner.antipodal import outermost
-from services.planner.contour import concave_hull, turned_contour
+from zgrasp.services.planner.antipodal import outermost
+from zgrasp.services.planner.contour import concave_hull, turned_contour
 
 coordinates = st.lists(st.floats(-0.25, 0.25, allow_nan=False), min_size=1, max_size=60)
 
@@ -20,6 +20,9 @@ coordinates = st.lists(st.floats(-0.25, 0.25, allow_nan=False), min_size=1, max_
        rounded=st.booleans())
 def test_outermost_is_the_quantile_share(values, share, sign, rounded):
     x = np.round(np.array(values), 2) if rounded else np.array(values)   # rounded: many ties
+    position = (len(x) - 1) * (1.0 - share)
+    # within rounding of an order statistic numpy's interpolated quantile may land on either side of it
+    assume(abs(position - round(position)) > 1e-6 or position == round(position))
     expected = sign * x >= np.quantile(sign * x, 1.0 - share)
     np.testing.assert_array_equal(outermost(x, share, sign), expected)
 

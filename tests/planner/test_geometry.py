@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from common.geometry import rotate_point_about_line, rotation_about_axis
-from services.planner.frames import object_frame
-from services.planner.next_view import rotated_sensor
-from services.planner.pipeline import plan
+from zgrasp.common.geometry import rotate_point_about_line, rotation_about_axis
+from zgrasp.services.planner.frames import object_frame
+from zgrasp.services.planner.next_view import rotated_sensor
+from zgrasp.services.planner.pipeline import plan
 
 from . import scenes as S
 from .conftest import TABLE_HEIGHT as TH

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.messages import GraspPlan, NextView, PointCloud
-from common.messages.codec import decode, encode
-from services.executive.episode import ranked_plans, ranked_views
-from services.planner.service import to_reply
+from zgrasp.common.messages import GraspPlan, NextView, PointCloud
+from zgrasp.common.messages.codec import decode, encode
+from zgrasp.services.executive.episode import ranked_plans, ranked_views
+from zgrasp.services.planner.service import to_reply
 
 from . import scenes as S
 from . import shapes as P
@@ -56,7 +56,7 @@ def test_ranked_views_survive_the_wire_and_come_out_best_first(params):
 def test_a_reply_without_a_ranked_list_is_its_own_only_answer(params):
     scene, cam = P.bottle_scene()
     points, T = render(scene, cam)
-    from services.planner.registry import PLANNERS
+    from zgrasp.services.planner.registry import PLANNERS
 
     paper = PLANNERS["force_balance"](points, T, params, 0, 0)
     reply = to_reply(paper, PointCloud(points=points, T_world_sensor=T.tolist()))

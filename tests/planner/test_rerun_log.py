@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from rerun.chunk import RrdReader
 
-from common.recording import open_recording
-from services.planner.pipeline import plan
-from services.planner.rerun_log import log_plan
+from zgrasp.common.recording import open_recording
+from zgrasp.services.planner.pipeline import plan
+from zgrasp.services.planner.rerun_log import log_plan
 
 from . import scenes as S
 from .conftest import TABLE_HEIGHT as TH

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.planner.pipeline import plan
+from zgrasp.services.planner.pipeline import plan
 
 from . import scenes as S
 from .conftest import TABLE_HEIGHT as TH

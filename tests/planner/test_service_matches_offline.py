@@ -7,11 +7,11 @@ import os
 
 import numpy as np
 
-from common.keys import Keys
-from common.messages import GraspPlan, NextView, NoGrasp, PointCloud
-from common.transport import open_session, request
-from services.planner.params import load_planner_params
-from services.planner.registry import PLANNERS
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import GraspPlan, NextView, NoGrasp, PointCloud
+from zgrasp.common.transport import open_session, request
+from zgrasp.services.planner.params import load_planner_params
+from zgrasp.services.planner.registry import PLANNERS
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 from . import shapes as P

@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.config import ConfigError, load_params
-from common.gripper import GripperSpec
-from services.planner.acquire import central_cluster, voxel_downsample
-from services.planner.balance import angle_between_lines, force_balance_xoy, rank_rectangles
-from services.planner.collision import check_grasp, gripper_boxes, points_inside_boxes
-from services.planner.contour import concave_hull
-from services.planner.params import PlannerParams
-from services.planner.plane import Plane, RansacSettings, ransac_plane
-from services.planner.zone import Zone, extreme_crossings, graspable_zone, scan_lines
+from zgrasp.common.config import ConfigError, load_params
+from zgrasp.common.gripper import GripperSpec
+from zgrasp.services.planner.acquire import central_cluster, voxel_downsample
+from zgrasp.services.planner.balance import angle_between_lines, force_balance_xoy, rank_rectangles
+from zgrasp.services.planner.collision import check_grasp, gripper_boxes, points_inside_boxes
+from zgrasp.services.planner.contour import concave_hull
+from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.plane import Plane, RansacSettings, ransac_plane
+from zgrasp.services.planner.zone import Zone, extreme_crossings, graspable_zone, scan_lines
 
 
 def filled(polygon_mask, spacing, extent, rng):
@@ -48,7 +48,7 @@ def test_stray_voxels_have_no_neighbours():
 
 
 def test_stray_points_do_not_reach_the_object(params):
-    from services.planner.acquire import acquire
+    from zgrasp.services.planner.acquire import acquire
 
     from . import scenes as S
     from .conftest import TABLE_HEIGHT as TH

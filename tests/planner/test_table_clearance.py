@@ -5,15 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from common.config import CONFIG_DIR, load_params
-from common.geometry import make_transform
-from common.gripper import load_gripper_spec
-from common.robot_model import load_robot_model
-from services.arm.collision import CollisionModel
-from services.arm.params import ArmParams
-from services.planner.collision import hand_collisions
-from services.planner.params import load_planner_params
-from services.planner.plane import Plane
+from zgrasp.common.config import CONFIG_DIR, load_params
+from zgrasp.common.geometry import make_transform
+from zgrasp.common.gripper import load_gripper_spec
+from zgrasp.common.robot_model import load_robot_model
+from zgrasp.services.arm.collision import CollisionModel
+from zgrasp.services.arm.params import ArmParams
+from zgrasp.services.planner.collision import hand_collisions
+from zgrasp.services.planner.params import load_planner_params
+from zgrasp.services.planner.plane import Plane
 
 
 def arm_fingers(spec):

@@ -9,14 +9,14 @@ from pathlib import Path
 
 import numpy as np
 
-from common.config import CONFIG_DIR, load_params
-from common.geometry import look_at
-from common.keys import Keys
-from common.messages import FrameRequest, MoveRequest, MoveResult
-from common.messages.sensing import PointCloud
-from common.messages.sim import SceneInfo, SceneReset
-from common.transport import ROUTER_ENV, request, subscribe
-from services.executive.params import ExecutiveParams
+from zgrasp.common.config import CONFIG_DIR, load_params
+from zgrasp.common.geometry import look_at
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import FrameRequest, MoveRequest, MoveResult
+from zgrasp.common.messages.sensing import PointCloud
+from zgrasp.common.messages.sim import SceneInfo, SceneReset
+from zgrasp.common.transport import ROUTER_ENV, request, subscribe
+from zgrasp.services.executive.params import ExecutiveParams
 from zgrasp.stack import service_command
 
 REPO = Path(__file__).resolve().parents[2]

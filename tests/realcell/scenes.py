@@ -3,7 +3,7 @@ from above by a pinhole camera, by exact ray-box and ray-plane intersection."""
 
 import numpy as np
 
-from common.geometry import invert_transform, look_at, transform_points
+from zgrasp.common.geometry import invert_transform, look_at, transform_points
 
 BOX_MIN_M = np.array([0.525, -0.03, 0.0])
 BOX_MAX_M = np.array([0.575, 0.03, 0.10])

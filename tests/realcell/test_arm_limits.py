@@ -4,12 +4,12 @@ acceleration from config/arm.toml, the TCP workspace box and TCP speed. Over a c
 import numpy as np
 import pytest
 
-from common.messages import JointTrajectory
-from common.robot_model import load_robot_model
-from services.arm.backends import ArmContext
-from services.arm.backends.jerk import jerk_limited_commands, planned_speed_fraction, straight_line
-from services.arm.backends.limits import trajectory_violation
-from services.arm.backends.ur_rtde import (
+from zgrasp.common.messages import JointTrajectory
+from zgrasp.common.robot_model import load_robot_model
+from zgrasp.services.arm.backends import ArmContext
+from zgrasp.services.arm.backends.jerk import jerk_limited_commands, planned_speed_fraction, straight_line
+from zgrasp.services.arm.backends.limits import trajectory_violation
+from zgrasp.services.arm.backends.ur_rtde import (
     URRtdeBackend,
     URRtdeConfig,
     controller_fault,
@@ -17,8 +17,8 @@ from services.arm.backends.ur_rtde import (
     servo_violation,
     stream,
 )
-from services.arm.params import load_arm_params
-from services.arm.trajectory import joint_limits, time_parameterize
+from zgrasp.services.arm.params import load_arm_params
+from zgrasp.services.arm.trajectory import joint_limits, time_parameterize
 
 MODEL = load_robot_model()
 PARAMS = load_arm_params()

@@ -5,9 +5,9 @@ import socket
 
 import pytest
 
-from common.backends import BackendError
-from services.camera.backends.realsense import pick_serial
 from tests.realcell.conftest import run_grasp
+from zgrasp.common.backends import BackendError
+from zgrasp.services.camera.backends.realsense import pick_serial
 
 
 def closed_loopback_port() -> int:

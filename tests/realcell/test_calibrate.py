@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from common.robot_model import ROBOT_TOML, load_robot_model
 from zgrasp.calibrate import main
+from zgrasp.common.robot_model import ROBOT_TOML, load_robot_model
 
 R = Rotation.from_euler("zyx", [0.3, -0.1, 0.05]).as_matrix()
 XYZ = [0.061, -0.012, 0.034]

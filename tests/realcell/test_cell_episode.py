@@ -15,16 +15,16 @@ import sys
 import numpy as np
 import pytest
 
-from common.keys import Keys
-from common.messages import EpisodeRequest, EpisodeResult, JointState
-from common.recording import EpisodeRecorder
-from common.transport import Latest, open_session, request, wait_alive
-from services.executive.cell import CellEpisode, DryRunEpisode, episode_class
-from services.executive.episode import Episode
-from services.executive.params import ExecutiveParams
-from services.executive.service import ExecutiveContext
 from tests.realcell.conftest import look_at_an_object, run_grasp, service_process
 from tests.realcell.urcap import FakeURCap
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import EpisodeRequest, EpisodeResult, JointState
+from zgrasp.common.recording import EpisodeRecorder
+from zgrasp.common.transport import Latest, open_session, request, wait_alive
+from zgrasp.services.executive.cell import CellEpisode, DryRunEpisode, episode_class
+from zgrasp.services.executive.episode import Episode
+from zgrasp.services.executive.params import ExecutiveParams
+from zgrasp.services.executive.service import ExecutiveContext
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 

@@ -4,8 +4,8 @@ optical-frame convention, and each filter against what it must do to a hand-made
 import numpy as np
 import pytest
 
-from common.messages.sensing import CameraIntrinsics
-from services.camera.depth import (
+from zgrasp.common.messages.sensing import CameraIntrinsics
+from zgrasp.services.camera.depth import (
     DepthFilters,
     DepthPipeline,
     TemporalFilter,
@@ -15,7 +15,7 @@ from services.camera.depth import (
     raw_to_metres,
     spatial_filter,
 )
-from services.camera.frames import R_BODY_OPTICAL, body_to_optical
+from zgrasp.services.camera.frames import R_BODY_OPTICAL, body_to_optical
 
 INTR = CameraIntrinsics(width_px=8, height_px=6, fx=400.0, fy=380.0, cx=3.2, cy=2.7, depth_scale_m=0.00025)
 

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from common.keys import Keys
-from common.messages import GraspPlan, NextView, NoGrasp
-from common.messages.sensing import PointCloud
-from common.robot_model import load_robot_model
-from common.transport import open_session, request, subscribe, wait_alive
 from tests.realcell.conftest import capture, look_at_an_object, run_grasp, service_process
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import GraspPlan, NextView, NoGrasp
+from zgrasp.common.messages.sensing import PointCloud
+from zgrasp.common.robot_model import load_robot_model
+from zgrasp.common.transport import open_session, request, subscribe, wait_alive
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 N_CLOUDS = 2

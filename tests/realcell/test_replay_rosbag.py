@@ -7,7 +7,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from scipy.spatial.transform import Rotation
 
-from services.camera.backends.replay import ReplayCamera, ReplayConfig
+from zgrasp.services.camera.backends.replay import ReplayCamera, ReplayConfig
 
 TS = get_typestore(Stores.ROS2_HUMBLE)
 T_ = TS.types

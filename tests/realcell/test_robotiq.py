@@ -5,18 +5,18 @@ from types import SimpleNamespace
 
 import pytest
 
-from common.backends import BackendError
-from common.keys import Keys
-from common.messages import GripperCommand, GripperResult
-from common.transport import open_session, request, wait_alive
-from services.gripper.robotiq_2f85 import (
+from tests.realcell.conftest import service_process
+from tests.realcell.urcap import OPEN_M, FakeURCap
+from zgrasp.common.backends import BackendError
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import GripperCommand, GripperResult
+from zgrasp.common.transport import open_session, request, wait_alive
+from zgrasp.services.gripper.robotiq_2f85 import (
     Robotiq2F85,
     Robotiq2F85Config,
     count_to_width,
     width_to_count,
 )
-from tests.realcell.conftest import service_process
-from tests.realcell.urcap import OPEN_M, FakeURCap
 
 
 @pytest.fixture()

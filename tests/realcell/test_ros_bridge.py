@@ -13,12 +13,12 @@ import zenoh
 from rosbags.typesys import Stores, get_typestore
 from scipy.spatial.transform import Rotation
 
-from common.keys import Keys
-from common.messages import GraspPlan
-from common.messages.sensing import PointCloud
-from common.transport import ROUTER_ENV, open_session, request, session_config, wait_alive
 from tests.realcell.conftest import REPO
 from tests.realcell.scenes import box_view
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import GraspPlan
+from zgrasp.common.messages.sensing import PointCloud
+from zgrasp.common.transport import ROUTER_ENV, open_session, request, session_config, wait_alive
 
 TS = get_typestore(Stores.ROS2_HUMBLE)
 T_ = TS.types
@@ -68,7 +68,7 @@ def planner_and_bridge(router):
                                             cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         for style in KEYS:
             procs[style] = subprocess.Popen(
-                [sys.executable, "-m", "services.ros_bridge.service", "--robot", robot, "--set", f"key_style={style}"],
+                [sys.executable, "-m", "zgrasp.services.ros_bridge.service", "--robot", robot, "--set", f"key_style={style}"],
                 cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         keys = Keys(robot)
         missing = wait_alive(client, [keys.alive("planner"), keys.alive("ros_bridge")], timeout_s=120)

@@ -6,14 +6,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.gripper import GripperSpec
-from services.planner.params import PlannerParams
-from services.planner.pipeline import PlanResult
-from services.planner.registry import get_planner
 from tests.planner import scenes as S
 from tests.planner.conftest import hand_sample_points, observed_points_in_hand
 from tests.regression.cases import Case
 from zgrasp.bench.force_closure import required_friction
+from zgrasp.common.gripper import GripperSpec
+from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.pipeline import PlanResult
+from zgrasp.services.planner.registry import get_planner
 
 MAX_VIEWS = 2                # the paper's limit
 TABLE_MARGIN_M = 0.002       # the open hand and its approach stay this far above the true table: more than the

@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from common.service_runtime import RUNS_DIR_ENV
-from common.transport import open_session
 from tests.common.inbox import wait_matching
+from zgrasp.common.service_runtime import RUNS_DIR_ENV
+from zgrasp.common.transport import open_session
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 

@@ -10,8 +10,9 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from common.keys import Keys
-from common.messages import (
+from tests.common.inbox import wait_matching
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import (
     EpisodeEvent,
     EpisodeRequest,
     FrameRequest,
@@ -30,8 +31,7 @@ from common.messages import (
     decode_error,
     plan_reply_types,
 )
-from common.transport import request
-from tests.common.inbox import wait_matching
+from zgrasp.common.transport import request
 
 REQUESTS = 300
 REPLY_S = 30.0  # bound on one reply on a loaded machine, not a timing assertion

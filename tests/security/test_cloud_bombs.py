@@ -18,7 +18,7 @@ ADDRESS_SPACE_BYTES = 3 << 30   # a bomb that slips through fails fast instead o
 PEAK_RSS_BYTES = 256 << 20      # a refused bomb costs about an interpreter with numpy
 # The child reports its own peak (VmHWM of the exec'd image: ru_maxrss would count the forked copy
 # of the test process too).
-READ = ("import sys\nfrom pathlib import Path\nfrom services.planner.io import CloudError, load_cloud\n"
+READ = ("import sys\nfrom pathlib import Path\nfrom zgrasp.services.planner.io import CloudError, load_cloud\n"
         "def peak():\n    print(next(l for l in open('/proc/self/status') if l.startswith('VmHWM')), end='')\n"
         "try:\n    load_cloud(Path(sys.argv[1]))\nexcept CloudError as e:\n    print(e)\n    peak()\n    sys.exit(2)\n"
         "peak()\n")

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from common.messages import EpisodeEvent, MessageError, PointCloud, decode, encode
+from zgrasp.common.messages import EpisodeEvent, MessageError, PointCloud, decode, encode
 
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 json_values = st.recursive(

@@ -11,11 +11,19 @@ import threading
 import pytest
 from rerun.chunk import RrdReader
 
-from common.keys import Keys
-from common.messages import EpisodeEvent, EpisodeRequest, EpisodeResult, GripperCommand, GripperResult, SceneInfo, SceneReset
-from common.recording import part_path
-from common.transport import RemoteError, alive_keys, publisher, request, wait_alive, wait_gone
 from tests.common.inbox import Inbox, wait_matching
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import (
+    EpisodeEvent,
+    EpisodeRequest,
+    EpisodeResult,
+    GripperCommand,
+    GripperResult,
+    SceneInfo,
+    SceneReset,
+)
+from zgrasp.common.recording import part_path
+from zgrasp.common.transport import RemoteError, alive_keys, publisher, request, wait_alive, wait_gone
 
 EPISODE_TIMEOUT_S = 300.0
 READY_S = 60.0  # bounds on event waits on a loaded machine, not timing assertions

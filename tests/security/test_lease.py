@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from common.messages import EpisodeEvent
-from common.messages.lease import NO_CREDENTIAL, Credential, Lease, LeaseGuard, read_credential
+from zgrasp.common.messages import EpisodeEvent
+from zgrasp.common.messages.lease import NO_CREDENTIAL, Credential, Lease, LeaseGuard, read_credential
 
 
 def begin_of(lease: Lease) -> Credential:

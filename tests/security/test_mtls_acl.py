@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 import zenoh
 
-from common.keys import Keys
-from common.messages import EpisodeEvent, Message, MoveRequest
-from common.transport import ZENOH_CONFIG_ENV, RemoteError, open_session, publisher, request, wait_alive
 from tests.common.inbox import Inbox
 from zgrasp.certs import DEFAULT_NAMES
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import EpisodeEvent, Message, MoveRequest
+from zgrasp.common.transport import ZENOH_CONFIG_ENV, RemoteError, open_session, publisher, request, wait_alive
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 SERVED = ("planner", "arm", "gripper")

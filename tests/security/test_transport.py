@@ -8,10 +8,10 @@ import threading
 
 import pytest
 
-from common.messages import EpisodeEvent, ErrorReply, GroundTruthRequest, decode_error, encode
-from common.transport import RemoteError, publisher, request, serve, subscribe
 from tests.common.inbox import wait_matching
 from tests.security.conftest import wait_served
+from zgrasp.common.messages import EpisodeEvent, ErrorReply, GroundTruthRequest, decode_error, encode
+from zgrasp.common.transport import RemoteError, publisher, request, serve, subscribe
 
 
 @pytest.fixture()

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from common.transport import open_session
+from zgrasp.common.transport import open_session
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 

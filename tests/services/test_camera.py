@@ -10,9 +10,10 @@ import sys
 import numpy as np
 import pytest
 
-from common.geometry import invert_transform
-from common.keys import Keys
-from common.messages import (
+from tests.common.inbox import Inbox, wait_matching
+from zgrasp.common.geometry import invert_transform
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import (
     DepthFrame,
     FrameRequest,
     GroundTruth,
@@ -22,8 +23,8 @@ from common.messages import (
     SceneInfo,
     SceneReset,
 )
-from common.robot_model import load_robot_model
-from common.transport import (
+from zgrasp.common.robot_model import load_robot_model
+from zgrasp.common.transport import (
     RemoteError,
     open_router,
     open_session,
@@ -31,8 +32,7 @@ from common.transport import (
     request,
     wait_alive,
 )
-from services.sim.params import SimParams
-from tests.common.inbox import Inbox, wait_matching
+from zgrasp.services.sim.params import SimParams
 from zgrasp.stack import free_loopback_endpoint, service_command
 
 READY_S = 60.0      # bounds on event waits (a loaded machine), never timing assertions

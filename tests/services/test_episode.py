@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from common.keys import Keys
-from common.messages import EpisodeRequest, EpisodeResult, FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud
-from common.transport import RemoteError, request, subscribe
 from tests.common.inbox import Inbox
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import EpisodeRequest, EpisodeResult, FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud
+from zgrasp.common.transport import RemoteError, request, subscribe
 from zgrasp.stack import Stack, free_loopback_endpoint
 
 EPISODE_TIMEOUT_S = 300.0

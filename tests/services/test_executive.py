@@ -14,11 +14,11 @@ import sys
 
 import pytest
 
-from common.keys import Keys
-from common.messages import EpisodeEvent, EpisodeRequest, EpisodeResult
-from common.transport import open_session, request, wait_alive, wait_gone
 from tests.common.inbox import Inbox
 from tests.services.test_episode import column
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import EpisodeEvent, EpisodeRequest, EpisodeResult
+from zgrasp.common.transport import open_session, request, wait_alive, wait_gone
 from zgrasp.stack import Stack, free_loopback_endpoint, service_command
 
 READY_S = 120.0                    # bounds on event waits on a loaded machine, never timing assertions

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from common.gripper import load_gripper_spec
-from common.keys import Keys
-from common.messages import (
+from tests.common.inbox import Inbox
+from zgrasp.common.gripper import load_gripper_spec
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import (
     GripperCommand,
     GripperResult,
     GripperState,
@@ -23,10 +24,9 @@ from common.messages import (
     SceneReset,
     encode,
 )
-from common.transport import RemoteError, request
-from services.sim.kinematics import top_down_tcp
-from services.sim.objects import get_object
-from tests.common.inbox import Inbox
+from zgrasp.common.transport import RemoteError, request
+from zgrasp.services.sim.kinematics import top_down_tcp
+from zgrasp.services.sim.objects import get_object
 
 SPEC = load_gripper_spec()
 WIDTH_TOL_M = 0.001

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.geometry import look_at
+from zgrasp.common.geometry import look_at
 
 
 @pytest.fixture(scope="session")
 def world():
-    from services.sim.world import SimWorld
+    from zgrasp.services.sim.world import SimWorld
 
     w = SimWorld()
     w.capture()  # pay the pipeline build once
@@ -26,7 +26,7 @@ def home(world):
 
 def view_from_above(world, target_xy=(0.5, 0.0), height_m=0.6):
     """Move the arm so the depth sensor looks straight down at ``target_xy`` from ``height_m``."""
-    from services.sim.kinematics import solve_ik
+    from zgrasp.services.sim.kinematics import solve_ik
 
     eye = np.array([target_xy[0], target_xy[1], height_m])
     T = look_at(eye, np.array([target_xy[0], target_xy[1], 0.0]), np.array([1.0, 0.0, 0.0]))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from services.sim.kinematics import solve_ik, top_down_tcp
+from zgrasp.services.sim.kinematics import solve_ik, top_down_tcp
 
 
 def test_sim_fk_equals_robot_model(home):
@@ -67,7 +67,7 @@ def test_execute_reports_tracking_and_duration(home):
 
 
 def _bad(world, times, pos, match):
-    from services.sim.world import BadTrajectory
+    from zgrasp.services.sim.world import BadTrajectory
 
     with pytest.raises(BadTrajectory, match=match):
         world.execute(np.asarray(times, float), np.asarray(pos, float))

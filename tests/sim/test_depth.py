@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from common.geometry import invert_transform
-from services.sim import depth as depthlib
-from services.sim.params import SimParams
+from zgrasp.common.geometry import invert_transform
+from zgrasp.services.sim import depth as depthlib
+from zgrasp.services.sim.params import SimParams
 
 BOX = (0.05, 0.07, 0.12)  # the library's "box"
 

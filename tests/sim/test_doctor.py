@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from services.sim import doctor
+from zgrasp.services.sim import doctor
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -23,7 +23,7 @@ def test_doctor_names_the_device_and_renders(capsys):
 def test_doctor_explains_a_missing_driver(tmp_path):
     env = dict(os.environ, VK_ICD_FILENAMES=str(tmp_path / "no_such_icd.json"), VK_DRIVER_FILES=str(tmp_path / "none.json"),
                PYTHONPATH=str(REPO))
-    r = subprocess.run([sys.executable, "-m", "services.sim.doctor"], cwd=REPO, env=env, capture_output=True, text=True,
+    r = subprocess.run([sys.executable, "-m", "zgrasp.services.sim.doctor"], cwd=REPO, env=env, capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 1
     assert "fix: run `make setup`" in r.stdout

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.sim.scripted import hint_tcp_pose, scripted_grasp
-from services.sim.world import _matrix_to_pose
+from zgrasp.services.sim.scripted import hint_tcp_pose, scripted_grasp
+from zgrasp.services.sim.world import _matrix_to_pose
 
 
 @pytest.mark.parametrize("name", ["box", "beer_bottle"])
@@ -59,7 +59,7 @@ def test_object_knocked_off_the_table_is_not_held(world):
 
 
 def test_gripper_drive_limits_and_state(world):
-    from services.sim.world import BadGripperCommand
+    from zgrasp.services.sim.world import BadGripperCommand
 
     world.reset("box", seed=1)
     g = world.gripper
@@ -76,7 +76,7 @@ def test_gripper_drive_limits_and_state(world):
 
 
 def test_verdict_needs_an_object(world):
-    from services.sim.world import NoObject
+    from zgrasp.services.sim.world import NoObject
 
     world._remove_object()
     with pytest.raises(NoObject):

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.geometry import invert_transform
-from services.sim.objects import object_names
-from services.sim.scripted import scripted_grasp
+from zgrasp.common.geometry import invert_transform
+from zgrasp.services.sim.objects import object_names
+from zgrasp.services.sim.scripted import scripted_grasp
 
 
 @pytest.mark.parametrize("name", object_names())

@@ -8,10 +8,10 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from common.config import CONFIG_DIR
-from services.sim.objects import collision_hulls, get_object, object_names
-from services.sim.params import SimParams
-from services.sim.urdf import make_urdf
+from zgrasp.common.config import CONFIG_DIR
+from zgrasp.services.sim.objects import collision_hulls, get_object, object_names
+from zgrasp.services.sim.params import SimParams
+from zgrasp.services.sim.urdf import make_urdf
 
 
 def test_same_seed_same_pose(world):
@@ -48,7 +48,7 @@ def test_reset_with_given_pose(world):
 
 
 def test_pose_off_the_table_is_refused(world):
-    from services.sim.world import SimError
+    from zgrasp.services.sim.world import SimError
 
     T = np.eye(4)
     T[:3, 3] = (0.5, 0.0, -0.2)
@@ -57,7 +57,7 @@ def test_pose_off_the_table_is_refused(world):
 
 
 def test_unknown_object(world):
-    from services.sim.world import UnknownObject
+    from zgrasp.services.sim.world import UnknownObject
 
     with pytest.raises(UnknownObject, match="the library has"):
         world.reset("teapot")

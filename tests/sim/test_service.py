@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from common.keys import Keys
-from common.messages import (
+from tests.common.inbox import Inbox
+from zgrasp.common.keys import Keys
+from zgrasp.common.messages import (
     DepthFrame,
     ExecutionResult,
     FrameRequest,
@@ -27,9 +28,8 @@ from common.messages import (
     Verdict,
     VerdictRequest,
 )
-from common.transport import ROUTER_ENV, RemoteError, open_router, open_session, request, wait_alive
-from services.sim.params import SimParams
-from tests.common.inbox import Inbox
+from zgrasp.common.transport import ROUTER_ENV, RemoteError, open_router, open_session, request, wait_alive
+from zgrasp.services.sim.params import SimParams
 from zgrasp.stack import free_loopback_endpoint
 
 REPO = Path(__file__).resolve().parents[2]
@@ -41,7 +41,7 @@ def sim_service():
     router = open_router(endpoint)
     robot = f"simtest{os.getpid()}"
     env = dict(os.environ, **{ROUTER_ENV: endpoint, "PYTHONPATH": str(REPO)})
-    proc = subprocess.Popen([sys.executable, "-m", "services.sim.service", "--robot", robot, "--log-level", "WARNING"],
+    proc = subprocess.Popen([sys.executable, "-m", "zgrasp.services.sim.service", "--robot", robot, "--log-level", "WARNING"],
                             cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     session = open_session(endpoint)
     keys = Keys(robot)

@@ -13,9 +13,9 @@ import signal
 import pytest
 from rerun.chunk import RrdReader
 
-from common.keys import Keys
-from common.transport import wait_alive, wait_gone
 from tests.zgrasp.up import EPISODE_TIMEOUT_S, READY_TIMEOUT_S, Up, assert_recorded, finished, kill_mid_episode
+from zgrasp.common.keys import Keys
+from zgrasp.common.transport import wait_alive, wait_gone
 
 # service -> (the executive phase during which it is killed, the phase the episode then fails in):
 # the arm and the sim die while executing a move; the planner, the gripper and the camera die in the phase

@@ -13,9 +13,9 @@ import sys
 
 import pytest
 
-from common.config import ConfigError
-from common.transport import ZENOH_CONFIG_ENV, insecure_listen_warning, open_session, session_config
 from tests.zgrasp.up import Up, assert_recorded, children, kill_mid_episode
+from zgrasp.common.config import ConfigError
+from zgrasp.common.transport import ZENOH_CONFIG_ENV, insecure_listen_warning, open_session, session_config
 from zgrasp.stack import free_loopback_endpoint
 
 

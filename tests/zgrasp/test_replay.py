@@ -11,8 +11,8 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from common.recording import EpisodeRecorder, merge_parts, rerun_cli
-from services.executive.blueprint import episode_blueprint
+from zgrasp.common.recording import EpisodeRecorder, merge_parts, rerun_cli
+from zgrasp.services.executive.blueprint import episode_blueprint
 
 EPISODE = "20261216-120000-box-s0-abcd"
 BENCH_EPISODE = "box-p0-force_balance"

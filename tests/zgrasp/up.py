@@ -11,10 +11,10 @@ from pathlib import Path
 
 from rerun.chunk import RrdReader
 
-from common.keys import SERVICES, Keys
-from common.messages import EpisodeEvent
-from common.transport import open_session, wait_alive
 from tests.common.inbox import Inbox
+from zgrasp.common.keys import SERVICES, Keys
+from zgrasp.common.messages import EpisodeEvent
+from zgrasp.common.transport import open_session, wait_alive
 from zgrasp.stack import free_loopback_endpoint
 
 READY_TIMEOUT_S = 240.0

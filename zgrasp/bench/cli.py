@@ -26,8 +26,6 @@ import sys
 import time
 from pathlib import Path
 
-from common.transport import router_endpoint
-from services.planner.registry import DEFAULT_PLANNER, PLANNERS, planner_names
 from zgrasp.bench.episodes import (
     BenchDir,
     Manifest,
@@ -39,6 +37,8 @@ from zgrasp.bench.episodes import (
 )
 from zgrasp.bench.report import write_report
 from zgrasp.bench.runner import Coordinator, Progress, Reaper, live_robots, start_stacks, stop_stacks
+from zgrasp.common.transport import router_endpoint
+from zgrasp.services.planner.registry import DEFAULT_PLANNER, PLANNERS, planner_names
 from zgrasp.stack import free_loopback_endpoint
 
 DEFAULTS = {"objects": "paper", "poses": 20, "seed": 0, "planner": DEFAULT_PLANNER, "max_views": 2}
@@ -75,7 +75,7 @@ def _say(msg: str) -> None:
 
 
 def build_manifest(args: argparse.Namespace, bench_id: str) -> Manifest:
-    from services.sim.objects import object_names
+    from zgrasp.services.sim.objects import object_names
 
     v = {k: getattr(args, k) if getattr(args, k) is not None else d for k, d in DEFAULTS.items()}
     planners = planner_names(v["planner"])

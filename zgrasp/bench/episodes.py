@@ -19,7 +19,7 @@ import zlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from common.messages import EpisodeResult
+from zgrasp.common.messages import EpisodeResult
 
 MANIFEST_VERSION = 1
 PAPER_OBJECTS = ("spray_bottle", "ikea_cup", "water_bottle", "oatmeal_box", "beer_bottle", "mayo_jar")
@@ -46,7 +46,7 @@ def resolve_objects(spec: str, library: list[str], sim_params=None) -> list[str]
 
 
 def _expand(item: str, library: list[str], sim_params) -> list[str]:
-    from services.sim import mesh_object, procedural
+    from zgrasp.services.sim import mesh_object, procedural
 
     if item == "all":
         return list(library)
@@ -75,7 +75,7 @@ def _procedural(item: str, procedural) -> list[str]:
 
 
 def _register_meshes(path: Path, sim_params, mesh_object) -> list[str]:
-    from services.sim.params import load_sim_params
+    from zgrasp.services.sim.params import load_sim_params
 
     params = sim_params or load_sim_params()
     files = sorted(p for p in path.iterdir() if p.suffix.lower() in mesh_object.MESH_SUFFIXES) if path.is_dir() else [path]

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.gripper import GripperSpec
+from zgrasp.common.gripper import GripperSpec
 
 MU_SWEEP = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2)
 PAD_GRID = 9        # rays per pad side: PAD_GRID x PAD_GRID over the pad face (odd: the centre ray is one)
@@ -163,7 +163,7 @@ _MESHES: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
 def _mesh(name: str) -> tuple[np.ndarray, np.ndarray]:
     if name not in _MESHES:
-        from services.sim.objects import get_object  # trimesh: only the evaluation needs the true mesh
+        from zgrasp.services.sim.objects import get_object  # trimesh: only the evaluation needs the true mesh
         m = get_object(name).visual_mesh()
         _MESHES[name] = (np.asarray(m.vertices, float), np.asarray(m.faces, np.int64))
     return _MESHES[name]

@@ -2,7 +2,7 @@
 
 A grasp (TCP pose, docs/DESIGN.md TCP frame: z approach, y closing; and the opening) is sound when
 
-1. the open hand's boxes (``services.planner.collision.gripper_boxes``, built from
+1. the open hand's boxes (``zgrasp.services.planner.collision.gripper_boxes``, built from
    ``common/gripper.py``), swept back along the approach by the executive's pre-grasp distance,
    stay above the table top (every corner at or above it, the table being a plane);
 2. none of them meets the object: no point of a dense, seeded sample of the true surface lies in
@@ -21,15 +21,15 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from common.geometry import invert_transform, transform_points
-from common.gripper import GripperSpec
-from services.planner.collision import (
+from zgrasp.bench.force_closure import required_friction
+from zgrasp.common.geometry import invert_transform, transform_points
+from zgrasp.common.gripper import GripperSpec
+from zgrasp.services.planner.collision import (
     box_corners,
     gripper_boxes,
     points_inside_boxes,
     swept_boxes,
 )
-from zgrasp.bench.force_closure import required_friction
 
 SOUND = "sound"
 VERDICTS = (SOUND, "hand below the table top", "hand hits the object on the approach", "hand hits the object at the grasp",

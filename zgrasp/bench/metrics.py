@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from common.messages import EpisodeResult
+from zgrasp.common.messages import EpisodeResult
 
 SUCCESS = "success"
 # failure categories (tests and the report name them through these constants)

@@ -4,11 +4,11 @@ each grasp on the true mesh.
     python -m zgrasp.bench.offline --objects procedural:heldout:200 --planner force_balance,centroid,min_width
     grasp bench --offline --objects procedural:train:100 --poses 2 --planner force_balance --id tune-1
 
-For each object x seeded pose (the sim's own seeded placement, ``services.sim.objects.
+For each object x seeded pose (the sim's own seeded placement, ``zgrasp.services.sim.objects.
 seeded_object_pose``, resting on the table top at world z = 0), the cloud is ray-cast from the
 executive's survey view (``config/executive.toml``) with the sim camera's intrinsics and noise model
 (``config/sim.toml``: 640x480, 60 degree HFOV, Kinect-like noise; ``zgrasp.bench.raycast``), and
-handed to the planner by name (``services.planner.registry.PLANNERS``). A grasp is judged on the
+handed to the planner by name (``zgrasp.services.planner.registry.PLANNERS``). A grasp is judged on the
 true mesh (``zgrasp.bench.grasp_check``: the open hand above the table and clear of the object along
 the approach and at the grasp, two-contact force closure with mu <= ``mu_max``). A next view is
 ray-cast from the pose the planner asks for (reachability is not checked here) and planned again
@@ -36,7 +36,6 @@ import numpy as np
 import trimesh
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
 
-from common.config import CONFIG_DIR, load_params, parse_override
 from zgrasp.bench.episodes import (
     atomic_write,
     episode_seed,
@@ -44,6 +43,7 @@ from zgrasp.bench.episodes import (
     resolve_objects,
 )
 from zgrasp.bench.grasp_check import SOUND, VERDICTS, TrueObject, score_grasp
+from zgrasp.common.config import CONFIG_DIR, load_params, parse_override
 
 MAX_WORKERS = 2
 MAX_OBJECT_ROWS = 40    # the report lists objects one by one up to this many
@@ -65,11 +65,11 @@ class Evaluator:
     """Everything one worker needs, loaded once: the services' parameters and the planners."""
 
     def __init__(self, overrides: list[str] | None = None, planner_overrides: list[str] | None = None):
-        from common.gripper import load_gripper_spec
-        from services.executive.params import ExecutiveParams
-        from services.planner.params import load_planner_params
-        from services.planner.registry import PLANNERS
-        from services.sim.params import load_sim_params
+        from zgrasp.common.gripper import load_gripper_spec
+        from zgrasp.services.executive.params import ExecutiveParams
+        from zgrasp.services.planner.params import load_planner_params
+        from zgrasp.services.planner.registry import PLANNERS
+        from zgrasp.services.sim.params import load_sim_params
 
         self.params = OfflineParams(**dict(parse_override(o) for o in overrides or []))
         self.sim = load_sim_params()
@@ -79,7 +79,7 @@ class Evaluator:
         self.planners = PLANNERS
 
     def survey_pose(self) -> np.ndarray:
-        from common.geometry import look_at
+        from zgrasp.common.geometry import look_at
 
         e = self.executive
         return look_at(np.array(e.survey_eye_m), np.array(e.survey_target_m), np.array(e.survey_up_hint))
@@ -94,7 +94,7 @@ class Evaluator:
 
     def place(self, name: str, seed: int) -> tuple[object, np.ndarray, trimesh.Trimesh]:
         """The object's spec, its true pose (resting on the table top) and its world mesh."""
-        from services.sim.objects import get_object, seeded_object_pose
+        from zgrasp.services.sim.objects import get_object, seeded_object_pose
 
         spec = get_object(name, self.sim)
         T = seeded_object_pose(spec, seed, self.sim)
@@ -320,13 +320,13 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser().parse_args(argv)
     try:
-        from services.planner.params import load_planner_params
-        from services.planner.registry import DEFAULT_PLANNER, planner_names
         from zgrasp.bench.episodes import check_episode_counts
+        from zgrasp.services.planner.params import load_planner_params
+        from zgrasp.services.planner.registry import DEFAULT_PLANNER, planner_names
 
         planners = planner_names(args.planner or DEFAULT_PLANNER)
         check_episode_counts(args.poses, args.max_views)
-        from services.sim.objects import object_names
+        from zgrasp.services.sim.objects import object_names
 
         objects = resolve_objects(args.objects, object_names())
         OfflineParams(**dict(parse_override(o) for o in args.overrides))

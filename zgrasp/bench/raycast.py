@@ -8,7 +8,7 @@ y down; clouds come back as ``points (H, W, 3) float32`` in that frame (NaN wher
 - :class:`Noise` (``render``): axial sigma(z) = k z^2 (Kinect-class), random dropout, dropout at
   grazing incidence and a few stray points — the planner tests' clouds;
 - the sim's own model (``render_sim_like``): the true optical z goes through
-  ``services.sim.depth.apply_noise`` (Nguyen et al. 2012, disparity quantisation, edge and grazing
+  ``zgrasp.services.sim.depth.apply_noise`` (Nguyen et al. 2012, disparity quantisation, edge and grazing
   dropout, sensor range), so offline clouds read like the wrist camera's.
 """
 
@@ -120,9 +120,9 @@ def render(scene, T_world_sensor: np.ndarray, noise: Noise = Noise(), seed: int 
 
 
 def render_sim_like(scene, T_world_sensor: np.ndarray, sim_params, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Ray-cast ``scene`` with the sim camera's intrinsics and noise model (``services.sim.depth``):
+    """Ray-cast ``scene`` with the sim camera's intrinsics and noise model (``zgrasp.services.sim.depth``):
     ``(points (H, W, 3) float32, T_world_sensor)`` in the optical frame, NaN where no return."""
-    from services.sim.depth import apply_noise  # numpy only; the sim's one noise model
+    from zgrasp.services.sim.depth import apply_noise  # numpy only; the sim's one noise model
 
     p = sim_params
     depth, dirs, _, _ = cast_depth(scene, T_world_sensor, p.camera_width_px, p.camera_height_px, p.camera_hfov_deg)

@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from common.gripper import load_gripper_spec
-from common.messages import EpisodeResult
-from services.planner.registry import DEFAULT_PLANNER, PAPER_PLANNER
 from zgrasp.bench.episodes import PAPER_OBJECTS, BenchDir, Manifest, atomic_write
 from zgrasp.bench.force_closure import MU_SWEEP, grasp_quality
 from zgrasp.bench.metrics import CATEGORIES, PHASES, SUCCESS, GroupStats, aggregate, failure_category
+from zgrasp.common.gripper import load_gripper_spec
+from zgrasp.common.messages import EpisodeResult
+from zgrasp.services.planner.registry import DEFAULT_PLANNER, PAPER_PLANNER
 
 # the paper's Tables I (simulation) and II (experiment): XOY (rad), XOZ (mm), per object
 PAPER_TABLES = {
@@ -371,8 +371,8 @@ def goals(data: BenchData, by_planner: dict[str, GroupStats], by_object) -> list
 
 def executive_lift_hold() -> tuple[float, float]:
     """The lift (m) and hold (s) every episode used: the executive's parameters."""
-    from common.config import CONFIG_DIR, load_params
-    from services.executive.params import ExecutiveParams
+    from zgrasp.common.config import CONFIG_DIR, load_params
+    from zgrasp.services.executive.params import ExecutiveParams
 
     p = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml")
     return p.lift_m, p.hold_s
@@ -380,7 +380,7 @@ def executive_lift_hold() -> tuple[float, float]:
 
 def object_category(name: str) -> str:
     """The object's category: ``library``, ``mesh`` or the procedural family's shape category."""
-    from services.sim.objects import get_object
+    from zgrasp.services.sim.objects import get_object
 
     try:
         return get_object(name).category
@@ -419,7 +419,7 @@ def offline_section(offline_dirs: list[Path]) -> list[str]:
 
 
 def _library() -> list[str]:
-    from services.sim.objects import object_names
+    from zgrasp.services.sim.objects import object_names
     return object_names()
 
 

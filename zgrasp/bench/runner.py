@@ -18,10 +18,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from common.messages import EpisodeRequest, EpisodeResult
-from common.transport import RemoteError, open_session
 from zgrasp.bench.episodes import BenchDir, BenchEpisode, Manifest
 from zgrasp.bench.reaper import start_time
+from zgrasp.common.messages import EpisodeRequest, EpisodeResult
+from zgrasp.common.transport import RemoteError, open_session
 from zgrasp.episode import run_episode
 from zgrasp.stack import Stack
 from zgrasp.status import live_services

@@ -7,14 +7,14 @@ it reaches the hardware.
 
 from __future__ import annotations
 
-from common.backends import BackendError, BackendRegistry
-from services.arm.backends.base import ArmContext
-from services.arm.backends.limits import LimitedBackend
+from zgrasp.common.backends import BackendError, BackendRegistry
+from zgrasp.services.arm.backends.base import ArmContext
+from zgrasp.services.arm.backends.limits import LimitedBackend
 
 ARM_BACKENDS = BackendRegistry("arm", {
-    "sim": "services.arm.backends.sim:SimArmBackend",
-    "ur_rtde": "services.arm.backends.ur_rtde:URRtdeBackend",
-    "virtual": "services.arm.backends.virtual:VirtualArm",
+    "sim": "zgrasp.services.arm.backends.sim:SimArmBackend",
+    "ur_rtde": "zgrasp.services.arm.backends.ur_rtde:URRtdeBackend",
+    "virtual": "zgrasp.services.arm.backends.virtual:VirtualArm",
 })
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from common.robot_model import RobotModel
-from services.arm.params import ArmParams
+from zgrasp.common.robot_model import RobotModel
+from zgrasp.services.arm.params import ArmParams
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,8 @@ import importlib.util
 
 import numpy as np
 
-from common.messages import JointTrajectory
-from services.arm.trajectory import finite_differences
+from zgrasp.common.messages import JointTrajectory
+from zgrasp.services.arm.trajectory import finite_differences
 
 _STRAIGHT_TOLERANCE_RAD = 1e-9  # samples this close to the start-goal line: a straight move
 

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from common.messages import ExecutionResult, JointState, JointTrajectory
-from common.robot_model import RobotModel
-from services.arm.ik import ArmKinematics
-from services.arm.params import ArmParams
-from services.arm.trajectory import finite_differences, joint_limits
+from zgrasp.common.messages import ExecutionResult, JointState, JointTrajectory
+from zgrasp.common.robot_model import RobotModel
+from zgrasp.services.arm.ik import ArmKinematics
+from zgrasp.services.arm.params import ArmParams
+from zgrasp.services.arm.trajectory import finite_differences, joint_limits
 
 _ROUNDING = 1e-6  # relative slack for limits met exactly
 

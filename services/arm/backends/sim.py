@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict
 
-from common.messages import ExecutionResult, JointState, JointTrajectory, StateRequest
-from common.transport import request
-from services.arm.backends.base import ArmContext
+from zgrasp.common.messages import ExecutionResult, JointState, JointTrajectory, StateRequest
+from zgrasp.common.transport import request
+from zgrasp.services.arm.backends.base import ArmContext
 
 
 class SimArmBackend:

@@ -16,14 +16,14 @@ import time
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from common.backends import BackendError, import_sdk
-from common.messages import ExecutionResult, JointState, JointTrajectory
-from common.robot_model import RobotModel
-from common.transport import RemoteError
-from services.arm.backends.base import ArmContext
-from services.arm.backends.jerk import jerk_limited_commands, ruckig_available, straight_line
-from services.arm.params import ArmParams
-from services.arm.trajectory import finite_differences, joint_limits
+from zgrasp.common.backends import BackendError, import_sdk
+from zgrasp.common.messages import ExecutionResult, JointState, JointTrajectory
+from zgrasp.common.robot_model import RobotModel
+from zgrasp.common.transport import RemoteError
+from zgrasp.services.arm.backends.base import ArmContext
+from zgrasp.services.arm.backends.jerk import jerk_limited_commands, ruckig_available, straight_line
+from zgrasp.services.arm.params import ArmParams
+from zgrasp.services.arm.trajectory import finite_differences, joint_limits
 
 
 class URRtdeConfig(BaseModel):

@@ -9,8 +9,8 @@ import time
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from common.messages import ExecutionResult, JointState, JointTrajectory
-from services.arm.backends.base import ArmContext
+from zgrasp.common.messages import ExecutionResult, JointState, JointTrajectory
+from zgrasp.services.arm.backends.base import ArmContext
 
 
 class VirtualArmConfig(BaseModel):

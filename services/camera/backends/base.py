@@ -12,7 +12,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from common.messages.sensing import CameraIntrinsics
+from zgrasp.common.messages.sensing import CameraIntrinsics
 
 
 @dataclass

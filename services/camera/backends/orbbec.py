@@ -8,12 +8,12 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from common.backends import BackendError, import_sdk
-from common.messages.sensing import CameraIntrinsics
-from common.transport import RemoteError
-from services.camera.backends.base import CameraContext, CameraFrame
-from services.camera.backends.realsense import pick_serial
-from services.camera.depth import DepthFilters, DepthPipeline
+from zgrasp.common.backends import BackendError, import_sdk
+from zgrasp.common.messages.sensing import CameraIntrinsics
+from zgrasp.common.transport import RemoteError
+from zgrasp.services.camera.backends.base import CameraContext, CameraFrame
+from zgrasp.services.camera.backends.realsense import pick_serial
+from zgrasp.services.camera.depth import DepthFilters, DepthPipeline
 
 _MM = 0.001
 

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from common.backends import BackendError
-from services.camera.backends.base import CameraContext, CameraFrame
-from services.camera.depth import DepthFilters, DepthPipeline
+from zgrasp.common.backends import BackendError
+from zgrasp.services.camera.backends.base import CameraContext, CameraFrame
+from zgrasp.services.camera.depth import DepthFilters, DepthPipeline
 
 
 class ReplayConfig(BaseModel):
@@ -84,7 +84,7 @@ class RosSource:
     def __init__(self, path: Path, config: ReplayConfig):
         from rosbags.highlevel import AnyReader, AnyReaderError
 
-        from services.ros_bridge import ros2
+        from zgrasp.services.ros_bridge import ros2
 
         self.ros2, self.config = ros2, config
         self.topic = config.depth_topic or config.cloud_topic

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict
 
-from common.messages import DepthFrame, FrameRequest
-from common.messages.sensing import CameraIntrinsics
-from common.transport import request
-from services.camera.backends.base import CameraContext, CameraFrame
-from services.camera.depth import depth_to_points
+from zgrasp.common.messages import DepthFrame, FrameRequest
+from zgrasp.common.messages.sensing import CameraIntrinsics
+from zgrasp.common.transport import request
+from zgrasp.services.camera.backends.base import CameraContext, CameraFrame
+from zgrasp.services.camera.depth import depth_to_points
 
 
 class SimCamera:
