@@ -1,4 +1,4 @@
-"""The wrist depth camera: rendered pictures, the sensor's noise model and frame numbering."""
+"""The wrist depth camera: pictures from the chosen depth renderer, the sensor's noise model and frame numbering."""
 
 from __future__ import annotations
 
@@ -9,15 +9,21 @@ from zgrasp.common.messages import DepthFrame
 from zgrasp.services.sim import depth as depthlib
 from zgrasp.services.sim.errors import SimError
 from zgrasp.services.sim.params import SimParams
+from zgrasp.services.sim.renderers import make_depth_renderer, take_picture
 
 
 class WristCamera:
-    """Pictures from ``component`` (None in a world made without rendering, which refuses them)."""
+    """Pictures from ``component`` (None in a world made without rendering, which refuses them).
+
+    Depth comes from the renderer ``params.depth_renderer`` names (``renderers.py``); colour
+    always from SAPIEN's camera.
+    """
 
     def __init__(self, scene: sapien.Scene, component: sapien.render.RenderCameraComponent | None, p: SimParams):
         self._scene = scene
         self.component = component
         self._params = p
+        self._renderer = make_depth_renderer(scene, component, p) if component is not None else None
         self._frame_seq = 0  # frames since the world was made (DepthFrame.seq)
         self._frame_seq_scene = 0  # frames since the last reset (seeds the noise with the scene seed)
         self._scene_seed = 0
@@ -27,21 +33,19 @@ class WristCamera:
         self._scene_seed = seed
         self._frame_seq_scene = 0
 
-    def _picture(self, kind: str) -> np.ndarray:
+    def _check_rendering(self) -> None:
         if self.component is None:
             raise SimError("this world was made without rendering")
-        self._scene.update_render()
-        self.component.take_picture()
-        return self.component.get_picture(kind)
 
     def render_depth_true(self) -> np.ndarray:
         """Noise-free optical-frame depth (float64, NaN where nothing was drawn), no range filter."""
-        buf = self._picture("GbufferDepth")
-        return depthlib.linearize(buf, self._params.render_near_m, self._params.render_far_m)
+        self._check_rendering()
+        return self._renderer.depth_true()
 
     def render_color(self) -> np.ndarray:
         """RGB uint8 (H, W, 3) (for logging and debugging)."""
-        rgba = self._picture("Color")
+        self._check_rendering()
+        rgba = take_picture(self._scene, self.component, "Color")
         return (np.clip(rgba[..., :3], 0, 1) * 255).astype(np.uint8)
 
     def capture(self, stamp: float) -> DepthFrame:

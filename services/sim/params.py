@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
@@ -58,6 +59,9 @@ class SimParams(BaseModel):
     render_far_m: PositiveFloat = 4.0
     render_shader: str = "minimal"
     render: bool = True  # false: physics only (no Vulkan needed; depth requests fail)
+    # depth pictures: "raycast" casts the pixel rays on the CPU against the triangles SAPIEN would draw
+    # (no render pipeline to build); "sapien" rasterises with SAPIEN's camera (Vulkan, lavapipe here)
+    depth_renderer: Literal["raycast", "sapien"] = "raycast"
 
     # --- depth noise: axial sigma(z, theta) after Nguyen et al. 2012 (Kinect) ------------------
     depth_noise: bool = True

@@ -207,14 +207,16 @@ class RunningSim:
 
 
 def make_world(params: SimParams):
-    """The world, with its first picture taken: that builds the render pipelines (seconds), paid now."""
+    """The world, with its first picture taken (with ``depth_renderer = "sapien"`` that builds the
+    render pipelines, seconds through lavapipe), paid now."""
     from zgrasp.services.sim.world import SimWorld
 
     t0 = time.perf_counter()
     world = SimWorld(params, render=params.render)
     if world.camera is not None:
         world.capture()
-    log.info("world ready in %.1f s (renderer: %s)", time.perf_counter() - t0, "on" if params.render else "off")
+    log.info("world ready in %.1f s (depth renderer: %s)", time.perf_counter() - t0,
+             params.depth_renderer if params.render else "off")
     return world
 
 
