@@ -1,8 +1,10 @@
 """Stack start-up: time from `grasp up` (all processes spawned at once) to the first accepted episode.
 
-Cold: an empty state directory (``ZGRASP_STATE_DIR``: Mesa's shader cache, generated URDF, convex
-hulls). Warm: the same directory again, now filled by the cold run. Each start prints the stack's
-progress lines. Writes bench/out/startup.md (bench/results/ with UPDATE_REFERENCE=1).
+Per sim depth renderer (``depth_renderer``; ``BENCH_STARTUP_RENDERERS``, default ``raycast,sapien``,
+each through a copy of the parameter files in ``ZGRASP_CONFIG_DIR``): cold, an empty state
+directory (``ZGRASP_STATE_DIR``: Mesa's shader cache, generated URDF, convex hulls); warm, the same
+directory again, now filled by the cold run. Each start prints the stack's progress lines. Writes
+bench/out/startup.md (bench/results/ with UPDATE_REFERENCE=1).
 """
 
 from __future__ import annotations
@@ -13,8 +15,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from zgrasp.common.config import CONFIG_ENV
 from zgrasp.common.messages import EpisodeRequest
 from zgrasp.episode import run_episode
+from zgrasp.services.sim.params import config_copy_with_sim
 from zgrasp.services.sim.render_env import STATE_DIR_ENV
 from zgrasp.stack import Stack, free_loopback_endpoint
 
@@ -23,11 +27,12 @@ from report_path import report_path  # bench/, beside this script
 OUT = report_path("startup.md")
 OBJECT, SEED = "box", 0
 READY_TIMEOUT_S = 600.0
+RENDERERS = os.environ.get("BENCH_STARTUP_RENDERERS", "raycast,sapien").split(",")
 
 
-def first_episode(state_dir: Path, runs_dir: Path, robot: str) -> tuple[float, float, bool]:
+def first_episode(state_dir: Path, runs_dir: Path, config_dir: Path, robot: str) -> tuple[float, float, bool]:
     """(seconds to every service up, seconds to the first episode's result, its success)."""
-    env = {STATE_DIR_ENV: str(state_dir), "MESA_SHADER_CACHE_DIR": str(state_dir / "mesa")}
+    env = {STATE_DIR_ENV: str(state_dir), "MESA_SHADER_CACHE_DIR": str(state_dir / "mesa"), CONFIG_ENV: str(config_dir)}
     t0 = time.monotonic()
     stack = Stack(robot=robot, router=free_loopback_endpoint(), runs_dir=runs_dir, extra_env=env, log=sys.stdout)
     try:
@@ -42,12 +47,16 @@ def first_episode(state_dir: Path, runs_dir: Path, robot: str) -> tuple[float, f
 def main() -> int:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        state, runs = Path(tmp) / "state", Path(tmp) / "runs"
-        for label in ("cold (empty state directory)", "warm (the same directory again)"):
-            ready, first, ok = first_episode(state, runs, f"up{os.getpid()}")
-            rows.append(f"| {label} | {ready:.1f} | {first:.1f} | {'yes' if ok else 'no'} |")
-    text = "\n".join([f"Stack start-up, `{OBJECT}` seed {SEED}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores",
-                      "", "| start | all services up s | first episode result s | accepted |", "|---|---|---|---|", *rows])
+        for renderer in RENDERERS:
+            base = Path(tmp) / renderer
+            config = config_copy_with_sim(base / "config", depth_renderer=renderer)
+            for label in ("cold (empty state directory)", "warm (the same directory again)"):
+                ready, first, ok = first_episode(base / "state", base / "runs", config, f"up{os.getpid()}")
+                load = os.getloadavg()[0]
+                rows.append(f"| `{renderer}` | {label} | {ready:.1f} | {first:.1f} | {'yes' if ok else 'no'} | {load:.1f} |")
+    text = "\n".join([f"Stack start-up, `{OBJECT}` seed {SEED}, on {os.cpu_count()} cores", "",
+                      "| sim depth renderer | start | all services up s | first episode result s | accepted | load average |",
+                      "|---|---|---|---|---|---|", *rows])
     print(text)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(f"# bench_startup\n\nCommand: `.venv/bin/python bench/bench_startup.py`\n\n{text}\n")

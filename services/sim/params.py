@@ -6,7 +6,10 @@ Every number the sim uses lives here, with its unit in its name. Load with
 
 from __future__ import annotations
 
+import json
 import os
+import re
+import shutil
 from pathlib import Path
 from typing import Literal
 
@@ -191,3 +194,20 @@ def load_sim_params(path: str | Path | None = None, overrides: list[str] | dict 
     """``config/sim.toml`` (or ``path``) plus ``name=value`` overrides."""
     toml = Path(path) if path else (SIM_TOML if SIM_TOML.exists() else None)
     return load_params(SimParams, toml, overrides)
+
+
+def config_copy_with_sim(dest: str | Path, **values) -> Path:
+    """A full copy of the parameter files in ``dest`` (for ``$ZGRASP_CONFIG_DIR``) whose ``sim.toml``
+    sets ``values`` (e.g. ``depth_renderer="sapien"``): how a bench or test starts whole stacks on
+    other sim parameters. Each value is checked against :class:`SimParams` first."""
+    SimParams(**values)
+    dest = Path(dest)
+    shutil.copytree(CONFIG_DIR, dest, dirs_exist_ok=True)
+    sim = dest / "sim.toml"
+    text = sim.read_text() if sim.exists() else ""
+    for name, value in values.items():
+        line = f"{name} = {json.dumps(value)}"
+        text, n = re.subn(rf"(?m)^{re.escape(name)}\s*=.*$", line, text)
+        text += "" if n else f"\n{line}\n"
+    sim.write_text(text)
+    return dest

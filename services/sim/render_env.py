@@ -36,3 +36,19 @@ def pipeline_cache_note(env: Mapping[str, str] = os.environ) -> str:
     if cache.is_dir() and any(cache.iterdir()):
         return f"loading the render pipeline from the cache in {cache}"
     return "building render pipeline (first start on this machine, ~20 s)"
+
+
+def configured_depth_renderer(env: Mapping[str, str] = os.environ) -> str:
+    """The ``depth_renderer`` of ``config/sim.toml`` a sim started with environment ``env`` reads."""
+    from zgrasp.common.config import CONFIG_ENV
+    from zgrasp.services.sim.params import SIM_TOML, SimParams, load_sim_params
+
+    toml = Path(env[CONFIG_ENV]) / "sim.toml" if env.get(CONFIG_ENV) else SIM_TOML
+    return (load_sim_params(toml) if toml.exists() else SimParams()).depth_renderer
+
+
+def sim_startup_note(env: Mapping[str, str] = os.environ) -> str:
+    """The sim's progress line while a stack comes up: only SAPIEN's camera has a pipeline to build."""
+    if configured_depth_renderer(env) == "raycast":
+        return "ray-cast depth on the CPU (no render pipeline to build)"
+    return pipeline_cache_note(env)
