@@ -1,4 +1,4 @@
-"""Benchmark of the simulated world: depth frame time, physics real-time factor, start-up and first frame.
+"""Benchmark of the simulated world: depth frame time and first frame per depth renderer, physics real-time factor, start-up.
 
 Run from the repository root: ``python bench/bench_sim.py``; prints a markdown table and writes
 ``bench/out/sim.md`` (``bench/results/`` with UPDATE_REFERENCE=1).
@@ -22,6 +22,7 @@ from report_path import report_path  # noqa: E402  (bench/, beside this script)
 OUT = report_path("sim.md")
 
 FRAMES = 20
+RENDERERS = ("sapien", "raycast")
 
 
 def _median_ms(fn, n: int = FRAMES) -> float:
@@ -42,16 +43,22 @@ def main() -> int:
 
     rows = []
     params = load_sim_params()
-    t0 = time.perf_counter()
-    world = SimWorld(params)
-    startup_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    world.capture()
-    first_s = time.perf_counter() - t0
     rows.append(("import sapien + sim modules", f"{import_s:.2f} s", ""))
-    rows.append(("scene start-up (table, UR5 URDF, gripper, camera)", f"{startup_s:.2f} s", ""))
-    rows.append(("first depth frame of the process (pipeline build)", f"{first_s:.2f} s", "paid once per process"))
+    worlds = {}
+    for renderer in RENDERERS:
+        p = load_sim_params(overrides={"depth_renderer": renderer})
+        t0 = time.perf_counter()
+        world = SimWorld(p)
+        startup_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        world.capture()
+        first_s = time.perf_counter() - t0
+        rows.append((f"`{renderer}`: scene start-up (table, UR5 URDF, gripper, camera)", f"{startup_s:.2f} s", ""))
+        rows.append((f"`{renderer}`: first depth frame of the process", f"{first_s:.2f} s",
+                     "pipeline build, paid once per process" if renderer == "sapien" else "no pipeline"))
+        worlds[renderer] = world
 
+    world = worlds[params.depth_renderer]
     t0 = time.perf_counter()
     world.reset("mug", seed=1)
     rows.append(("scene reset (object swap + settle), mug", f"{1000 * (time.perf_counter() - t0):.0f} ms", ""))
@@ -69,12 +76,14 @@ def main() -> int:
         rows.append((f"depth frame {label} (render + noise, median of {FRAMES})", f"{full:.1f} ms",
                      f"goal <= {goal_ms} ms: {verdict}"))
         rows.append((f"  of which render + read-back {label}", f"{render:.1f} ms", ""))
-        return full
 
-    d640 = depth_rows(world, "640x480", 60)
-    small = SimWorld(load_sim_params(overrides={"camera_width_px": 320, "camera_height_px": 240}))
-    small.reset("box", seed=2)
-    d320 = depth_rows(small, "320x240", 15)
+    for renderer, w in worlds.items():
+        w.reset("box", seed=2)
+        depth_rows(w, f"640x480 `{renderer}`", 60)
+        small = SimWorld(load_sim_params(overrides={"camera_width_px": 320, "camera_height_px": 240,
+                                                    "depth_renderer": renderer}))
+        small.reset("box", seed=2)
+        depth_rows(small, f"320x240 `{renderer}`", 15)
 
     # physics real-time factor with the arm moving (a 10 s joint-space sweep, no rendering)
     phys = SimWorld(params, render=False)
@@ -102,15 +111,15 @@ def main() -> int:
 
     lines = ["# Simulated world benchmark (services/sim)", "",
              f"Machine: {platform.processor() or platform.machine()}, {platform.system()} {platform.release()}; "
-             f"renderer: SAPIEN `{params.render_shader}` shader; physics {params.physics_hz:.0f} Hz.", "",
+             f"depth renderers: `raycast` (open3d/Embree on the CPU) and `sapien` (`{params.render_shader}` shader, "
+             f"Vulkan); default `{params.depth_renderer}`; physics {params.physics_hz:.0f} Hz.", "",
              "| measure | value | note |", "|---|---|---|"]
     lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
     text = "\n".join(lines) + "\n"
     print(text)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(text)
-    ok = d640 <= 60 and d320 <= 15 and rtf >= 10
-    return 0 if ok else 0  # report, never fail `make bench` on a slow machine
+    return 0  # report, never fail `make bench` on a slow machine
 
 
 if __name__ == "__main__":

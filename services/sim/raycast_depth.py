@@ -19,6 +19,7 @@ import numpy as np
 import open3d as o3d
 import sapien
 
+from zgrasp.common.geometry import invert_transform
 from zgrasp.services.sim import depth as depthlib
 from zgrasp.services.sim.params import SimParams
 from zgrasp.services.sim.poses import pose_to_matrix
@@ -32,23 +33,21 @@ class LocalMesh:
     triangles: np.ndarray  # (T, 3) int64
 
 
-def pixel_slopes(params: SimParams) -> tuple[np.ndarray, np.ndarray]:
-    """Per column ``(u - cx) / fx`` and per row ``(v - cy) / fy`` (float32): pixel (u, v)'s ray in the
-    optical frame is ``(a[u], b[v], 1)``, unit z, so its parameter is the depth. Integer indices are
-    pixel centres (OpenCV), intrinsics from ``depth.intrinsics``: the pinhole SAPIEN's camera is given."""
+def pinhole_matrix(params: SimParams) -> o3d.core.Tensor:
+    """The camera matrix for ``RaycastingScene.create_rays_pinhole``, whose pixel (u, v) ray passes
+    through (u + 0.5, v + 0.5): the principal point moves half a pixel so integer indices stay pixel
+    centres with ``depth.intrinsics`` (OpenCV), the pinhole SAPIEN's camera is given."""
     fx, fy, cx, cy = depthlib.intrinsics(params)
-    a = (np.arange(params.camera_width_px, dtype=np.float64) - cx) / fx
-    b = (np.arange(params.camera_height_px, dtype=np.float64) - cy) / fy
-    return a.astype(np.float32), b.astype(np.float32)
+    return o3d.core.Tensor(np.array([[fx, 0.0, cx + 0.5], [0.0, fy, cy + 0.5], [0.0, 0.0, 1.0]]))
 
 
-def world_rays(a: np.ndarray, b: np.ndarray, T_world_sensor: np.ndarray, near_m: float) -> np.ndarray:
-    """(H, W, 6) float32 rays (origin, direction) in the world: pixel rays of :func:`pixel_slopes`
-    turned into the world, each starting on the near clip plane."""
-    R = T_world_sensor[:3, :3].astype(np.float32)
-    rays = np.empty((len(b), len(a), 6), dtype=np.float32)
-    rays[..., 3:] = a[None, :, None] * R[:, 0] + b[:, None, None] * R[:, 1] + R[:, 2]
-    rays[..., :3] = T_world_sensor[:3, 3].astype(np.float32) + np.float32(near_m) * rays[..., 3:]
+def world_rays(K: o3d.core.Tensor, T_world_sensor: np.ndarray, width_px: int, height_px: int,
+               near_m: float) -> np.ndarray:
+    """(H, W, 6) float32 world rays (origin, direction) of every pixel, each starting on the near
+    clip plane; the directions have unit optical z, so a ray's parameter is depth beyond the plane."""
+    extrinsic = o3d.core.Tensor(invert_transform(T_world_sensor))
+    rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(K, extrinsic, width_px, height_px).numpy()
+    rays[..., :3] += np.float32(near_m) * rays[..., 3:]
     return rays
 
 
@@ -109,7 +108,7 @@ class RaycastDepthRenderer:
 
     def __init__(self, scene: sapien.Scene, camera: sapien.render.RenderCameraComponent, params: SimParams):
         self._scene, self._mount, self._params = scene, camera.entity, params
-        self._slopes = pixel_slopes(params)
+        self._K = pinhole_matrix(params)
         self._meshes: dict[tuple[int, str], list[LocalMesh]] = {}  # (per-scene id, name) -> the entity's shapes
 
     def _bodies(self) -> list[tuple[np.ndarray, list[LocalMesh]]]:
@@ -131,5 +130,6 @@ class RaycastDepthRenderer:
         """Noise-free optical-frame depth (float64, NaN where nothing is drawn), no range filter."""
         p = self._params
         vertices, triangles = posed_triangles(self._bodies())
-        rays = world_rays(*self._slopes, pose_to_matrix(self._mount.get_pose()), p.render_near_m)
+        rays = world_rays(self._K, pose_to_matrix(self._mount.get_pose()), p.camera_width_px, p.camera_height_px,
+                          p.render_near_m)
         return cast_optical_depth(vertices, triangles, rays, p.render_near_m, p.render_far_m)
