@@ -16,7 +16,6 @@ from scipy.spatial import cKDTree
 
 from zgrasp.services.planner.params import PlannerParams
 
-
 ORDER_TOLERANCE = 1e-9   # rounding slack of a quantile's position, in order-statistic steps
 
 
@@ -113,3 +112,63 @@ def score_parts(delta_rad: float, xoz_diff_m: float, mu: float, table_gap_m: flo
 def score(parts: dict[str, float]) -> float:
     """Score in (0, 1]: 1 / (1 + the sum of the cost parts)."""
     return 1.0 / (1.0 + float(sum(parts.values())))
+
+
+def segment_hits(origins: np.ndarray, direction: np.ndarray, segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance (m) along ``direction`` (unit, 2D) from each of ``origins`` (R, 2) to the first of
+    ``segments`` (E, 2, 2) it crosses, and that segment's index (``inf`` and -1 for a miss)."""
+    a, edge = segments[:, 0], segments[:, 1] - segments[:, 0]             # (E, 2)
+    denom = direction[0] * edge[:, 1] - direction[1] * edge[:, 0]          # cross(direction, edge)
+    ok = np.abs(denom) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, denom, 1.0), 0.0)
+    s = a[None] - origins[:, None]                                          # (R, E, 2)
+    t = (s[..., 0] * edge[:, 1] - s[..., 1] * edge[:, 0]) * inv             # along the ray
+    u = (s[..., 0] * direction[1] - s[..., 1] * direction[0]) * inv         # along the segment
+    t = np.where(ok & (u >= 0.0) & (u <= 1.0) & (t >= 0.0), t, np.inf)
+    first = np.argmin(t, axis=1) if len(segments) else np.zeros(len(origins), np.int64)
+    dist = t[np.arange(len(origins)), first] if len(segments) else np.full(len(origins), np.inf)
+    return dist, np.where(np.isfinite(dist), first, -1)
+
+
+def pad_contact_2d(segments: np.ndarray, centre: np.ndarray, closing: np.ndarray, side: float, opening_m: float,
+                   pad_width_m: float, band_m: float, rays: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Where the pad on ``side`` (-1: at -closing, +1: at +closing) first touches the contour when it
+    closes from the open position, on the approach's XOY (m): ``rays`` rays over the pad's width
+    travel toward the centre; what they meet within ``band_m`` of further travel after the first
+    touch is the contact patch (the pad's compliance). Returns the patch's centroid and its mean
+    outward edge normal (unit, turned toward the pad), or None when the pad closes on nothing."""
+    across = np.array([-closing[1], closing[0]])
+    offsets = np.linspace(-0.5 * pad_width_m, 0.5 * pad_width_m, rays)
+    origins = centre + side * 0.5 * opening_m * closing + offsets[:, None] * across
+    direction = -side * closing
+    dist, hit = segment_hits(origins, direction, segments)
+    dist = np.where(dist <= opening_m, dist, np.inf)
+    if not np.isfinite(dist).any():
+        return None
+    patch = dist <= dist.min() + band_m
+    edges = segments[hit[patch], 1] - segments[hit[patch], 0]
+    normals = np.column_stack([edges[:, 1], -edges[:, 0]]) / np.linalg.norm(edges, axis=1, keepdims=True)
+    normals *= np.where(normals @ direction > 0, -1.0, 1.0)[:, None]      # facing the pad
+    normal = normals.mean(axis=0)
+    point = (origins[patch] + dist[patch, None] * direction).mean(axis=0)
+    return point, normal / max(float(np.linalg.norm(normal)), 1e-12)
+
+
+def contour_friction(segments: np.ndarray, centre: np.ndarray, closing: np.ndarray, opening_m: float,
+                     params: PlannerParams) -> float:
+    """Friction the two pads need on the contour of step D (Nguyen's two-contact force closure in
+    the approach's XOY): tan of the larger angle between the line joining the pads' contacts
+    (:func:`pad_contact_2d`) and each contact's inward normal; inf when a pad closes on nothing.
+    Unlike step F's fitted side lines it sees the corner a pad actually rests on."""
+    found = [pad_contact_2d(segments, centre, closing, side, opening_m, params.gripper.pad_width_m,
+                            params.contact_band_m, params.contact_rays) for side in (-1.0, 1.0)]
+    if found[0] is None or found[1] is None:
+        return np.inf
+    (c_minus, n_minus), (c_plus, n_plus) = found
+    line = c_plus - c_minus
+    length = float(np.linalg.norm(line))
+    if length < 1e-9:
+        return np.inf
+    line /= length
+    worst = max(np.arccos(np.clip(-n_minus @ line, -1.0, 1.0)), np.arccos(np.clip(n_plus @ line, -1.0, 1.0)))
+    return float(np.tan(worst)) if worst < 0.5 * np.pi - 1e-9 else np.inf

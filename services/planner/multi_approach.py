@@ -11,8 +11,13 @@ force balance on XOY (F) and XOZ (G), then the TCP pose with the deepest collisi
 mass) is scored (:mod:`zgrasp.services.planner.antipodal`) and the top ``top_k`` distinct ones are returned,
 best first by score (in the paper's own frame with the paper's steps exactly: its hull, G, obstacle
 set and depths); each rejected candidate with why.
+The friction a grasp needs is the larger of two estimates: the cloud's surface normals at step G's
+boundary points, and the pads closed onto the concave hull of the observed points alone on the
+approach's XOY (:func:`zgrasp.services.planner.antipodal.contour_friction`: the corner a pad rests on,
+which step F's fitted side lines average away).
 Approaches stop once ``enough_sound_grasps`` are found. Only when no approach gives a sound grasp
-does the plan ask for another view, with ranked candidate views (:mod:`zgrasp.services.planner.views`).
+does the plan ask for another view, with ranked candidate views (:mod:`zgrasp.services.planner.views`);
+on the last view the grasps refused only for their friction are returned instead, least first.
 Pure numpy: no I/O.
 """
 
@@ -20,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from zgrasp.services.planner.antipodal import NormalField, grasp_friction, score, score_parts
+from zgrasp.services.planner.antipodal import NormalField, contour_friction, grasp_friction, score, score_parts
 from zgrasp.services.planner.approaches import PAPER_APPROACH, Approach, approach_family
 from zgrasp.services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
 from zgrasp.services.planner.collision import hand_reach_m, near_points, occlusion_shadow
@@ -128,6 +133,8 @@ class MultiApproachPlanner(_Planner):
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
         self._last_contour: tuple | None = None   # (frame, contour) of the last approach off the paper's frame
+        self._seen_contours: dict[str, Contour] = {}   # approach name -> hull of the observed points alone
+        self._slippery: list[tuple[float, Grasp]] = []   # (mu needed, grasp) refused only for its friction
         sound: list[Grasp] = []
         self.intermediates: dict[int, tuple] = {}   # id(grasp) -> (frame, contour, zone, curve, xoz), for the log
         for approach in approach_family(t.object_world, t.frame, self.T[:3, 3], t.table_world.normal, p):
@@ -137,6 +144,8 @@ class MultiApproachPlanner(_Planner):
         ranked = top_grasps(sound, p, p.top_k + self.alternative)[self.alternative:]
         if ranked:
             return self.grasp_result(ranked, len(sound))
+        if t.view_index + 1 >= p.max_views and self._slippery:
+            return self.least_slippery()
         return self.no_sound_grasp(len(sound))
 
     # -- shared inputs ---------------------------------------------------------------------------
@@ -206,6 +215,17 @@ class MultiApproachPlanner(_Planner):
         self._last_contour = None if approach.name == PAPER_APPROACH else (approach.frame, contour)
         return contour
 
+    def seen_contour(self, approach: Approach, contour: Contour) -> Contour:
+        """The concave hull of the observed points alone on ``approach``'s XOY (the paper's frame: its
+        own contour), made once per approach: the surface the pads can be known to touch."""
+        if approach.name == PAPER_APPROACH:
+            return contour
+        if approach.name not in self._seen_contours:
+            p = self.params
+            seen = approach.frame.to_object(self.raw_object_world())[:, :2]
+            self._seen_contours[approach.name] = concave_hull(seen, p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
+        return self._seen_contours[approach.name]
+
     def sorted_obstacles(self, approach: Approach) -> tuple[np.ndarray, np.ndarray]:
         """What the hand must not touch in ``approach`` (the paper's own set in its frame), sorted by
         the frame's y (:func:`zgrasp.services.planner.pipeline.y_sorted`), once per frame."""
@@ -251,18 +271,24 @@ class MultiApproachPlanner(_Planner):
             closing = found.T_world_tcp[:3, 1]
             mu, how = grasp_friction(self.normals, frame.to_world(xoz.left_points), frame.to_world(xoz.right_points),
                                      closing, delta, p)
+            mu_seen = contour_friction(self.seen_contour(approach, contour).segments, found.geometry.centre_xy,
+                                       found.geometry.closing_xy, found.opening_m, p)
+            if mu_seen > mu:
+                mu, how = mu_seen, "the pads' contacts on the contour of the seen points"
         limit = p.paper_frame_max_friction_mu if approach.name == PAPER_APPROACH else p.max_friction_mu
-        if mu > limit:
-            return reject(f"friction: mu {mu:.2f} needed > {limit:.2f} ({how})", found.depth_z_m)
         com = horizontal_offset(self.com, found.T_world_tcp[:3, 3], closing, self.trace.table_world.normal)
-        if com > p.max_com_offset_m:
-            return reject(f"centre of mass: {com * 1000:.0f} mm from the closing line across the table "
-                          f"> {p.max_com_offset_m * 1000:.0f} mm", found.depth_z_m)
         found.approach = approach.name
         found.score_parts = score_parts(delta, xoz.diff, mu, found.collision.table_gap_m, com,
                                         approach.tilt_from_view_rad, p)
         found.score = score(found.score_parts)
         self.intermediates[id(found)] = (frame, contour, zone, curve, xoz)
+        if mu > limit:
+            if com <= p.max_com_offset_m:
+                self._slippery.append((mu, found))
+            return reject(f"friction: mu {mu:.2f} needed > {limit:.2f} ({how})", found.depth_z_m)
+        if com > p.max_com_offset_m:
+            return reject(f"centre of mass: {com * 1000:.0f} mm from the closing line across the table "
+                          f"> {p.max_com_offset_m * 1000:.0f} mm", found.depth_z_m)
         self.trace.candidates.append(Candidate(i, delta, xoz.diff, "sound", found.depth_z_m, approach=approach.name))
         return found
 
@@ -279,6 +305,20 @@ class MultiApproachPlanner(_Planner):
                   f"width {best.width_m * 1000:.1f} mm")
         result = self.result("grasp", reason, grasp=best)
         result.grasps = ranked
+        return result
+
+    def least_slippery(self) -> PlanResult:
+        """The last view and no sound grasp: the grasps refused only for the friction they need,
+        least first (one that may slip beats none at all), and the plan's reason says so."""
+        kept: list[Grasp] = []
+        for mu, g in sorted(self._slippery, key=lambda entry: entry[0]):
+            if distinct(g, kept, self.params):
+                kept.append(g)
+            if len(kept) == self.params.top_k:
+                break
+        result = self.grasp_result(kept, 0)
+        least = min(mu for mu, _ in self._slippery)
+        result.reason = f"last view, no sound grasp: the least friction needed is mu {least:.2f}; {result.reason}"
         return result
 
     def no_sound_grasp(self, n_sound: int) -> PlanResult:

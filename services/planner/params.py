@@ -175,6 +175,10 @@ class PlannerParams(BaseModel):
         0.7, description="Antipodality in the paper's own frame, whose steps F and G already balance the sides: "
                          "only a grasp needing more than this (estimated) is rejected (tuned on the procedural "
                          "train split: 0.6-0.8 alike, 1.0 and 0.5 worse).")
+    contact_band_m: PositiveFloat = Field(
+        0.002, description="Antipodality on the contour: what a closing pad meets within this much further travel "
+                           "after its first touch is its contact patch (the pad's compliance, m).")
+    contact_rays: int = Field(9, ge=2, description="Antipodality on the contour: rays cast across each pad's width.")
     contact_max_points: PositiveInt = Field(
         8, description="Antipodality: at most this many contact points (evenly strided) per side get a normal fit.")
     contact_normal_min_cos: float = Field(
