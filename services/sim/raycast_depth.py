@@ -21,6 +21,7 @@ import sapien
 
 from zgrasp.common.geometry import invert_transform
 from zgrasp.services.sim import depth as depthlib
+from zgrasp.services.sim.errors import SimError
 from zgrasp.services.sim.params import SimParams
 from zgrasp.services.sim.poses import pose_to_matrix
 
@@ -62,7 +63,7 @@ def shape_scale(shape: sapien.render.RenderShape) -> np.ndarray:
         return np.full(3, shape.radius, dtype=np.float64)
     if isinstance(shape, sapien.render.RenderShapeTriangleMesh):
         return np.asarray(shape.scale, dtype=np.float64)
-    raise TypeError(f"the raycast renderer cannot draw a {type(shape).__name__}")
+    raise SimError(f"the raycast depth renderer cannot draw a {type(shape).__name__}: use depth_renderer = \"sapien\"")
 
 
 def entity_meshes(body: sapien.render.RenderBodyComponent) -> list[LocalMesh]:
