@@ -11,15 +11,20 @@ table gives the paper's two balance values (XOY angle in rad, |Z1 - Z2| in mm) o
 planner for our versions of the paper's objects, beside the paper's. The same timing runs again on
 ``HELDOUT`` first-view clouds of the procedural held-out family (``proc-heldout-NNNN``, ray-cast as
 ``zgrasp.bench.offline`` does from the executive's survey view), where the harder shapes cost more.
+Last, ``grasp plan CLOUD --json`` is run ``CLI_RUNS`` times as a user runs it (a fresh process each):
+its wall time beside the planning time it reports, the difference being start-up and imports.
 
 Prints markdown and writes it to ``bench/out/planner.md`` (``bench/results/`` with UPDATE_REFERENCE=1).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import platform
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -39,6 +44,7 @@ from report_path import report_path  # noqa: E402  (bench/, beside this script)
 
 RUNS = int(os.environ.get("BENCH_PLANNER_RUNS", "20"))
 HELDOUT = int(os.environ.get("BENCH_PLANNER_HELDOUT", "16"))   # procedural held-out clouds (0: none)
+CLI_RUNS = int(os.environ.get("BENCH_PLANNER_CLI_RUNS", "7"))    # fresh `grasp plan` processes (0: none)
 PLANNERS = ("multi_approach", "force_balance")
 TABLE = 0.75
 RESULTS = report_path("planner.md")
@@ -213,6 +219,26 @@ def table_one(params: PlannerParams) -> str:
     return "\n".join(lines)
 
 
+def cli_section() -> str:
+    """``grasp plan`` in a fresh process: wall time, the planner's own time, and what the rest costs."""
+    from zgrasp.services.planner.sample import sample_cloud
+
+    walls, plans = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        cloud = Path(tmp) / "cloud.npz"
+        points, T = sample_cloud(seed=0)
+        np.savez(cloud, points=points, T_world_sensor=T)
+        for _ in range(CLI_RUNS):
+            t0 = time.perf_counter()
+            out = subprocess.run([sys.executable, "-m", "zgrasp.cli", "plan", str(cloud), "--json"], cwd=tmp,
+                                 capture_output=True, text=True, check=True)
+            walls.append(time.perf_counter() - t0)
+            plans.append(json.loads(out.stdout)["timing_ms"]["total"] / 1e3)
+    wall, planning = float(np.median(walls)), float(np.median(plans))
+    return (f"`grasp plan cloud.npz --json` (a fresh process, {CLI_RUNS} runs, the sample cloud): wall p50 "
+            f"{wall:.3f} s, planning p50 {planning:.3f} s, **start-up and imports {wall - planning:.3f} s**.")
+
+
 def machine() -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     return (f"Machine: {platform.machine()}, {os.cpu_count()} cores (load average {load:.1f} at start), Python "
@@ -231,6 +257,8 @@ def main() -> int:
     parts.append(ratio_line(rows))
     if HELDOUT:
         parts.append(heldout_section(params))
+    if CLI_RUNS:
+        parts.append(cli_section())
     report = "\n\n".join([*parts, table_one(params)]) + "\n"
     print(report)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)

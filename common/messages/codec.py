@@ -10,7 +10,8 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
-MAX_PAYLOAD_BYTES = 64 * 1024 * 1024
+from zgrasp.common.limits import MAX_PAYLOAD_BYTES
+
 MAX_ATTACHMENT_BYTES = 1024 * 1024
 MAX_ARRAY_DIMS = 8
 ALLOWED_DTYPES = ("float32", "float64", "uint8", "uint16", "int32", "int64", "bool")

@@ -17,12 +17,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 from scipy.spatial import Delaunay, QhullError
 
 from zgrasp.services.planner.arrays import column_max, column_min
-
-_NEIGHBOURS_3X3 = np.ones((3, 3), dtype=np.uint8)
 
 
 @dataclass(frozen=True)
@@ -71,10 +68,20 @@ def cell_vertices(points2d: np.ndarray, q: np.ndarray, shape: np.ndarray) -> tup
     return grid, vertex.reshape(int(shape[0]), int(shape[1]), 2)
 
 
+def neighbourhood_views(grid: np.ndarray) -> list[np.ndarray]:
+    """The 9 views of ``grid`` (zero-padded by one cell) shifted by -1, 0, +1 cells on each axis."""
+    padded = np.pad(grid, 1)
+    h, w = grid.shape
+    return [padded[i:i + h, j:j + w] for i in range(3) for j in range(3)]
+
+
 def boundary_band(grid: np.ndarray, band_cells: int) -> tuple[np.ndarray, np.ndarray]:
-    """Occupied cells within ``band_cells`` of an empty one, and occupied cells with no occupied neighbour."""
-    interior = ndimage.binary_erosion(grid, structure=_NEIGHBOURS_3X3, iterations=band_cells, border_value=0)
-    neighbours = ndimage.convolve(grid.astype(np.uint8), _NEIGHBOURS_3X3, mode="constant") - grid
+    """Occupied cells within ``band_cells`` of an empty one (8-connected, outside the grid empty),
+    and occupied cells with no occupied neighbour."""
+    interior = grid
+    for _ in range(band_cells):       # a binary erosion by the 3x3 square
+        interior = np.logical_and.reduce(neighbourhood_views(interior))
+    neighbours = np.sum(neighbourhood_views(grid.astype(np.uint8)), axis=0) - grid
     return grid & ~interior, grid & (neighbours == 0)
 
 

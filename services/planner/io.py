@@ -18,7 +18,7 @@ from typing import Iterator
 import numpy as np
 
 from zgrasp.common.geometry import rigid_transform_error
-from zgrasp.common.messages.codec import MAX_PAYLOAD_BYTES
+from zgrasp.common.limits import MAX_PAYLOAD_BYTES
 
 # Kinect/Xtion-class sensors measure below ~10 m: a larger median depth means the cloud is in mm.
 MAX_PLAUSIBLE_DEPTH_M = 20.0

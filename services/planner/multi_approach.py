@@ -133,7 +133,7 @@ class MultiApproachPlanner(_Planner):
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
         self._last_contour: tuple | None = None   # (frame, contour) of the last approach off the paper's frame
-        self._seen_contours: dict[str, Contour] = {}   # approach name -> hull of the observed points alone
+        self._seen_contours: dict[str, tuple] = {}   # approach name -> (frame, hull of the observed points alone)
         self._slippery: list[tuple[float, Grasp]] = []   # (mu needed, grasp) refused only for its friction
         sound: list[Grasp] = []
         self.intermediates: dict[int, tuple] = {}   # id(grasp) -> (frame, contour, zone, curve, xoz), for the log
@@ -217,14 +217,26 @@ class MultiApproachPlanner(_Planner):
 
     def seen_contour(self, approach: Approach, contour: Contour) -> Contour:
         """The concave hull of the observed points alone on ``approach``'s XOY (the paper's frame: its
-        own contour), made once per approach: the surface the pads can be known to touch."""
+        own contour), made once per approach (its ``_across`` twin turns it): the surface the pads
+        can be known to touch."""
         if approach.name == PAPER_APPROACH:
             return contour
         if approach.name not in self._seen_contours:
-            p = self.params
-            seen = approach.frame.to_object(self.raw_object_world())[:, :2]
-            self._seen_contours[approach.name] = concave_hull(seen, p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
-        return self._seen_contours[approach.name]
+            self._seen_contours[approach.name] = (approach.frame, self.twin_seen_contour(approach)
+                                                  or self.hull_of_seen(approach))
+        return self._seen_contours[approach.name][1]
+
+    def hull_of_seen(self, approach: Approach) -> Contour:
+        p = self.params
+        seen = approach.frame.to_object(self.raw_object_world())[:, :2]
+        return concave_hull(seen, p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
+
+    def twin_seen_contour(self, approach: Approach) -> Contour | None:
+        """The seen hull of an approach with the same Z, made already, turned into ``approach``'s XOY."""
+        for frame, contour in self._seen_contours.values():
+            if frame.rotation[:, 2] @ approach.frame.rotation[:, 2] > 1.0 - 1e-12:
+                return turned_contour(contour, approach.frame.rotation[:, :2].T @ frame.rotation[:, :2])
+        return None
 
     def sorted_obstacles(self, approach: Approach) -> tuple[np.ndarray, np.ndarray]:
         """What the hand must not touch in ``approach`` (the paper's own set in its frame), sorted by

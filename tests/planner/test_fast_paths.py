@@ -10,7 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from zgrasp.services.planner.antipodal import outermost
-from zgrasp.services.planner.contour import concave_hull, turned_contour
+from zgrasp.services.planner.contour import boundary_band, concave_hull, turned_contour
 
 coordinates = st.lists(st.floats(-0.25, 0.25, allow_nan=False), min_size=1, max_size=60)
 
@@ -45,3 +45,19 @@ def test_turned_contour_matches_the_hull_drawn_in_the_turned_axes(params, seed):
         gaps = np.linalg.norm(a.vertices[:, None] - b.vertices[None], axis=2).min(axis=1)
         assert gaps.max() <= 2 * params.hull_cell_m
     np.testing.assert_allclose(turned.vertices.min(axis=0), fresh.vertices.min(axis=0), atol=params.hull_cell_m)
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), shape=st.tuples(st.integers(1, 30), st.integers(1, 30)),
+       fill=st.floats(0.3, 0.95), band=st.integers(1, 4))
+def test_boundary_band_is_scipys_erosion_and_neighbour_count(seed, shape, fill, band):
+    """The numpy boundary band against scipy.ndimage's 3x3 binary erosion and neighbour convolution."""
+    from scipy import ndimage
+
+    grid = np.random.default_rng(seed).random(shape) < fill
+    square = np.ones((3, 3), np.uint8)
+    interior = ndimage.binary_erosion(grid, structure=square, iterations=band, border_value=0)
+    lonely = grid & ((ndimage.convolve(grid.astype(np.uint8), square, mode="constant") - grid) == 0)
+    ours_band, ours_lonely = boundary_band(grid, band)
+    np.testing.assert_array_equal(ours_band, grid & ~interior)
+    np.testing.assert_array_equal(ours_lonely, lonely)
