@@ -109,11 +109,14 @@ def open_session(router: str | None = None, wait_for_router: bool = True, config
         raise RemoteError("no_router", f"no Zenoh router at {endpoint}: {_first_line(e)}") from e
 
 
-def open_router(listen: str | None = None, config_file: str | None = None) -> zenoh.Session:
-    """A router-mode session: the hub every service connects to. Warns (one line) when it listens on
-    a non-loopback address without TLS; raises ConfigError when it cannot listen."""
+def open_router(listen: str | None = None, config_file: str | None = None,
+                connect: list[str] | None = None) -> zenoh.Session:
+    """A router-mode session: the hub every service connects to. ``connect`` names other routers to
+    join (another host's listening endpoint): Zenoh keeps retrying one that is not up yet and routes
+    between them, so a client of either reaches the services of both. Warns (one line) when it
+    listens on a non-loopback address without TLS; raises ConfigError when it cannot listen."""
     endpoint = listen or router_endpoint()
-    conf = session_config("router", listen=[endpoint], config_file=config_file)
+    conf = session_config("router", connect=connect, listen=[endpoint], config_file=config_file)
     warning = insecure_listen_warning(endpoint)
     if warning:
         log.warning(warning)

@@ -37,16 +37,20 @@ def serve_router(argv: list[str]) -> int:
 
     parser = argparse.ArgumentParser(prog="grasp serve router", description=ROLES["router"])
     parser.add_argument("--listen", default=None, help="endpoint to listen on (default $ZGRASP_ROUTER or tcp/127.0.0.1:7447)")
+    parser.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                        help="another router to join, e.g. another host's tcp/HOST:7447 (repeatable); "
+                             "retried until it answers")
     parser.add_argument("--zenoh-config", default=None,
                         help="Zenoh config file merged under zgrasp's defaults (default $ZGRASP_ZENOH_CONFIG)")
     args = parser.parse_args(argv)
     endpoint = args.listen or router_endpoint()
     try:
-        session = open_router(endpoint, config_file=args.zenoh_config)
+        session = open_router(endpoint, config_file=args.zenoh_config, connect=args.connect)
     except ConfigError as e:
         print(f"grasp serve router: {e}", file=sys.stderr)
         return 2
-    print(f"[router] listening on {endpoint}", flush=True)
+    joined = f", joining {', '.join(args.connect)}" if args.connect else ""
+    print(f"[router] listening on {endpoint}{joined}", flush=True)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
