@@ -3,13 +3,14 @@
 Host A: a router listening on a loopback port, and the bench with one local stack
 (``grasp bench --workers 1 --router A``). Host B: its own router, joined to A's listening endpoint
 (``grasp serve router --listen B --connect A``), and one stack ``simB`` whose services talk only to
-router B, with its own runs directory. The same episodes run twice in one sitting: (a) the local
-stack only, (b) ``--attach``: the local stack and B's. Episodes per minute count the episode phase
+router B, with its own runs directory. The same episodes run in alternating pairs, in one sitting:
+(a) the local stack only, (b) ``--attach``: the local stack and B's (started before, stopped
+after each (b)); medians over the pairs. Episodes per minute count the episode phase
 (from the executives being found to the last result; stack start-up apart). Both stacks share this
 machine's cores, so (b) against (a) is the capacity one more executive adds here, not a faster
 machine. Writes bench/out/attach.md (bench/results/ with UPDATE_REFERENCE=1).
 
-    BENCH_ATTACH_OBJECTS=paper BENCH_ATTACH_POSES=4 BENCH_ATTACH_SEED=0 \\
+    BENCH_ATTACH_OBJECTS=paper BENCH_ATTACH_POSES=4 BENCH_ATTACH_SEED=0 BENCH_ATTACH_TRIALS=3 \\
     BENCH_ATTACH_PLANNER=multi_approach .venv/bin/python bench/bench_attach.py
 """
 
@@ -22,6 +23,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from statistics import median
 
 from zgrasp.bench.episodes import BenchDir
 from zgrasp.stack import Stack, free_loopback_endpoint
@@ -34,6 +36,7 @@ OBJECTS = os.environ.get("BENCH_ATTACH_OBJECTS", "paper")
 POSES = int(os.environ.get("BENCH_ATTACH_POSES", "4"))
 SEED = int(os.environ.get("BENCH_ATTACH_SEED", "0"))
 PLANNER = os.environ.get("BENCH_ATTACH_PLANNER", "multi_approach")
+TRIALS = int(os.environ.get("BENCH_ATTACH_TRIALS", "3"))   # (a), (b) pairs, alternating: the load drifts
 REMOTE_ROBOT = "simB"
 READY_TIMEOUT_S = 600.0
 BENCH_TIMEOUT_S = 3600.0
@@ -89,38 +92,61 @@ def processes_on(endpoints: list[str]) -> list[int]:
     return found
 
 
+def per_min(r: dict) -> float:
+    return 60.0 * r["episodes"] / r["episode_s"] if r["episode_s"] > 0 else float("nan")
+
+
 def row(label: str, r: dict, remote: int) -> str:
-    per_min = 60.0 * r["episodes"] / r["episode_s"] if r["episode_s"] > 0 else float("nan")
     return (f"| {label} | {r['robots']} | {r['episodes'] - remote} / {remote} | {r['success']}/{r['episodes']} | "
-            f"{r['start_s']} | {r['episode_s']:.0f} | {per_min:.1f} | {r['uptime'].split('load average:')[-1].strip()} |")
+            f"{r['start_s']} | {r['episode_s']:.0f} | {per_min(r):.1f} | {r['uptime'].split('load average:')[-1].strip()} |")
+
+
+def trial(k: int, router_a: str, router_b: str, tmp: Path) -> tuple[dict, dict]:
+    """(a) the local stack alone, then (b) ``--attach`` with host B's stack up (stopped again after)."""
+    local = run_bench(f"local{k}", router_a, tmp / "host-a-runs", attach=False)
+    stack_b = Stack(robot=REMOTE_ROBOT, router=router_b, start_router=False, log_dir=tmp / "logs",
+                    runs_dir=tmp / "host-b-runs")
+    try:
+        stack_b.start(READY_TIMEOUT_S)
+        both = run_bench(f"attach{k}", router_a, tmp / "host-a-runs", attach=True)
+    finally:
+        stack_b.stop()
+    return local, both
+
+
+def differing(pairs: list[tuple[dict, dict]]) -> list[str]:
+    """Episode keys whose verdict differs within one of ``pairs`` of bench runs (one entry per pair)."""
+    return [key for x, y in pairs for key, ok in y["verdicts"].items() if x["verdicts"].get(key) != ok]
 
 
 def measure(tmp: Path, router_a: str, router_b: str) -> list[str]:
-    """Both benches, every process stopped again; the table's rows and a note."""
-    host_a, host_b, logs = tmp / "host-a-runs", tmp / "host-b-runs", tmp / "logs"
-    logs.mkdir()
-    hub_a = Stack(robot="hostA", router=router_a, services=(), log_dir=logs)   # host A's router alone
-    hub_b = stack_b = None
+    """``TRIALS`` pairs of benches, (a) and (b) alternating, every process stopped again; the table's
+    rows and the medians."""
+    (tmp / "logs").mkdir()
+    hub_a = Stack(robot="hostA", router=router_a, services=(), log_dir=tmp / "logs")   # host A's router alone
+    hub_b = None
+    pairs = []
     try:
         hub_a.start(READY_TIMEOUT_S)
-        hub_b = serve_router(router_b, [router_a], logs / "router-b.log")
-        local = run_bench("local", router_a, host_a, attach=False)
-        stack_b = Stack(robot=REMOTE_ROBOT, router=router_b, start_router=False, log_dir=logs, runs_dir=host_b)
-        stack_b.start(READY_TIMEOUT_S)
-        both = run_bench("attach", router_a, host_a, attach=True)
+        hub_b = serve_router(router_b, [router_a], tmp / "logs" / "router-b.log")
+        pairs = [trial(k, router_a, router_b, tmp) for k in range(TRIALS)]
     finally:
-        for stack in (stack_b, hub_a):
-            if stack is not None:
-                stack.stop()
+        hub_a.stop()
         if hub_b is not None:
             hub_b.terminate()
             hub_b.wait(timeout=30)
-    changed = sum(local["verdicts"][k] != v for k, v in both["verdicts"].items() if k in local["verdicts"])
-    rows = [row("(a) local stack only", local, ran_on(local["bench"], host_b)),
-            row("(b) `--attach`: local + host B", both, ran_on(both["bench"], host_b))]
-    ratio = (both["episodes"] / both["episode_s"]) / (local["episodes"] / local["episode_s"])
-    notes = [f"(b)/(a) episodes per minute: {ratio:.2f}x; episodes whose verdict differs between (a) and (b): {changed}"]
-    return rows + [""] + notes
+    host_b = tmp / "host-b-runs"
+    rows = [line for k, (a, b) in enumerate(pairs, 1)
+            for line in (row(f"{k}: (a) local stack only", a, ran_on(a["bench"], host_b)),
+                         row(f"{k}: (b) `--attach`: local + host B", b, ran_on(b["bench"], host_b)))]
+    ratios = [per_min(b) / per_min(a) for a, b in pairs]
+    changed = differing([(a, b) for a, b in pairs])
+    control = differing([(pairs[0][0], a) for a, _ in pairs[1:]])
+    return rows + ["", f"Median over {TRIALS} trial(s): (a) {median(per_min(a) for a, _ in pairs):.1f}, "
+                       f"(b) {median(per_min(b) for _, b in pairs):.1f} episodes per minute; (b)/(a) median "
+                       f"{median(ratios):.2f}x (per trial: {', '.join(f'{x:.2f}' for x in ratios)}). Verdicts that differ "
+                       f"between (a) and (b) of a trial: {len(changed)} {sorted(changed)}; between trial 1's (a) and "
+                       f"a later (a), the same setup again: {len(control)} {sorted(control)}."]
 
 
 def main() -> int:
