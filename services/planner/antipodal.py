@@ -172,3 +172,19 @@ def contour_friction(segments: np.ndarray, centre: np.ndarray, closing: np.ndarr
     line /= length
     worst = max(np.arccos(np.clip(-n_minus @ line, -1.0, 1.0)), np.arccos(np.clip(n_plus @ line, -1.0, 1.0)))
     return float(np.tan(worst)) if worst < 0.5 * np.pi - 1e-9 else np.inf
+
+
+def least_friction_yaw(segments: np.ndarray, centre: np.ndarray, closing: np.ndarray, opening_m: float,
+                       params: PlannerParams) -> tuple[np.ndarray, float, float]:
+    """The hand turned about its approach by each of ``contact_yaw_offsets_rad`` (and not at all):
+    the closing direction (unit, XOY), opening (m: widened by 1 / cos of the turn, at most the
+    gripper's) and :func:`contour_friction` of the turn that needs the least friction."""
+    best = (closing, opening_m, contour_friction(segments, centre, closing, opening_m, params))
+    for yaw in params.contact_yaw_offsets_rad:
+        c, s = np.cos(yaw), np.sin(yaw)
+        turned = np.array([c * closing[0] - s * closing[1], s * closing[0] + c * closing[1]])
+        opening = min(opening_m / c, params.max_opening_m)
+        mu = contour_friction(segments, centre, turned, opening, params)
+        if mu < best[2]:
+            best = (turned, opening, mu)
+    return best

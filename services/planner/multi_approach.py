@@ -25,13 +25,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from zgrasp.services.planner.antipodal import NormalField, contour_friction, grasp_friction, score, score_parts
+from zgrasp.services.planner.antipodal import (
+    NormalField,
+    contour_friction,
+    grasp_friction,
+    least_friction_yaw,
+    score,
+    score_parts,
+)
 from zgrasp.services.planner.approaches import PAPER_APPROACH, Approach, approach_family
 from zgrasp.services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
 from zgrasp.services.planner.collision import hand_reach_m, near_points, occlusion_shadow
 from zgrasp.services.planner.contour import Contour, concave_hull, turned_contour
 from zgrasp.services.planner.frames import to_world
-from zgrasp.services.planner.grasp_pose import depth_candidates
+from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates
 from zgrasp.services.planner.hidden_back import centre_of_mass_estimate, hidden_back
 from zgrasp.services.planner.params import PlannerParams
 from zgrasp.services.planner.pipeline import Candidate, Grasp, PlanResult, _Planner, collision_free_grasp, y_sorted
@@ -280,13 +287,11 @@ class MultiApproachPlanner(_Planner):
         if isinstance(found, str):
             return reject(f"collision: {found}")
         with self.clock("antipodality"):
+            mu, how = self.friction_needed(approach, contour, found, xoz, delta)
+            turned = self.turned_for_friction(approach, contour, (curve, zone, i), found, xoz, delta, mu)
+            if turned is not None:
+                found, mu, how = turned
             closing = found.T_world_tcp[:3, 1]
-            mu, how = grasp_friction(self.normals, frame.to_world(xoz.left_points), frame.to_world(xoz.right_points),
-                                     closing, delta, p)
-            mu_seen = contour_friction(self.seen_contour(approach, contour).segments, found.geometry.centre_xy,
-                                       found.geometry.closing_xy, found.opening_m, p)
-            if mu_seen > mu:
-                mu, how = mu_seen, "the pads' contacts on the contour of the seen points"
         limit = p.paper_frame_max_friction_mu if approach.name == PAPER_APPROACH else p.max_friction_mu
         com = horizontal_offset(self.com, found.T_world_tcp[:3, 3], closing, self.trace.table_world.normal)
         found.approach = approach.name
@@ -303,6 +308,37 @@ class MultiApproachPlanner(_Planner):
                           f"> {p.max_com_offset_m * 1000:.0f} mm", found.depth_z_m)
         self.trace.candidates.append(Candidate(i, delta, xoz.diff, "sound", found.depth_z_m, approach=approach.name))
         return found
+
+    def friction_needed(self, approach: Approach, contour: Contour, grasp: Grasp, xoz: XozBalance,
+                        delta: float) -> tuple[float, str]:
+        """(mu, how): the larger of the cloud normals' estimate and the pads on the seen hull's."""
+        frame, p = approach.frame, self.params
+        mu, how = grasp_friction(self.normals, frame.to_world(xoz.left_points), frame.to_world(xoz.right_points),
+                                 grasp.T_world_tcp[:3, 1], delta, p)
+        mu_seen = contour_friction(self.seen_contour(approach, contour).segments, grasp.geometry.centre_xy,
+                                   grasp.geometry.closing_xy, grasp.opening_m, p)
+        return (mu_seen, "the pads' contacts on the contour of the seen points") if mu_seen > mu else (mu, how)
+
+    def turned_for_friction(self, approach: Approach, contour: Contour, rectangle: tuple, grasp: Grasp,
+                            xoz: XozBalance, delta: float, mu: float) -> tuple[Grasp, float, str] | None:
+        """The grasp turned about its approach so the pads need less friction on the seen hull
+        (:func:`least_friction_yaw`), collision-checked again and its friction found again; None
+        when no turn gains ``contact_yaw_min_gain`` or the turned hand collides. ``rectangle``:
+        (curve, zone, index) of step F's rectangle the grasp came from."""
+        p, g = self.params, grasp.geometry
+        closing, opening, mu_turned = least_friction_yaw(self.seen_contour(approach, contour).segments, g.centre_xy,
+                                                         g.closing_xy, grasp.opening_m, p)
+        if not mu_turned < mu - p.contact_yaw_min_gain:
+            return None
+        geometry = GraspGeometry(g.centre_xy, closing, g.width_m, g.max_span_m, opening)
+        paper = approach.name == PAPER_APPROACH
+        turned = collision_free_grasp(approach.frame, *rectangle, xoz,
+                                      *self.sorted_obstacles(approach), self.trace.table_world, p,
+                                      None if paper else sliding_depths(xoz, p), geometry)
+        if isinstance(turned, str):
+            return None
+        mu_after, how = self.friction_needed(approach, contour, turned, xoz, delta)
+        return (turned, mu_after, f"{how}, turned about the approach") if mu_after < mu else None
 
     # -- answers ------------------------------------------------------------------------------
     def grasp_result(self, ranked: list[Grasp], n_sound: int) -> PlanResult:

@@ -179,6 +179,11 @@ class PlannerParams(BaseModel):
         0.002, description="Antipodality on the contour: what a closing pad meets within this much further travel "
                            "after its first touch is its contact patch (the pad's compliance, m).")
     contact_rays: int = Field(9, ge=2, description="Antipodality on the contour: rays cast across each pad's width.")
+    contact_yaw_offsets_rad: tuple[float, ...] = Field(
+        (-0.18, -0.09, 0.09, 0.18), description="Antipodality on the contour: turns of the hand about its approach "
+                                                "tried when the pads need friction (rad); () keeps step F's direction.")
+    contact_yaw_min_gain: NonNegativeFloat = Field(
+        0.1, description="Antipodality on the contour: a turn is taken when it lowers the friction needed by this much.")
     contact_max_points: PositiveInt = Field(
         8, description="Antipodality: at most this many contact points (evenly strided) per side get a normal fit.")
     contact_normal_min_cos: float = Field(

@@ -342,15 +342,16 @@ def y_sorted(obstacles: np.ndarray, frame: ObjectFrame) -> tuple[np.ndarray, np.
 
 def collision_free_grasp(frame: ObjectFrame, curve: SearchCurve, zone: Zone, i: int, xoz: XozBalance,
                          obstacles: np.ndarray, obstacles_y: np.ndarray, table: Plane, params: PlannerParams,
-                         depths: np.ndarray | None = None) -> Grasp | str:
+                         depths: np.ndarray | None = None, geometry: GraspGeometry | None = None) -> Grasp | str:
     """The deepest collision-free TCP pose for rectangle ``i`` of ``curve`` in ``frame``, or why
     every depth collides (the hand boxes vs the observed points and the table plane).
 
-    ``depths`` (object Z, m, deepest first) default to :func:`depth_candidates` of the contact line.
+    ``depths`` (object Z, m, deepest first) default to :func:`depth_candidates` of the contact line;
+    ``geometry`` to the rectangle's own (:func:`grasp_geometry`).
     Only obstacles whose object-frame y (``obstacles_y``, ascending: :func:`y_sorted`) is within the
     hand's reach along Y are checked: one slice of the sorted obstacles."""
     p = params
-    geometry = grasp_geometry(curve, i, zone, p)
+    geometry = grasp_geometry(curve, i, zone, p) if geometry is None else geometry
     half_x, half_y = hand_half_extents_m(p.gripper, geometry.opening_m)
     reach_y = half_x * abs(geometry.closing_xy[0]) + half_y * abs(geometry.closing_xy[1]) + p.point_clearance_m
     y_c = geometry.centre_xy[1]

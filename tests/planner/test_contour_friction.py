@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zgrasp.services.planner.antipodal import contour_friction, pad_contact_2d, segment_hits
+from zgrasp.services.planner.antipodal import contour_friction, least_friction_yaw, pad_contact_2d, segment_hits
 from zgrasp.services.planner.registry import get_planner
 
 from . import shapes as P
@@ -89,3 +89,16 @@ def test_on_the_last_view_a_slippery_grasp_beats_none(params, spec):
     assert last.reason.startswith("last view, no sound grasp")
     needed = [g.score_parts["friction"] for g in last.ranked_grasps]
     assert needed == sorted(needed) and needed[0] > 0
+
+
+def test_turning_the_hand_squares_it_to_parallel_sides(params):
+    """Closing 0.18 rad off a square's face normal, the pads rest on opposite corners of their
+    patches and need friction; one of the tried turns brings the closing back along the normal."""
+    square = ring([(-0.025, -0.03), (0.025, -0.03), (0.025, 0.03), (-0.025, 0.03)])
+    off = params.contact_yaw_offsets_rad[-1]
+    skew = np.array([np.cos(off), np.sin(off)])
+    assert contour_friction(square, np.zeros(2), skew, 0.07, params) > 0.05
+    closing, opening, mu = least_friction_yaw(square, np.zeros(2), skew, 0.07, params)
+    np.testing.assert_allclose(closing, X, atol=1e-9)
+    assert mu == pytest.approx(0.0, abs=1e-9)
+    assert opening == pytest.approx(min(0.07 / np.cos(off), params.max_opening_m))
