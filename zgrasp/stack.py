@@ -23,7 +23,7 @@ from typing import Callable, Self, TextIO
 from zgrasp.common.keys import SERVICES, Keys
 from zgrasp.common.service_runtime import RUNS_DIR_ENV
 from zgrasp.common.transport import ROUTER_ENV, ZENOH_CONFIG_ENV, RemoteError, open_session, wait_alive
-from zgrasp.services.sim.render_env import pipeline_cache_note
+from zgrasp.services.sim.render_env import sim_startup_note
 
 START_ORDER = ("sim", "arm", "gripper", "camera", "planner", "executive")  # all started at once
 OPERATOR = "operator"  # the name the stack's own sessions (and grasp run) use in a per-name Zenoh config
@@ -44,9 +44,10 @@ def service_command(name: str, robot: str, router: str) -> list[str]:
 
 
 def startup_note(name: str, env: dict[str, str]) -> str:
-    """The progress line for service ``name`` while the stack comes up (the sim's first picture
-    builds the render pipeline, unless Mesa's cache already holds it)."""
-    return pipeline_cache_note(env) if name == "sim" else "starting"
+    """The progress line for service ``name`` while the stack comes up (the sim's depth renderer
+    decides: the ray caster has nothing to build, SAPIEN's camera builds its render pipeline unless
+    Mesa's cache already holds it)."""
+    return sim_startup_note(env) if name == "sim" else "starting"
 
 
 @dataclass

@@ -5,8 +5,9 @@ from __future__ import annotations
 import io
 import os
 
+from zgrasp.services.sim.params import config_copy_with_sim
 from zgrasp.services.sim.render_env import pipeline_cache_note
-from zgrasp.stack import Stack, free_loopback_endpoint
+from zgrasp.stack import Stack, free_loopback_endpoint, startup_note
 
 READY_S = 120.0
 
@@ -33,6 +34,15 @@ def test_the_sim_line_says_whether_the_render_pipeline_must_be_built(tmp_path):
     assert pipeline_cache_note(env) == f"loading the render pipeline from the cache in {tmp_path / 'mesa'}"
     other = tmp_path / "elsewhere"
     assert pipeline_cache_note({**env, "MESA_SHADER_CACHE_DIR": str(other)}).startswith("building")
+
+
+def test_the_stack_line_for_the_sim_follows_its_depth_renderer(tmp_path):
+    raycast = {"ZGRASP_STATE_DIR": str(tmp_path), "ZGRASP_CONFIG_DIR": str(config_copy_with_sim(
+        tmp_path / "raycast", depth_renderer="raycast"))}
+    sapien = {**raycast, "ZGRASP_CONFIG_DIR": str(config_copy_with_sim(tmp_path / "sapien", depth_renderer="sapien"))}
+    assert startup_note("sim", raycast) == "ray-cast depth on the CPU (no render pipeline to build)"
+    assert startup_note("sim", sapien) == pipeline_cache_note(sapien)
+    assert startup_note("planner", sapien) == "starting"
 
 
 def test_a_started_stack_used_as_a_context_starts_its_services_once():
