@@ -140,7 +140,7 @@ def measure(tmp: Path, router_a: str, router_b: str) -> list[str]:
             for line in (row(f"{k}: (a) local stack only", a, ran_on(a["bench"], host_b)),
                          row(f"{k}: (b) `--attach`: local + host B", b, ran_on(b["bench"], host_b)))]
     ratios = [per_min(b) / per_min(a) for a, b in pairs]
-    changed = differing([(a, b) for a, b in pairs])
+    changed = differing(pairs)
     control = differing([(pairs[0][0], a) for a, _ in pairs[1:]])
     return rows + ["", f"Median over {TRIALS} trial(s): (a) {median(per_min(a) for a, _ in pairs):.1f}, "
                        f"(b) {median(per_min(b) for _, b in pairs):.1f} episodes per minute; (b)/(a) median "
