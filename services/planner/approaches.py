@@ -5,7 +5,8 @@ sight. A grasp that the line of sight cannot give (the lower finger in the table
 object, an object too wide across the one scanned axis) is often easy from above or across the
 other axis. Each approach here is an object frame with the same origin Oc (step C) and a
 different Z (the approach, from the hand into the object): the line of sight, straight down
-(-table normal), tilts between them and straight down tilted to either side across the view.
+(-table normal), tilts between them, level with the table along the line of sight's horizontal
+part, and straight down tilted to either side across the view.
 Each Z comes with two in-plane Y axes (steps E-F scan along Y and close across it): the cloud's
 principal axis across Z, and the axis perpendicular to it. Pure numpy.
 """
@@ -57,6 +58,9 @@ def approach_directions(view_dir: np.ndarray, up: np.ndarray, params: PlannerPar
     out = [("line_of_sight", view_dir), ("down", down)]
     steps = params.approach_tilt_steps
     out += [(f"tilt_{k}", slerp(view_dir, down, k / (steps + 1))) for k in range(1, steps + 1)]
+    level = view_dir - (view_dir @ up) * up
+    if params.approach_level and np.linalg.norm(level) > 1e-6:
+        out.append(("level", level))
     side = np.cross(view_dir, up)
     if params.approach_side_tilt_rad > 0 and np.linalg.norm(side) > 1e-6:
         side /= np.linalg.norm(side)

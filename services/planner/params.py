@@ -143,6 +143,10 @@ class PlannerParams(BaseModel):
     approach_tilt_steps: int = Field(
         2, ge=0, description="multi_approach: approaches tilted between the line of sight and straight down "
                              "(evenly spaced), besides those two.")
+    approach_level: bool = Field(
+        True, description="multi_approach: also approach level with the table, along the line of sight's horizontal "
+                          "part (a tall object's near side is then one radius in front of its contacts, not the "
+                          "longer chord along a line of sight from above).")
     approach_side_tilt_rad: NonNegativeFloat = Field(
         0.0, description="multi_approach: straight down also tilted by this to either side across the view "
                          "(0: none).")
