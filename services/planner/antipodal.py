@@ -114,77 +114,106 @@ def score(parts: dict[str, float]) -> float:
     return 1.0 / (1.0 + float(sum(parts.values())))
 
 
-def segment_hits(origins: np.ndarray, direction: np.ndarray, segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distance (m) along ``direction`` (unit, 2D) from each of ``origins`` (R, 2) to the first of
-    ``segments`` (E, 2, 2) it crosses, and that segment's index (``inf`` and -1 for a miss)."""
+def segment_hits(origins: np.ndarray, directions: np.ndarray, segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance (m) along ``directions`` (unit, 2D: one per ray (R, 2), or one for all (2,)) from
+    each of ``origins`` (R, 2) to the first of ``segments`` (E, 2, 2) it crosses, and that
+    segment's index (``inf`` and -1 for a miss)."""
+    if len(segments) == 0:
+        return np.full(len(origins), np.inf), np.full(len(origins), -1)
+    d = np.broadcast_to(np.asarray(directions, float), origins.shape)[:, None, :]      # (R, 1, 2)
     a, edge = segments[:, 0], segments[:, 1] - segments[:, 0]             # (E, 2)
-    denom = direction[0] * edge[:, 1] - direction[1] * edge[:, 0]          # cross(direction, edge)
+    denom = d[..., 0] * edge[:, 1] - d[..., 1] * edge[:, 0]                # cross(direction, edge): (R, E)
     ok = np.abs(denom) > 1e-12
     inv = np.where(ok, 1.0 / np.where(ok, denom, 1.0), 0.0)
     s = a[None] - origins[:, None]                                          # (R, E, 2)
     t = (s[..., 0] * edge[:, 1] - s[..., 1] * edge[:, 0]) * inv             # along the ray
-    u = (s[..., 0] * direction[1] - s[..., 1] * direction[0]) * inv         # along the segment
+    u = (s[..., 0] * d[..., 1] - s[..., 1] * d[..., 0]) * inv               # along the segment
     t = np.where(ok & (u >= 0.0) & (u <= 1.0) & (t >= 0.0), t, np.inf)
-    first = np.argmin(t, axis=1) if len(segments) else np.zeros(len(origins), np.int64)
-    dist = t[np.arange(len(origins)), first] if len(segments) else np.full(len(origins), np.inf)
+    first = np.argmin(t, axis=1)
+    dist = t[np.arange(len(origins)), first]
     return dist, np.where(np.isfinite(dist), first, -1)
+
+
+def pad_contacts_2d(segments: np.ndarray, centre: np.ndarray, closings: np.ndarray, openings_m: np.ndarray,
+                    pad_width_m: float, band_m: float, rays: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where each pad of K hand poses (closing directions ``closings`` (K, 2), unit, and openings
+    ``openings_m`` (K,) about ``centre``, on the approach's XOY, m) first touches the contour
+    when it closes from the open position: ``rays`` rays over the pad's width travel toward the
+    centre, and what they meet within ``band_m`` of further travel after the first touch is the
+    contact patch (the pad's compliance). Returns (K, 2, 2) patch centroids and (K, 2, 2) mean
+    outward edge normals (unit, turned toward the pad) for the pads at -closing and +closing, and
+    a (K, 2) mask of the pads that touch anything."""
+    k = len(closings)
+    sides = np.array([-1.0, 1.0])
+    across = np.column_stack([-closings[:, 1], closings[:, 0]])                       # (K, 2)
+    offsets = np.linspace(-0.5 * pad_width_m, 0.5 * pad_width_m, rays)
+    start = centre + sides[None, :, None] * 0.5 * openings_m[:, None, None] * closings[:, None, :]   # (K, 2, 2)
+    origins = start[:, :, None, :] + offsets[None, None, :, None] * across[:, None, None, :]    # (K, 2, R, 2)
+    directions = np.broadcast_to(-sides[None, :, None, None] * closings[:, None, None, :], origins.shape)
+    dist, hit = segment_hits(origins.reshape(-1, 2), directions.reshape(-1, 2), segments)
+    dist, hit = dist.reshape(k, 2, rays), hit.reshape(k, 2, rays)
+    dist = np.where(dist <= openings_m[:, None, None], dist, np.inf)
+    first = dist.min(axis=2)
+    touches = np.isfinite(first)
+    patch = (dist <= first[..., None] + band_m) & touches[..., None]                   # (K, 2, R)
+    edges = segments[np.maximum(hit, 0), 1] - segments[np.maximum(hit, 0), 0]          # (K, 2, R, 2)
+    normals = np.stack([edges[..., 1], -edges[..., 0]], axis=-1)
+    normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-12)
+    normals *= np.where(np.sum(normals * directions, axis=-1) > 0, -1.0, 1.0)[..., None]   # facing the pad
+    count = np.maximum(patch.sum(axis=2), 1)[..., None]
+    normal = np.sum(np.where(patch[..., None], normals, 0.0), axis=2) / count
+    normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
+    points = origins + np.where(patch, dist, 0.0)[..., None] * directions
+    point = np.sum(np.where(patch[..., None], points, 0.0), axis=2) / count
+    return point, normal, touches
 
 
 def pad_contact_2d(segments: np.ndarray, centre: np.ndarray, closing: np.ndarray, side: float, opening_m: float,
                    pad_width_m: float, band_m: float, rays: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """Where the pad on ``side`` (-1: at -closing, +1: at +closing) first touches the contour when it
-    closes from the open position, on the approach's XOY (m): ``rays`` rays over the pad's width
-    travel toward the centre; what they meet within ``band_m`` of further travel after the first
-    touch is the contact patch (the pad's compliance). Returns the patch's centroid and its mean
-    outward edge normal (unit, turned toward the pad), or None when the pad closes on nothing."""
-    across = np.array([-closing[1], closing[0]])
-    offsets = np.linspace(-0.5 * pad_width_m, 0.5 * pad_width_m, rays)
-    origins = centre + side * 0.5 * opening_m * closing + offsets[:, None] * across
-    direction = -side * closing
-    dist, hit = segment_hits(origins, direction, segments)
-    dist = np.where(dist <= opening_m, dist, np.inf)
-    if not np.isfinite(dist).any():
-        return None
-    patch = dist <= dist.min() + band_m
-    edges = segments[hit[patch], 1] - segments[hit[patch], 0]
-    normals = np.column_stack([edges[:, 1], -edges[:, 0]]) / np.linalg.norm(edges, axis=1, keepdims=True)
-    normals *= np.where(normals @ direction > 0, -1.0, 1.0)[:, None]      # facing the pad
-    normal = normals.mean(axis=0)
-    point = (origins[patch] + dist[patch, None] * direction).mean(axis=0)
-    return point, normal / max(float(np.linalg.norm(normal)), 1e-12)
+    """The patch centroid and mean normal of the one pad on ``side`` (-1: at -closing, +1: at
+    +closing) of :func:`pad_contacts_2d`, or None when it closes on nothing."""
+    point, normal, touches = pad_contacts_2d(segments, centre, closing[None], np.array([opening_m]), pad_width_m,
+                                             band_m, rays)
+    i = 0 if side < 0 else 1
+    return (point[0, i], normal[0, i]) if touches[0, i] else None
+
+
+def contour_frictions(segments: np.ndarray, centre: np.ndarray, closings: np.ndarray, openings_m: np.ndarray,
+                      params: PlannerParams) -> np.ndarray:
+    """Friction the two pads need on the contour of step D for each of K hand poses (Nguyen's
+    two-contact force closure in the approach's XOY): tan of the larger angle between the line
+    joining the pads' contacts (:func:`pad_contacts_2d`) and each contact's inward normal; inf
+    when a pad closes on nothing. Unlike step F's fitted side lines it sees the corner a pad
+    actually rests on."""
+    point, normal, touches = pad_contacts_2d(segments, centre, closings, openings_m, params.gripper.pad_width_m,
+                                             params.contact_band_m, params.contact_rays)
+    line = point[:, 1] - point[:, 0]
+    length = np.linalg.norm(line, axis=1)
+    line /= np.maximum(length, 1e-12)[:, None]
+    worst = np.maximum(np.arccos(np.clip(-np.sum(normal[:, 0] * line, axis=1), -1.0, 1.0)),
+                       np.arccos(np.clip(np.sum(normal[:, 1] * line, axis=1), -1.0, 1.0)))
+    mu = np.where(worst < 0.5 * np.pi - 1e-9, np.tan(np.minimum(worst, 0.5 * np.pi - 1e-9)), np.inf)
+    return np.where(touches.all(axis=1) & (length >= 1e-9), mu, np.inf)
 
 
 def contour_friction(segments: np.ndarray, centre: np.ndarray, closing: np.ndarray, opening_m: float,
                      params: PlannerParams) -> float:
-    """Friction the two pads need on the contour of step D (Nguyen's two-contact force closure in
-    the approach's XOY): tan of the larger angle between the line joining the pads' contacts
-    (:func:`pad_contact_2d`) and each contact's inward normal; inf when a pad closes on nothing.
-    Unlike step F's fitted side lines it sees the corner a pad actually rests on."""
-    found = [pad_contact_2d(segments, centre, closing, side, opening_m, params.gripper.pad_width_m,
-                            params.contact_band_m, params.contact_rays) for side in (-1.0, 1.0)]
-    if found[0] is None or found[1] is None:
-        return np.inf
-    (c_minus, n_minus), (c_plus, n_plus) = found
-    line = c_plus - c_minus
-    length = float(np.linalg.norm(line))
-    if length < 1e-9:
-        return np.inf
-    line /= length
-    worst = max(np.arccos(np.clip(-n_minus @ line, -1.0, 1.0)), np.arccos(np.clip(n_plus @ line, -1.0, 1.0)))
-    return float(np.tan(worst)) if worst < 0.5 * np.pi - 1e-9 else np.inf
+    """:func:`contour_frictions` of one hand pose."""
+    return float(contour_frictions(segments, centre, closing[None], np.array([opening_m]), params)[0])
 
 
 def least_friction_yaw(segments: np.ndarray, centre: np.ndarray, closing: np.ndarray, opening_m: float,
                        params: PlannerParams) -> tuple[np.ndarray, float, float]:
     """The hand turned about its approach by each of ``contact_yaw_offsets_rad`` (and not at all):
     the closing direction (unit, XOY), opening (m: widened by 1 / cos of the turn, at most the
-    gripper's) and :func:`contour_friction` of the turn that needs the least friction."""
-    best = (closing, opening_m, contour_friction(segments, centre, closing, opening_m, params))
-    for yaw in params.contact_yaw_offsets_rad:
-        c, s = np.cos(yaw), np.sin(yaw)
-        turned = np.array([c * closing[0] - s * closing[1], s * closing[0] + c * closing[1]])
-        opening = min(opening_m / c, params.max_opening_m)
-        mu = contour_friction(segments, centre, turned, opening, params)
-        if mu < best[2]:
-            best = (turned, opening, mu)
-    return best
+    gripper's) and :func:`contour_frictions` of the turn that needs the least friction (the first
+    of equals, not turning first)."""
+    yaws = np.array([0.0, *params.contact_yaw_offsets_rad])
+    c, s = np.cos(yaws), np.sin(yaws)
+    closings = np.column_stack([c * closing[0] - s * closing[1], s * closing[0] + c * closing[1]])
+    closings[0] = closing
+    openings = np.minimum(opening_m / c, params.max_opening_m)
+    openings[0] = opening_m
+    mu = contour_frictions(segments, centre, closings, openings, params)
+    best = int(np.argmin(mu))
+    return closings[best], float(openings[best]), float(mu[best])

@@ -326,6 +326,8 @@ class MultiApproachPlanner(_Planner):
         when no turn gains ``contact_yaw_min_gain`` or the turned hand collides. ``rectangle``:
         (curve, zone, index) of step F's rectangle the grasp came from."""
         p, g = self.params, grasp.geometry
+        if mu < p.contact_yaw_min_gain or not p.contact_yaw_offsets_rad:   # no turn can gain that much
+            return None
         closing, opening, mu_turned = least_friction_yaw(self.seen_contour(approach, contour).segments, g.centre_xy,
                                                          g.closing_xy, grasp.opening_m, p)
         if not mu_turned < mu - p.contact_yaw_min_gain:
