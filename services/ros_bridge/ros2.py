@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import threading
 from functools import lru_cache
 from typing import Any
 
@@ -193,17 +194,24 @@ class TfBuffer:
 
     def __init__(self) -> None:
         self._edges: dict[str, tuple[str, list[float], list[np.ndarray]]] = {}  # child -> (parent, stamps, T)
+        self._lock = threading.Lock()   # TF arrives on Zenoh's threads, lookups come from the planning thread
 
     def add(self, msg: Any, static: bool = False) -> None:
         for t in msg.transforms:
             stamp = -math.inf if static else seconds(t.header.stamp)
-            _parent, stamps, Ts = self._edges.setdefault(t.child_frame_id, (t.header.frame_id, [], []))
-            k = bisect.bisect_right(stamps, stamp)
-            stamps.insert(k, stamp)
-            Ts.insert(k, matrix(t.transform.translation, t.transform.rotation))
+            T = matrix(t.transform.translation, t.transform.rotation)
+            with self._lock:
+                _parent, stamps, Ts = self._edges.setdefault(t.child_frame_id, (t.header.frame_id, [], []))
+                k = bisect.bisect_right(stamps, stamp)
+                stamps.insert(k, stamp)
+                Ts.insert(k, T)
 
     def lookup(self, target: str, source: str, stamp_s: float) -> np.ndarray | None:
         """T_target_source, or None when the chain does not reach ``target`` by ``stamp_s``."""
+        with self._lock:
+            return self._lookup(target, source, stamp_s)
+
+    def _lookup(self, target: str, source: str, stamp_s: float) -> np.ndarray | None:
         T, frame, hops = np.eye(4), source, 0
         while frame != target:
             edge = self._edges.get(frame)

@@ -101,6 +101,8 @@ class RosBridge:
                 self.plan(msg)
             except (RemoteError, ValueError) as e:
                 log.warning("cloud at %.3f s not planned: %s", ros2.seconds(msg.header.stamp), e)
+            except Exception:  # noqa: BLE001  (one bad cloud must not end the planning thread)
+                log.exception("cloud at %.3f s not planned", ros2.seconds(msg.header.stamp))
 
     def cloud(self, msg) -> PointCloud:
         """The zgrasp cloud of a PointCloud2, posed by TF; ValueError when TF does not reach it."""
