@@ -4,10 +4,11 @@ from where they are printed."""
 from __future__ import annotations
 
 import os
-import selectors
+import queue
 import shlex
 import signal
 import subprocess
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -52,17 +53,27 @@ def listeners(port: int) -> set[str]:
 
 
 def wait_for_line(proc: subprocess.Popen, needle: str, timeout_s: float) -> str:
-    """Read the process's output until a line contains ``needle``; what it printed if it never does."""
+    """Read the process's output until a line contains ``needle``; what it printed if it never does.
+    A thread reads the lines: select() on the pipe would not see lines already in the text buffer."""
+    lines: queue.Queue[str | None] = queue.Queue()
+
+    def pump():
+        for line in proc.stdout:
+            lines.put(line)
+        lines.put(None)
+
+    threading.Thread(target=pump, daemon=True).start()
     seen, deadline = [], time.monotonic() + timeout_s
-    with selectors.DefaultSelector() as sel:
-        sel.register(proc.stdout, selectors.EVENT_READ)
-        while time.monotonic() < deadline and sel.select(timeout=deadline - time.monotonic()):
-            line = proc.stdout.readline()
-            if not line:
-                break
-            seen.append(line)
-            if needle in line:
-                return line
+    while (left := deadline - time.monotonic()) > 0:
+        try:
+            line = lines.get(timeout=left)
+        except queue.Empty:
+            break
+        if line is None:
+            break
+        seen.append(line)
+        if needle in line:
+            return line
     pytest.fail(f"never printed {needle!r}:\n{''.join(seen)[-2000:]}")
 
 
