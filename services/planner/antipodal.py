@@ -168,16 +168,6 @@ def pad_contacts_2d(segments: np.ndarray, centre: np.ndarray, closings: np.ndarr
     return point, normal, touches
 
 
-def pad_contact_2d(segments: np.ndarray, centre: np.ndarray, closing: np.ndarray, side: float, opening_m: float,
-                   pad_width_m: float, band_m: float, rays: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """The patch centroid and mean normal of the one pad on ``side`` (-1: at -closing, +1: at
-    +closing) of :func:`pad_contacts_2d`, or None when it closes on nothing."""
-    point, normal, touches = pad_contacts_2d(segments, centre, closing[None], np.array([opening_m]), pad_width_m,
-                                             band_m, rays)
-    i = 0 if side < 0 else 1
-    return (point[0, i], normal[0, i]) if touches[0, i] else None
-
-
 def contour_frictions(segments: np.ndarray, centre: np.ndarray, closings: np.ndarray, openings_m: np.ndarray,
                       params: PlannerParams) -> np.ndarray:
     """Friction the two pads need on the contour of step D for each of K hand poses (Nguyen's

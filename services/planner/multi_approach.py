@@ -111,6 +111,14 @@ def ranking_key(grasp: Grasp) -> float:
     return -grasp.score
 
 
+def turned_from_twin(frame, contour: Contour, into) -> Contour | None:
+    """``contour`` (drawn in ``frame``'s XOY) seen in frame ``into``'s XOY when the two share their
+    Z (twins turned about it: only the axes differ), else None."""
+    if frame.rotation[:, 2] @ into.rotation[:, 2] <= 1.0 - 1e-12:
+        return None
+    return turned_contour(contour, into.rotation[:, :2].T @ frame.rotation[:, :2])   # old xy -> new xy
+
+
 def top_grasps(sound: list[Grasp], params: PlannerParams, count: int) -> list[Grasp]:
     """The ``count`` best distinct sound grasps, in :func:`ranking_key` order (ties: the order found)."""
     kept: list[Grasp] = []
@@ -214,10 +222,9 @@ class MultiApproachPlanner(_Planner):
         """Step D on ``approach``'s XOY; an approach off the paper's frame with the same Z as the one
         before it (its ``_across`` twin, the XOY axes turned 90 degrees) reuses that one's hull, turned."""
         p, last = self.params, self._last_contour
-        if (last is not None and approach.name != PAPER_APPROACH
-                and last[0].rotation[:, 2] @ approach.frame.rotation[:, 2] > 1.0 - 1e-12):
-            turn = approach.frame.rotation[:, :2].T @ last[0].rotation[:, :2]   # old xy -> new xy
-            return turned_contour(last[1], turn)
+        twin = None if last is None or approach.name == PAPER_APPROACH else turned_from_twin(*last, approach.frame)
+        if twin is not None:
+            return twin
         contour = concave_hull(self.outline_xoy(approach), p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
         self._last_contour = None if approach.name == PAPER_APPROACH else (approach.frame, contour)
         return contour
@@ -240,10 +247,8 @@ class MultiApproachPlanner(_Planner):
 
     def twin_seen_contour(self, approach: Approach) -> Contour | None:
         """The seen hull of an approach with the same Z, made already, turned into ``approach``'s XOY."""
-        for frame, contour in self._seen_contours.values():
-            if frame.rotation[:, 2] @ approach.frame.rotation[:, 2] > 1.0 - 1e-12:
-                return turned_contour(contour, approach.frame.rotation[:, :2].T @ frame.rotation[:, :2])
-        return None
+        turned = (turned_from_twin(frame, contour, approach.frame) for frame, contour in self._seen_contours.values())
+        return next((c for c in turned if c is not None), None)
 
     def sorted_obstacles(self, approach: Approach) -> tuple[np.ndarray, np.ndarray]:
         """What the hand must not touch in ``approach`` (the paper's own set in its frame), sorted by
@@ -310,13 +315,15 @@ class MultiApproachPlanner(_Planner):
         return found
 
     def friction_needed(self, approach: Approach, contour: Contour, grasp: Grasp, xoz: XozBalance,
-                        delta: float) -> tuple[float, str]:
-        """(mu, how): the larger of the cloud normals' estimate and the pads on the seen hull's."""
+                        delta: float, mu_seen: float | None = None) -> tuple[float, str]:
+        """(mu, how): the larger of the cloud normals' estimate and the pads on the seen hull's
+        (``mu_seen`` when the caller has it already)."""
         frame, p = approach.frame, self.params
         mu, how = grasp_friction(self.normals, frame.to_world(xoz.left_points), frame.to_world(xoz.right_points),
                                  grasp.T_world_tcp[:3, 1], delta, p)
-        mu_seen = contour_friction(self.seen_contour(approach, contour).segments, grasp.geometry.centre_xy,
-                                   grasp.geometry.closing_xy, grasp.opening_m, p)
+        if mu_seen is None:
+            mu_seen = contour_friction(self.seen_contour(approach, contour).segments, grasp.geometry.centre_xy,
+                                       grasp.geometry.closing_xy, grasp.opening_m, p)
         return (mu_seen, "the pads' contacts on the contour of the seen points") if mu_seen > mu else (mu, how)
 
     def turned_for_friction(self, approach: Approach, contour: Contour, rectangle: tuple, grasp: Grasp,
@@ -339,7 +346,7 @@ class MultiApproachPlanner(_Planner):
                                       None if paper else sliding_depths(xoz, p), geometry)
         if isinstance(turned, str):
             return None
-        mu_after, how = self.friction_needed(approach, contour, turned, xoz, delta)
+        mu_after, how = self.friction_needed(approach, contour, turned, xoz, delta, mu_turned)
         return (turned, mu_after, f"{how}, turned about the approach") if mu_after < mu else None
 
     # -- answers ------------------------------------------------------------------------------

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zgrasp.services.planner.antipodal import contour_friction, least_friction_yaw, pad_contact_2d, segment_hits
+from zgrasp.services.planner.antipodal import contour_friction, least_friction_yaw, pad_contacts_2d, segment_hits
 from zgrasp.services.planner.registry import get_planner
 
 from . import shapes as P
@@ -51,8 +51,10 @@ def test_a_pad_resting_on_a_corner_feels_the_mean_of_its_faces(params):
     the patch spans both faces equally, so the contact normal is the pad's own (as a corner on a
     flat pad is); step F's line fit would see the same, a blunt side."""
     corner = ring([(-0.02, -0.03), (0.02, -0.03), (0.02, 0.03), (-0.02, 0.03), (-0.03, 0.0)])
-    point, normal = pad_contact_2d(corner, np.zeros(2), X, -1.0, 0.08, params.gripper.pad_width_m,
-                                   params.contact_band_m, params.contact_rays)
+    points, normals, touches = pad_contacts_2d(corner, np.zeros(2), X[None], np.array([0.08]),
+                                               params.gripper.pad_width_m, params.contact_band_m, params.contact_rays)
+    assert touches[0, 0]
+    point, normal = points[0, 0], normals[0, 0]                    # the pad at -closing
     assert -0.03 < point[0] < -0.03 + params.contact_band_m and abs(point[1]) < 1e-9   # within the band of the corner
     # the one ray that meets the corner itself counts for one face: the mean leans by a ray's share
     share = 1.0 / (params.contact_rays // 2 + 1)
