@@ -101,6 +101,9 @@ class SimParams(BaseModel):
     execute_settle_velocity_rad_s: PositiveFloat = 0.002  # ... and moving slower than this
     execute_abort_error_rad: PositiveFloat = 0.15  # protective stop: tracking error beyond this
     joint_state_publish_hz: PositiveFloat = 50.0  # sim-time rate of joint/gripper states during commands
+    # ... and at most this often in wall time: the sim runs ~30x faster than real time, and states
+    # published at 50 Hz of sim time would be ~1500 a second to encode, route and decode
+    joint_state_publish_max_wall_hz: PositiveFloat = 50.0
 
     # --- gripper (parallel jaw per config/gripper_spec.toml) ---------------------------------------
     # Robotiq-like control: both fingers track one width target that closes at the gripper speed and

@@ -7,12 +7,16 @@ import pytest
 
 from zgrasp.common.geometry import look_at
 
+# the publish hook at its sim-time rate, uncapped in wall time (the cap: test_physics.py)
+UNCAPPED_PUBLISHING = {"joint_state_publish_max_wall_hz": 1e9}
+
 
 @pytest.fixture(scope="session")
 def world():
+    from zgrasp.services.sim.params import load_sim_params
     from zgrasp.services.sim.world import SimWorld
 
-    w = SimWorld()
+    w = SimWorld(load_sim_params(overrides=UNCAPPED_PUBLISHING))
     w.capture()  # pay the pipeline build once
     return w
 

@@ -41,7 +41,9 @@ def sim_service():
     router = open_router(endpoint)
     robot = f"simtest{os.getpid()}"
     env = dict(os.environ, **{ROUTER_ENV: endpoint, "PYTHONPATH": str(REPO)})
-    proc = subprocess.Popen([sys.executable, "-m", "zgrasp.services.sim.service", "--robot", robot, "--log-level", "WARNING"],
+    # published at the sim-time rate, uncapped in wall time (the cap: test_physics.py)
+    proc = subprocess.Popen([sys.executable, "-m", "zgrasp.services.sim.service", "--robot", robot, "--log-level", "WARNING",
+                             "--set", "joint_state_publish_max_wall_hz=1e9"],
                             cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     session = open_session(endpoint)
     keys = Keys(robot)
