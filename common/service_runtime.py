@@ -12,6 +12,7 @@ import threading
 from pathlib import Path
 from typing import Callable, TypeVar
 
+import rerun as rr
 import zenoh
 from pydantic import BaseModel
 
@@ -20,10 +21,11 @@ from zgrasp.common.keys import DEFAULT_ROBOT, Keys
 from zgrasp.common.messages import EpisodeEvent
 from zgrasp.common.messages.lease import Credential, LeaseGuard
 from zgrasp.common.recording import EpisodeRecorder, PathError, episode_dir
-from zgrasp.common.transport import declare_alive, guard_session, open_session, subscribe, unguard_session
+from zgrasp.common.transport import after_reply, declare_alive, guard_session, open_session, subscribe, unguard_session
 
 RUNS_DIR_ENV = "ZGRASP_RUNS_DIR"
 DEFAULT_RUNS_DIR = "runs"
+PENDING_LOG_WAIT_S = 30.0  # how long closing a part waits for logs deferred past a reply (a plan's: ~10 ms)
 
 
 P = TypeVar("P", bound=BaseModel)
@@ -60,6 +62,8 @@ class ServiceRuntime:
         guard_session(self.session, self.lease)
         self._recording_lock = threading.Lock()
         self._recording_token = None
+        self._pending_logs = 0
+        self._logs_done = threading.Condition()
         self._events = subscribe(self.session, self.keys.executive_events, EpisodeEvent, self._on_episode_event,
                                  with_credential=True)
         self._owner = self.session.liveliness().declare_subscriber(self.keys.alive("executive"), self._on_executive)
@@ -91,15 +95,40 @@ class ServiceRuntime:
             self.log.warning("the executive is gone: its episode's lease is released")
             self._close_part()
 
+    def log_after_reply(self, fn: Callable[[rr.RecordingStream], None]) -> None:
+        """``fn(rec)`` on the open episode part once the reply being prepared has gone (the caller does
+        not wait for the logging); the part closes only after it has run."""
+        if not self.recorder.active:
+            return
+        with self._logs_done:
+            self._pending_logs += 1
+
+        def log_now() -> None:
+            try:
+                self.recorder.with_stream(fn)
+            finally:
+                with self._logs_done:
+                    self._pending_logs -= 1
+                    self._logs_done.notify_all()
+
+        after_reply(log_now)
+
+    def _wait_for_pending_logs(self) -> None:
+        with self._logs_done:
+            if not self._logs_done.wait_for(lambda: self._pending_logs == 0, timeout=PENDING_LOG_WAIT_S):
+                self.log.warning("closing the recording part with %d log(s) still pending", self._pending_logs)
+
     # The recording token tells the executive this service's part is open (begin) or complete on
     # disk (end), so it merges only finished parts.
     def _open_part(self, ev: EpisodeEvent, where: Path) -> None:
+        self._wait_for_pending_logs()  # the last episode's logs go in its own part
         with self._recording_lock:
             self.recorder.begin(ev.episode_id, ev.recording_id, str(where), ev.start_wall_s)
             if self._recording_token is None:
                 self._recording_token = declare_alive(self.session, self.keys.recording(self.name))
 
     def _close_part(self) -> None:
+        self._wait_for_pending_logs()
         with self._recording_lock:
             self.recorder.end()
             if self._recording_token is not None:

@@ -21,7 +21,16 @@ import zenoh
 from pydantic import ValidationError
 
 from zgrasp.common.config import ConfigError
-from zgrasp.common.messages.codec import ErrorReply, Message, MessageError, decode, decode_error, encode, encode_error
+from zgrasp.common.messages.codec import (
+    ErrorReply,
+    Message,
+    MessageError,
+    decode,
+    decode_any,
+    decode_error,
+    encode,
+    encode_error,
+)
 from zgrasp.common.messages.lease import (
     NO_CREDENTIAL,
     Credential,
@@ -275,6 +284,28 @@ def unguard_session(session: zenoh.Session) -> None:
     _guards.pop(id(session), None)
 
 
+_deferred = threading.local()  # per handler thread: what its handler asked to run after the reply
+
+
+def after_reply(fn: Callable[[], None]) -> None:
+    """Run ``fn`` on this thread once the reply to the query it is answering has gone (at once outside
+    a queryable's handler): work the caller need not wait for, such as logging to a recording."""
+    jobs = getattr(_deferred, "jobs", None)
+    if jobs is None:
+        fn()
+    else:
+        jobs.append(fn)
+
+
+def _run_deferred(label: str) -> None:
+    jobs, _deferred.jobs = _deferred.jobs or [], None
+    for fn in jobs:
+        try:
+            fn()
+        except Exception:  # the reply has gone: the failure is logged, the worker serves on
+            log.exception("%s: work after the reply failed", label)
+
+
 class _Workers:
     """A fixed set of daemon threads and a bounded backlog for one queryable (no thread per query)."""
 
@@ -317,8 +348,9 @@ def serve(
     ``common/messages/selectors.py``. ``workers`` threads run the handler; ``backlog`` more queries
     wait, and any beyond get a ``busy`` reply at once. On a session under a :class:`LeaseGuard`,
     robot commands from outside the episode's lease get ``lease_held``; the handler's own requests
-    carry the lease of the query it answers. A malformed request or an exception in the handler
-    never takes the service down.
+    carry the lease of the query it answers. What the handler hands to :func:`after_reply` runs once
+    the reply has gone. A malformed request or an exception in the handler never takes the service
+    down.
     """
     label = name or key
     pool = _Workers(label, workers, backlog)
@@ -331,12 +363,14 @@ def serve(
             query.drop()
 
     def answer(query: zenoh.Query) -> None:
+        _deferred.jobs = []
         try:
             _answer(query)
         except Exception as e:  # a reply that cannot be sent: the caller sees no reply, we keep serving
             log.warning("%s: could not reply: %s: %s", label, type(e).__name__, e)
         finally:
             query.drop()  # the final reply now, not when the garbage collector gets to it
+            _run_deferred(label)
 
     def _answer(query: zenoh.Query) -> None:
         attachment = _bytes(query.attachment)
@@ -447,15 +481,10 @@ def _checked_parameters(key: str, query: zenoh.Query) -> dict[str, str]:
 
 
 def _decode_any(sample: zenoh.Sample, models: tuple[type[Message], ...]) -> Message:
-    attachment = _bytes(sample.attachment)
     try:
-        schema = json.loads(attachment).get("schema") if attachment else None
-        for model in models:
-            if model.SCHEMA == schema:
-                return decode(_bytes(sample.payload), attachment, model)
-    except (MessageError, ValueError, AttributeError, RecursionError) as e:
+        return decode_any(_bytes(sample.payload), _bytes(sample.attachment), models)
+    except MessageError as e:
         raise RemoteError("bad_reply", f"unreadable reply: {e}") from None
-    raise RemoteError("bad_reply", f"unexpected reply schema {schema!r}")
 
 
 def declare_alive(session: zenoh.Session, key: str) -> zenoh.LivelinessToken:

@@ -92,18 +92,26 @@ def encode(msg: Message, lease: dict[str, Any] | None = None) -> tuple[bytes, by
 
 def decode(payload: bytes | None, attachment: bytes | None, model: type[M]) -> M:
     """Rebuild a ``model`` message; every malformed input raises :class:`MessageError` with one line."""
+    return decode_any(payload, attachment, (model,))
+
+
+def decode_any(payload: bytes | None, attachment: bytes | None, models: tuple[type[Message], ...]) -> Message:
+    """Rebuild the message of whichever of ``models`` the header names (the header is parsed once);
+    a header naming none of them, or any malformed input, raises :class:`MessageError` with one line."""
+    expected = " or ".join(m.SCHEMA for m in models)
     try:
-        return _decode(payload or b"", attachment, model)
+        header = _load_header(attachment, expected)
+        model = _model_named(header, models, expected)
+        return _decode(payload or b"", header, model)
     except MessageError:
         raise
     except RecursionError:
-        raise MessageError(f"{model.SCHEMA}: header nested too deeply") from None
+        raise MessageError(f"{expected}: header nested too deeply") from None
     except Exception as e:  # anything a hostile header can still provoke is a malformed message
-        raise MessageError(f"{model.SCHEMA}: malformed message ({type(e).__name__}: {_one_line(e)})") from None
+        raise MessageError(f"{expected}: malformed message ({type(e).__name__}: {_one_line(e)})") from None
 
 
-def _decode(payload: bytes, attachment: bytes | None, model: type[M]) -> M:
-    header = parse_header(attachment, model)
+def _decode(payload: bytes, header: dict[str, Any], model: type[M]) -> M:
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise MessageError(f"payload of {len(payload)} bytes is over the cap of {MAX_PAYLOAD_BYTES}")
     arrays = _unpack_arrays(payload, header.get("arrays", []), model)
@@ -139,8 +147,14 @@ def encode_error(err: ErrorReply) -> bytes:
 
 def parse_header(attachment: bytes | None, model: type[Message]) -> dict[str, Any]:
     """The JSON header of a ``model`` message, its size, schema and version checked."""
+    header = _load_header(attachment, model.SCHEMA)
+    _model_named(header, (model,), model.SCHEMA)
+    return header
+
+
+def _load_header(attachment: bytes | None, expected: str) -> dict[str, Any]:
     if not attachment:
-        raise MessageError(f"missing header attachment (expected {model.SCHEMA})")
+        raise MessageError(f"missing header attachment (expected {expected})")
     if len(attachment) > MAX_ATTACHMENT_BYTES:
         raise MessageError(f"header of {len(attachment)} bytes is over the cap of {MAX_ATTACHMENT_BYTES}")
     try:
@@ -151,11 +165,17 @@ def parse_header(attachment: bytes | None, model: type[Message]) -> dict[str, An
         raise MessageError("header is nested too deeply") from None
     if not isinstance(header, dict):
         raise MessageError("header must be a JSON object")
-    if header.get("schema") != model.SCHEMA:
-        raise MessageError(f"expected schema {model.SCHEMA}, got {header.get('schema')!r}")
+    return header
+
+
+def _model_named(header: dict[str, Any], models: tuple[type[M], ...], expected: str) -> type[M]:
+    """The one of ``models`` whose schema the header names, its version checked."""
+    model = next((m for m in models if m.SCHEMA == header.get("schema")), None)
+    if model is None:
+        raise MessageError(f"expected schema {expected}, got {header.get('schema')!r}")
     if header.get("version") != model.VERSION:
         raise MessageError(f"{model.SCHEMA}: expected version {model.VERSION}, got {header.get('version')!r}")
-    return header
+    return model
 
 
 def _unpack_arrays(payload: bytes, specs: Any, model: type[Message]) -> dict[str, np.ndarray]:

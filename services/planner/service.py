@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 import zlib
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -61,10 +62,11 @@ def cloud_crc32(points: np.ndarray) -> int:
     return zlib.crc32(np.ascontiguousarray(points))  # the buffer itself: no copy
 
 
-def to_reply(result: PlanResult, cloud: PointCloud) -> Message:
-    """The planner result as a GraspPlan / NextView / NoGrasp message."""
-    common = dict(cloud_seq=cloud.seq, cloud_crc32=cloud_crc32(cloud.points), cloud_stamp=cloud.stamp,
-                  timing_ms=dict(result.timing_ms))
+def to_reply(result: PlanResult, cloud: PointCloud, crc32: int | None = None) -> Message:
+    """The planner result as a GraspPlan / NextView / NoGrasp message (``crc32``: the cloud's checksum,
+    when already known)."""
+    common = dict(cloud_seq=cloud.seq, cloud_crc32=cloud_crc32(cloud.points) if crc32 is None else crc32,
+                  cloud_stamp=cloud.stamp, timing_ms=dict(result.timing_ms))
     data = result.to_dict()
     if result.kind == "grasp":
         g = result.grasp
@@ -82,6 +84,8 @@ class PlannerService:
     def __init__(self, rt: ServiceRuntime, params: PlannerParams):
         self.rt, self.params = rt, params
         self.clouds = CloudBuffer(rt)
+        # zlib releases the GIL: a cloud's checksum is computed beside the planner, not after it
+        self._checksums = ThreadPoolExecutor(SERVE_WORKERS, thread_name_prefix="planner:crc32")
         self._queryable = serve(rt.session, rt.keys.planner_plan, PointCloud, self.plan, "planner", with_parameters=True)
 
     def plan(self, req: PointCloud, query: dict[str, str]) -> Message:
@@ -97,12 +101,16 @@ class PlannerService:
         if planner not in PLANNERS:
             raise RemoteError("unknown_planner", f"unknown planner {planner!r} ({', '.join(PLANNERS)})")
         params = self.params.model_copy(update={"max_views": max_views})
+        crc32 = self._checksums.submit(cloud_crc32, points)
         try:
             result = PLANNERS[planner](points, T, params, view_index, alternative)
         except NoAlternative as e:
             return NoGrasp(reason=str(e), cloud_seq=cloud.seq)
-        self.rt.recorder.with_stream(lambda rec: log_plan(rec, result))
-        return to_reply(result, cloud)
+        self.rt.log_after_reply(lambda rec: log_plan(rec, result))
+        return to_reply(result, cloud, crc32.result())
+
+    def close(self) -> None:
+        self._checksums.shutdown(wait=False, cancel_futures=True)
 
 
 def main(argv: list[str] | None = None) -> int:
