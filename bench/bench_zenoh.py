@@ -4,7 +4,9 @@ Starts a router and, per path, a real planner service process and an echo proces
 with ``--echo``: decodes each cloud and acknowledges its ``seq``). The shared-memory path is
 Zenoh's default on one host; the network path turns shared memory off in every session of it
 (``transport/shared_memory/enabled: false``), as a subscriber on another machine would see it.
-Rounds alternate between the paths, so load on the machine hits both alike. Prints a markdown
+A third path is the shared-memory one with an episode recording open, as in every ``grasp run``
+episode: its planner logs each plan to Rerun (after the reply, ``ServiceRuntime.log_after_reply``).
+Rounds alternate between the paths, so load on the machine hits all alike. Prints a markdown
 table and writes bench/out/zenoh.md (bench/results/ with UPDATE_REFERENCE=1).
 """
 
@@ -21,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from zgrasp.common.keys import Keys
-from zgrasp.common.messages import FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud
+from zgrasp.common.messages import EpisodeEvent, FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud
 from zgrasp.common.transport import ZENOH_CONFIG_ENV, open_router, open_session, publisher, request, subscribe, wait_alive
 from zgrasp.services.planner.sample import sample_cloud
 from zgrasp.stack import free_loopback_endpoint
@@ -32,7 +34,7 @@ ROUNDS = 40
 WARM_UP = 5
 OUT = report_path("zenoh.md")
 NO_SHM = "{transport: {shared_memory: {enabled: false}}}"
-PATHS = ("shared memory", "network")
+PATHS = ("shared memory", "network", "shared memory, episode recorded")
 START_S = 120.0
 PLAN_TIMEOUT_S = 60.0
 
@@ -55,14 +57,16 @@ def echo(robot: str, router: str) -> int:
 
 
 class BenchPath:
-    """One path: its robot id, publishing session, planner and echo processes."""
+    """One path: its robot id, publishing session, planner and echo processes; with ``runs_dir`` the
+    planner records an episode there while the rounds run."""
 
-    def __init__(self, name: str, router: str, robot: str, config: str | None):
-        self.name, self.robot = name, robot
+    def __init__(self, name: str, router: str, robot: str, config: str | None, runs_dir: Path | None = None):
+        self.name, self.robot, self.runs_dir = name, robot, runs_dir
         env = {**os.environ, **({ZENOH_CONFIG_ENV: config} if config else {})}
+        recording = ["--runs-dir", str(runs_dir)] if runs_dir else []
         self.procs = [
             subprocess.Popen([sys.executable, "-m", "zgrasp.cli", "serve", "planner", "--router", router,
-                              "--robot", robot, "--log-level", "WARNING"], env=env),
+                              "--robot", robot, "--log-level", "WARNING", *recording], env=env),
             subprocess.Popen([sys.executable, __file__, "--echo", robot, router], env=env),
         ]
         self.session = open_session(router, config_file=config)
@@ -91,6 +95,21 @@ class BenchPath:
             if time.monotonic() > deadline:
                 raise SystemExit(f"{self.name}: the planner / echo subscriptions never matched")
             time.sleep(0.1)
+        if self.runs_dir:
+            self._begin_episode()
+
+    def _begin_episode(self) -> None:
+        """An executive's ``begin``: the planner opens its part of the episode recording."""
+        events = publisher(self.session, self.keys.executive_events)
+        deadline = time.monotonic() + START_S
+        while not events.publisher.matching_status.matching:
+            if time.monotonic() > deadline:
+                raise SystemExit(f"{self.name}: the planner does not follow the episode events")
+            time.sleep(0.1)
+        events(EpisodeEvent(episode_id="bench", phase="begin", recording_id="bench-zenoh", runs_subdir="bench",
+                            start_wall_s=time.time()))
+        if wait_alive(self.session, [self.keys.recording("planner")], START_S):
+            raise SystemExit(f"{self.name}: the planner opened no recording")
 
     def round(self, cloud: PointCloud) -> None:
         """One cloud to the echo process (transport and decoding alone), then one to the planner."""
@@ -142,7 +161,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         no_shm = Path(tmp) / "no-shm.json5"
         no_shm.write_text(NO_SHM)
-        paths = [BenchPath(PATHS[0], endpoint, "bench0", None), BenchPath(PATHS[1], endpoint, "bench1", str(no_shm))]
+        paths = [BenchPath(PATHS[0], endpoint, "bench0", None), BenchPath(PATHS[1], endpoint, "bench1", str(no_shm)),
+                 BenchPath(PATHS[2], endpoint, "bench2", None, runs_dir=Path(tmp) / "runs")]
         try:
             for p in paths:
                 p.wait_ready()
