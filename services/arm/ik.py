@@ -159,33 +159,41 @@ class ArmKinematics:
 
     def wrap_to_limits(self, q: np.ndarray, seed: np.ndarray) -> np.ndarray | None:
         """Shift each joint by multiples of 2 pi into its limits, nearest the seed; None if impossible."""
-        out = np.empty(N_JOINTS)
-        for j in range(N_JOINTS):
-            k = np.round((seed[j] - q[j]) / TWO_PI)
-            best = None
-            for kk in (k - 1, k, k + 1):
-                v = q[j] + kk * TWO_PI
-                if self.lower[j] - 1e-9 <= v <= self.upper[j] + 1e-9 and (best is None or abs(v - seed[j]) < abs(best - seed[j])):
-                    best = v
-            if best is None:
-                return None
-            out[j] = np.clip(best, self.lower[j], self.upper[j])
-        return out
+        wrapped, ok = self.wrap_rows_to_limits(np.atleast_2d(q), seed)
+        return wrapped[0] if ok[0] else None
+
+    def wrap_rows_to_limits(self, Q: np.ndarray, seed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`wrap_to_limits` of every row of ``Q`` (N, 6) at once: the wrapped rows, and which
+        could be wrapped (of the shifts k - 1, k, k + 1 turns inside the limits, the first nearest the seed)."""
+        k = np.round((seed - Q) / TWO_PI)
+        best = np.full(Q.shape, np.nan)
+        for kk in (k - 1, k, k + 1):
+            v = Q + kk * TWO_PI
+            inside = (self.lower - 1e-9 <= v) & (v <= self.upper + 1e-9)
+            best = np.where(inside & (np.isnan(best) | (np.abs(v - seed) < np.abs(best - seed))), v, best)
+        ok = ~np.isnan(best).any(axis=1)
+        return np.clip(np.where(np.isnan(best), 0.0, best), self.lower, self.upper), ok
 
     def refine(self, q: np.ndarray, T_world_flange: np.ndarray, iterations: int | None = None) -> np.ndarray:
         """Damped Gauss-Newton on the full flange pose, starting at ``q``."""
         q = np.asarray(q, float).copy()
         lam = self.params.ik_damping
         for _ in range(iterations if iterations is not None else self.params.ik_refine_iterations):
-            T = self.flange_pose(q)
-            e = np.empty(6)
-            e[:3] = T_world_flange[:3, 3] - T[:3, 3]
-            e[3:] = Rotation.from_matrix(T_world_flange[:3, :3] @ T[:3, :3].T).as_rotvec()
-            if np.linalg.norm(e[:3]) < 1e-9 and np.linalg.norm(e[3:]) < 1e-9:
+            e = _pose_residual(T_world_flange, self.flange_pose(q))
+            if _converged(e):
                 break
             J = self.jacobian(q)
             q = q + J.T @ np.linalg.solve(J @ J.T + lam * np.eye(6), e)
         return q
+
+    def _first_residuals(self, Q: np.ndarray, T_world_flange: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Flange poses (N, 4, 4) of the rows of ``Q`` and :meth:`refine`'s first residuals (N, 6), in
+        one batch (each row bit for bit what ``refine`` computes alone)."""
+        F = self.link_frames(Q)[:, -1]
+        E = np.empty((len(Q), 6))
+        E[:, :3] = T_world_flange[:3, 3] - F[:, :3, 3]
+        E[:, 3:] = Rotation.from_matrix(T_world_flange[:3, :3] @ np.transpose(F[:, :3, :3], (0, 2, 1))).as_rotvec()
+        return F, E
 
     def distance(self, qa: np.ndarray, qb: np.ndarray) -> float:
         """Weighted joint-space distance used to rank solutions."""
@@ -204,19 +212,22 @@ class ArmKinematics:
         valid: list[tuple[float, np.ndarray, float, float]] = []
         n_limits = n_conv = 0
         worst = (0.0, 0.0)
-        for q in raw:
-            qw = self.wrap_to_limits(q, seed)
-            if qw is None:
-                n_limits += 1
-                continue
-            qr = self.refine(qw, T_world_flange)
+        # the analytic solutions are usually exact already: one batched FK finds those that need no
+        # refinement (the same numbers a solution-by-solution refine would give)
+        wrapped, inside = self.wrap_rows_to_limits(np.array(raw), seed)
+        n_limits += int(np.count_nonzero(~inside))
+        wrapped = wrapped[inside]
+        frames, residuals = self._first_residuals(wrapped, T_world_flange) if len(wrapped) else ((), ())
+        for qw, F, e in zip(wrapped, frames, residuals):
+            exact = _converged(e)
+            qr = qw.copy() if exact else self.refine(qw, T_world_flange)
             if not self.within_limits(qr):
                 qr2 = self.wrap_to_limits(qr, seed)
                 if qr2 is None:
                     n_limits += 1
                     continue
-                qr = qr2
-            ep, ea = pose_error(self.flange_pose(qr), T_world_flange)
+                qr, exact = qr2, False
+            ep, ea = pose_error(F if exact else self.flange_pose(qr), T_world_flange)
             if ep > tol_p or ea > tol_a:
                 n_conv += 1
                 worst = max(worst, (ep, ea))
@@ -244,6 +255,18 @@ class ArmKinematics:
         """The solution nearest ``seed`` (for continuous Cartesian paths), or None."""
         res = self.solve(T_world_frame, seed, T_flange_frame)
         return res.q if res.ok else None
+
+
+def _pose_residual(T_goal: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Position (m) and rotation-vector (rad) error of flange pose ``T`` toward ``T_goal``, world frame."""
+    e = np.empty(6)
+    e[:3] = T_goal[:3, 3] - T[:3, 3]
+    e[3:] = Rotation.from_matrix(T_goal[:3, :3] @ T[:3, :3].T).as_rotvec()
+    return e
+
+
+def _converged(e: np.ndarray) -> bool:
+    return bool(np.linalg.norm(e[:3]) < 1e-9 and np.linalg.norm(e[3:]) < 1e-9)
 
 
 def _wrap_pi(q: np.ndarray) -> np.ndarray:

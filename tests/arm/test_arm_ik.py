@@ -77,3 +77,54 @@ def test_unreachable_pose_has_no_solution(model, kin):
     assert res.code == "unreachable"
     assert res.q is None and res.solutions == []
     assert kin.analytic(T @ np.linalg.inv(model.T_flange_tcp)) == []
+
+
+def _wrap_one_joint(kin, q, seed, j):
+    """The wrapping rule, joint by joint: of q + k turns for k around (seed - q) / 2 pi, the one in
+    the limits nearest the seed (the first of equals), clipped; None when none is inside."""
+    k = np.round((seed[j] - q[j]) / (2 * np.pi))
+    best = None
+    for kk in (k - 1, k, k + 1):
+        v = q[j] + kk * 2 * np.pi
+        if kin.lower[j] - 1e-9 <= v <= kin.upper[j] + 1e-9 and (best is None or abs(v - seed[j]) < abs(best - seed[j])):
+            best = v
+    return None if best is None else float(np.clip(best, kin.lower[j], kin.upper[j]))
+
+
+def test_batched_wrapping_is_the_joint_by_joint_rule(kin):
+    rng = np.random.default_rng(4)
+    Q = rng.uniform(-9.0, 9.0, (400, 6))
+    seeds = rng.uniform(-7.0, 7.0, (400, 6))
+    for q, seed in zip(Q, seeds):
+        wrapped, ok = kin.wrap_rows_to_limits(q[None], seed)
+        expected = [_wrap_one_joint(kin, q, seed, j) for j in range(6)]
+        assert ok[0] == all(v is not None for v in expected)
+        if ok[0]:
+            assert wrapped[0].tolist() == expected
+
+
+def test_solutions_are_those_refined_one_by_one(model, kin):
+    """The batched first pass gives bit for bit what wrapping and refining each analytic solution alone gives."""
+    rng = np.random.default_rng(5)
+    for i in range(150):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        T = kin.flange_pose(q)
+        T[:3, 3] += rng.normal(0.0, 0.002, 3) if i % 4 == 0 else 0.0  # some poses need refining
+        seed = q + rng.normal(0.0, 0.3, 6)
+        res = kin.solve_flange(T, seed)
+        expected = []
+        for raw in kin.analytic(T, q6_free=float(seed[5])):
+            qw = kin.wrap_to_limits(raw, seed)
+            qr = None if qw is None else kin.refine(qw, T)
+            if qr is not None and not kin.within_limits(qr):
+                qr = kin.wrap_to_limits(qr, seed)
+            if qr is None:
+                continue
+            ep, ea = pose_error(kin.flange_pose(qr), T)
+            if ep <= kin.params.ik_position_tolerance_m and ea <= kin.params.ik_angle_tolerance_rad:
+                expected.append(qr)
+        expected.sort(key=lambda s: kin.distance(s, seed))
+        if not expected:
+            assert not res.ok
+            continue
+        assert res.ok and np.array_equal(res.q, expected[0])
