@@ -97,7 +97,7 @@ def grasp_friction(field: NormalField, minus_world: np.ndarray, plus_world: np.n
 
 
 def score_parts(delta_rad: float, xoz_diff_m: float, mu: float, table_gap_m: float, com_offset_m: float,
-                tilt_rad: float, params: PlannerParams) -> dict[str, float]:
+                tilt_rad: float, closing_tilt_rad: float, params: PlannerParams) -> dict[str, float]:
     """The score's parts (each a cost, 0 is ideal) from the physical values (rad, m, mu)."""
     return {
         "xoy_delta": delta_rad / params.score_delta_scale_rad,
@@ -106,6 +106,7 @@ def score_parts(delta_rad: float, xoz_diff_m: float, mu: float, table_gap_m: flo
         "table_clearance": max(0.0, 1.0 - table_gap_m / params.score_clearance_m),
         "com_offset": com_offset_m / params.score_com_scale_m,
         "approach_tilt": params.score_approach_cost * tilt_rad,
+        "closing_tilt": params.score_closing_tilt_cost * closing_tilt_rad,
     }
 
 

@@ -54,6 +54,22 @@ def gripper_boxes(spec: GripperSpec, opening_m: float) -> np.ndarray:
     ])
 
 
+def closing_box(spec: GripperSpec, opening_m: float) -> np.ndarray:
+    """(2, 3) box [min corner, max corner] in the TCP frame that the pads sweep as they close from
+    ``opening_m``: the pads' width (x) and length (z), between the open pads (y)."""
+    half = np.array([0.5 * spec.pad_width_m, 0.5 * opening_m, 0.5 * spec.pad_length_m])
+    return np.stack([-half, half])
+
+
+def points_between_pads(points_world: np.ndarray, T_world_tcp: np.ndarray, spec: GripperSpec,
+                        opening_m: float) -> int:
+    """How many of ``points_world`` (the object's observed and modelled surface, m) lie where the
+    pads close (:func:`closing_box`). A projection along a tilted approach merges heights: its
+    contour can show width at the TCP where, in 3D, a neck leaves the pads nothing to close on."""
+    box = closing_box(spec, opening_m)
+    return int(_inside(transform_points(invert_transform(T_world_tcp), points_world), box[0], box[1]).sum())
+
+
 def swept_boxes(boxes: np.ndarray, approach_m: float) -> np.ndarray:
     """The boxes' volume swept by a straight approach of ``approach_m`` along TCP +z."""
     swept = boxes.copy()

@@ -35,7 +35,7 @@ from zgrasp.services.planner.antipodal import (
 )
 from zgrasp.services.planner.approaches import PAPER_APPROACH, Approach, approach_family
 from zgrasp.services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
-from zgrasp.services.planner.collision import hand_reach_m, near_points, occlusion_shadow
+from zgrasp.services.planner.collision import hand_reach_m, near_points, occlusion_shadow, points_between_pads
 from zgrasp.services.planner.contour import Contour, concave_hull, turned_contour
 from zgrasp.services.planner.frames import to_world
 from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates
@@ -291,6 +291,9 @@ class MultiApproachPlanner(_Planner):
                                          self.trace.table_world, p, None if paper else sliding_depths(xoz, p))
         if isinstance(found, str):
             return reject(f"collision: {found}")
+        support = points_between_pads(self.outline, found.T_world_tcp, p.gripper, found.opening_m)
+        if support < p.min_points_between_pads:
+            return reject(f"nothing to close on: {support} object points between the pads", found.depth_z_m)
         with self.clock("antipodality"):
             mu, how = self.friction_needed(approach, contour, found, xoz, delta)
             turned = self.turned_for_friction(approach, contour, (curve, zone, i), found, xoz, delta, mu)
@@ -300,8 +303,9 @@ class MultiApproachPlanner(_Planner):
         limit = p.paper_frame_max_friction_mu if approach.name == PAPER_APPROACH else p.max_friction_mu
         com = horizontal_offset(self.com, found.T_world_tcp[:3, 3], closing, self.trace.table_world.normal)
         found.approach = approach.name
+        closing_tilt = float(np.arcsin(min(1.0, abs(closing @ self.trace.table_world.normal))))
         found.score_parts = score_parts(delta, xoz.diff, mu, found.collision.table_gap_m, com,
-                                        approach.tilt_from_view_rad, p)
+                                        approach.tilt_from_view_rad, closing_tilt, p)
         found.score = score(found.score_parts)
         self.intermediates[id(found)] = (frame, contour, zone, curve, xoz)
         if mu > limit:

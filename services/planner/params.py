@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
+from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt, model_validator
 
 from zgrasp.common.config import CONFIG_DIR, load_params
 from zgrasp.common.gripper import GripperSpec, load_gripper_spec
@@ -196,6 +196,9 @@ class PlannerParams(BaseModel):
     max_friction_mu: PositiveFloat = Field(
         0.45, description="Antipodality: a grasp whose contacts need more friction than this (estimated from the "
                          "cloud's normals) is rejected.")
+    min_points_between_pads: NonNegativeInt = Field(
+        5, description="multi_approach: a grasp with fewer object voxels (seen or modelled back) where the pads "
+                       "close is rejected: it would close on nothing.")
     max_com_offset_m: PositiveFloat = Field(
         0.03, description="A grasp whose closing line passes farther than this, across the table, from the centre-of-"
                           "mass estimate is rejected (the object would turn in the hand: a mug by its handle).")
@@ -209,6 +212,9 @@ class PlannerParams(BaseModel):
     score_approach_cost: NonNegativeFloat = Field(
         3.0, description="Score: cost of an approach other than the line of sight per radian away from it "
                           "(the arm reaches along the view more easily).")
+    score_closing_tilt_cost: NonNegativeFloat = Field(
+        10.0, description="Score: cost per radian of the closing axis out of the table plane (pads squeezing "
+                          "up or down a wall meet its top edge first; train split: 8-30 alike, 3 less).")
     grasp_min_separation_m: PositiveFloat = Field(
         0.006, description="Ranking: a grasp whose TCP is this close to a better one with a similar axis is a duplicate.")
     grasp_min_separation_rad: PositiveFloat = Field(
