@@ -6,8 +6,9 @@ Zenoh's default on one host; the network path turns shared memory off in every s
 (``transport/shared_memory/enabled: false``), as a subscriber on another machine would see it.
 A third path is the shared-memory one with an episode recording open, as in every ``grasp run``
 episode: its planner logs each plan to Rerun (after the reply, ``ServiceRuntime.log_after_reply``).
-Rounds alternate between the paths, so load on the machine hits all alike. Prints a markdown
-table and writes bench/out/zenoh.md (bench/results/ with UPDATE_REFERENCE=1).
+Each round runs every path once, in a shuffled order, so load on the machine (and the recorded
+planner's logging after its reply) hits all alike. Prints a markdown table and writes
+bench/out/zenoh.md (bench/results/ with UPDATE_REFERENCE=1).
 """
 
 from __future__ import annotations
@@ -140,7 +141,7 @@ def _row(label: str, values: list[float]) -> str:
 
 def table(paths: list[BenchPath], nbytes: int) -> str:
     lines = [f"640x480 sample cloud ({nbytes / 1e6:.1f} MB), {ROUNDS - WARM_UP} rounds per path after {WARM_UP} "
-             f"warm-up, alternating; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores", "",
+             f"warm-up, each round in a shuffled order; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores", "",
              "| | p50 ms | p90 ms |", "|---|---|---|"]
     for p in paths:
         e2e, own = np.array(p.end_to_end_ms), np.array(p.planner_ms)
@@ -167,9 +168,10 @@ def main() -> int:
             for p in paths:
                 p.wait_ready()
             points, T = sample_cloud(seed=0)
+            order = np.random.default_rng(0)
             for seq in range(1, ROUNDS + 1):
-                for p in paths:
-                    p.round(PointCloud(points=points, T_world_sensor=T.tolist(), stamp=time.time(), seq=seq))
+                for i in order.permutation(len(paths)):
+                    paths[i].round(PointCloud(points=points, T_world_sensor=T.tolist(), stamp=time.time(), seq=seq))
             text = table(paths, points.nbytes)
         finally:
             for p in paths:
