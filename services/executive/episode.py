@@ -4,6 +4,7 @@ pre-grasp, approach, close, lift, hold and verdict. A failed episode still write
 from __future__ import annotations
 
 import subprocess
+import threading
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -36,7 +37,7 @@ from zgrasp.common.messages import (
     VerdictRequest,
 )
 from zgrasp.common.recording import EpisodeRecorder, merge_parts
-from zgrasp.common.transport import RemoteError, alive_keys, publisher, request, wait_alive, wait_gone
+from zgrasp.common.transport import RemoteError, alive_keys, publisher, request, wait_alive
 from zgrasp.services.executive.blueprint import episode_blueprint
 from zgrasp.services.executive.params import ExecutiveParams
 from zgrasp.services.executive.results import new_episode_id, write_result
@@ -71,6 +72,32 @@ class EpisodeFailed(Exception):
         self.phase, self.reason = phase, reason
 
 
+class TokenWatch:
+    """The liveliness tokens alive under ``selector``, kept up to date by a subscriber (with history), so
+    that a wait ends when the last token appears or goes rather than at the next poll (an episode
+    waits twice for the services' recording tokens: polled, that cost ~0.2 s of every episode)."""
+
+    def __init__(self, session: zenoh.Session, selector: str):
+        self._alive: set[str] = set()
+        self._changed = threading.Condition()
+        self._subscriber = session.liveliness().declare_subscriber(selector, self._on_sample, history=True)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        with self._changed:
+            key = str(sample.key_expr)
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._alive.add(key)
+            else:
+                self._alive.discard(key)
+            self._changed.notify_all()
+
+    def wait(self, keys: list[str], alive: bool, timeout_s: float) -> list[str]:
+        """Wait until every key in ``keys`` is alive (or, ``alive=False``, gone); those not so after ``timeout_s``."""
+        with self._changed:
+            self._changed.wait_for(lambda: all((k in self._alive) == alive for k in keys), timeout_s)
+            return [k for k in keys if (k in self._alive) != alive]
+
+
 @dataclass
 class EpisodeContext:
     session: zenoh.Session
@@ -80,6 +107,7 @@ class EpisodeContext:
 
     def __post_init__(self):
         self.publish_event = publisher(self.session, self.keys.executive_events)
+        self.recording_tokens = TokenWatch(self.session, self.keys.recording("*"))
 
 
 @dataclass
@@ -287,12 +315,14 @@ class Episode:
             object=self.req.object, seed=self.req.seed, planner=self.req.planner))
         live = set(alive_keys(self.ctx.session, self.ctx.keys.alive_all))
         self._recorders = [s for s in self.ctx.params.recorded_services if self.ctx.keys.alive(s) in live]
-        wait_alive(self.ctx.session, [self.ctx.keys.recording(s) for s in self._recorders], self.ctx.params.recording_wait_s)
+        self.ctx.recording_tokens.wait([self.ctx.keys.recording(s) for s in self._recorders], True,
+                                       self.ctx.params.recording_wait_s)
         self.ctx.recorder.with_stream(lambda rec: rec.send_blueprint(episode_blueprint()))
 
     def _end_recording(self) -> str:
         self.ctx.publish_event(EpisodeEvent(episode_id=self.episode_id, phase="end", t_s=time.time() - self.start_wall_s))
-        wait_gone(self.ctx.session, [self.ctx.keys.recording(s) for s in self._recorders], self.ctx.params.recording_wait_s)
+        self.ctx.recording_tokens.wait([self.ctx.keys.recording(s) for s in self._recorders], False,
+                                       self.ctx.params.recording_wait_s)
         try:
             return str(merge_parts(self.episode_dir))
         except (OSError, subprocess.CalledProcessError) as e:
