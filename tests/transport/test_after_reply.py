@@ -63,7 +63,7 @@ def test_deferred_work_runs_once_the_reply_has_gone(sessions):
         queryable.undeclare()
 
 
-def test_deferred_work_that_fails_leaves_the_queryable_serving(sessions):
+def test_deferred_work_that_fails_leaves_the_queryable_serving(sessions, caplog):
     server, client = sessions
     ran = []
 
@@ -76,12 +76,15 @@ def test_deferred_work_that_fails_leaves_the_queryable_serving(sessions):
 
     queryable, token = served(server, client, f"{KEY}/fails", handler)
     try:
-        for seq in (1, 2, 3):  # every worker thread meets a failure and still answers the next query
+        for seq in (1, 2, 3):
             assert request(client, f"{KEY}/fails", FrameRequest(seq=seq), FrameRequest, timeout_s=READY_S).seq == seq
     finally:
         token.undeclare()
         queryable.undeclare()
-    assert set(ran) <= {1, 2, 3} and 1 in ran
+    # three queries on two workers: the one that answered the third had finished an earlier one's
+    # deferred work (and logged its failure) before taking it
+    assert set(ran) & {1, 2}
+    assert "after-reply-test: work after the reply failed" in caplog.text
 
 
 def test_outside_a_handler_deferred_work_runs_at_once():
