@@ -25,7 +25,16 @@ import numpy as np
 
 from zgrasp.common.keys import Keys
 from zgrasp.common.messages import EpisodeEvent, FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud
-from zgrasp.common.transport import ZENOH_CONFIG_ENV, open_router, open_session, publisher, request, subscribe, wait_alive
+from zgrasp.common.transport import (
+    ZENOH_CONFIG_ENV,
+    open_router,
+    open_session,
+    publisher,
+    request,
+    serve,
+    subscribe,
+    wait_alive,
+)
 from zgrasp.services.planner.sample import sample_cloud
 from zgrasp.stack import free_loopback_endpoint
 
@@ -40,17 +49,20 @@ START_S = 120.0
 PLAN_TIMEOUT_S = 60.0
 
 
-def echo_keys(robot: str) -> tuple[str, str]:
-    """(clouds to the echo process, its acknowledgements): apart from the planner's cloud key."""
-    return f"{Keys(robot).prefix}/bench/cloud", f"{Keys(robot).prefix}/bench/ack"
+def echo_keys(robot: str) -> tuple[str, str, str]:
+    """(clouds to the echo process, its acknowledgements, its small queryable): apart from the planner's keys."""
+    prefix = f"{Keys(robot).prefix}/bench"
+    return f"{prefix}/cloud", f"{prefix}/ack", f"{prefix}/ping"
 
 
 def echo(robot: str, router: str) -> int:
-    """Decode every cloud on the robot's cloud key and acknowledge its seq (a small message)."""
+    """Decode every cloud on the robot's cloud key and acknowledge its seq (a small message); answer
+    small queries with their request."""
     session = open_session(router)
-    cloud_key, ack_key = echo_keys(robot)
+    cloud_key, ack_key, ping_key = echo_keys(robot)
     ack = publisher(session, ack_key)
     subscribe(session, cloud_key, PointCloud, lambda cloud: ack(FrameRequest(seq=cloud.seq)))
+    serve(session, ping_key, FrameRequest, lambda req: req, "echo")
     token = session.liveliness().declare_token(f"{Keys(robot).prefix}/alive/echo")
     threading.Event().wait()
     token.undeclare()
@@ -72,13 +84,14 @@ class BenchPath:
         ]
         self.session = open_session(router, config_file=config)
         self.keys = Keys(robot)
-        cloud_key, ack_key = echo_keys(robot)
+        cloud_key, ack_key, self.ping_key = echo_keys(robot)
         self.publish = publisher(self.session, self.keys.camera_cloud, bulky=True)
         self.publish_echo = publisher(self.session, cloud_key, bulky=True)
         self._acked = threading.Condition()
         self._acks: set[int] = set()
         self._sub = subscribe(self.session, ack_key, FrameRequest, self._on_ack)
         self.one_way_ms: list[float] = []
+        self.ping_ms: list[float] = []
         self.end_to_end_ms: list[float] = []
         self.planner_ms: list[float] = []
 
@@ -113,7 +126,8 @@ class BenchPath:
             raise SystemExit(f"{self.name}: the planner opened no recording")
 
     def round(self, cloud: PointCloud) -> None:
-        """One cloud to the echo process (transport and decoding alone), then one to the planner."""
+        """One cloud to the echo process (transport and decoding alone), one to the planner, then a
+        small query to the echo process (idle as long as the planner ran: the round trip's floor)."""
         t0 = time.perf_counter()
         self.publish_echo(cloud)
         with self._acked:
@@ -126,6 +140,9 @@ class BenchPath:
                         (GraspPlan, NextView, NoGrasp), timeout_s=PLAN_TIMEOUT_S)
         self.end_to_end_ms.append((time.perf_counter() - t0) * 1e3)
         self.planner_ms.append(reply.timing_ms.get("total", float("nan")))
+        t0 = time.perf_counter()
+        request(self.session, self.ping_key, FrameRequest(seq=cloud.seq), FrameRequest, timeout_s=PLAN_TIMEOUT_S)
+        self.ping_ms.append((time.perf_counter() - t0) * 1e3)
 
     def close(self) -> None:
         for p in self.procs:
@@ -148,7 +165,8 @@ def table(paths: list[BenchPath], nbytes: int) -> str:
         lines += [_row(f"{p.name}: cloud publication -> decoded in another process (+ small ack)", p.one_way_ms),
                   _row(f"{p.name}: cloud publication -> plan reply", p.end_to_end_ms),
                   _row(f"{p.name}: planner's own time (timing_ms.total)", p.planner_ms),
-                  _row(f"{p.name}: transport share (end to end - planner)", list(e2e - own))]
+                  _row(f"{p.name}: transport share (end to end - planner)", list(e2e - own)),
+                  _row(f"{p.name}: small query round trip to the idle echo process", p.ping_ms)]
     lines.append("")
     for p in paths:
         lines.append(f"{p.name}: end to end / planner (medians) = "
