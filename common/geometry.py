@@ -26,6 +26,16 @@ def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ T[:3, :3].T + T[:3, 3]
 
 
+LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+IDENTITY_3 = np.eye(3)
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.allclose(a, b, atol=RIGID_TOLERANCE)`` (same tolerances) without its overhead: every
+    pose of a plan's reply is checked."""
+    return bool((np.abs(a - b) <= RIGID_TOLERANCE + 1e-5 * np.abs(b)).all())
+
+
 def rigid_transform_error(T: np.ndarray) -> str | None:
     """Why ``T`` is not a rigid 4x4 transform, or None when it is."""
     T = np.asarray(T)
@@ -33,10 +43,10 @@ def rigid_transform_error(T: np.ndarray) -> str | None:
         return f"pose must be 4x4, got shape {T.shape}"
     if not np.all(np.isfinite(T)):
         return "pose has NaN or infinite entries"
-    if not np.allclose(T[3], [0, 0, 0, 1], atol=RIGID_TOLERANCE):
+    if not _close(T[3], LAST_ROW):
         return f"pose last row must be [0, 0, 0, 1], got {T[3].tolist()}"
     R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=RIGID_TOLERANCE):
+    if not _close(R.T @ R, IDENTITY_3):
         return "pose rotation is not orthonormal"
     if np.linalg.det(R) < 0:
         return "pose rotation is a reflection (determinant -1)"

@@ -59,16 +59,16 @@ class CameraService:
     def _log(self, cloud: PointCloud, T: np.ndarray) -> None:
         if not self.rt.recorder.active:
             return
-        pts = cloud.points.reshape(-1, 3)
-        pts = pts[np.isfinite(pts).all(axis=1)]
-        step = max(1, len(pts) // self.params.log_max_points)
 
         def write(rec: rr.RecordingStream) -> None:
+            pts = cloud.points.reshape(-1, 3)
+            pts = pts[np.isfinite(pts).all(axis=1)]
+            step = max(1, len(pts) // self.params.log_max_points)
             rec.log("/camera/sensor", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
             rec.log("/camera/sensor/cloud", rr.Points3D(pts[::step], radii=0.001))
             rec.log("/camera/seq", rr.Scalars(float(cloud.seq)))
 
-        self.rt.recorder.with_stream(write)
+        self.rt.log_after_reply(write)   # the executive waits on the capture reply, not on the log
 
 
 def make_backend(rt: ServiceRuntime, params: CameraParams) -> CameraBackend:
