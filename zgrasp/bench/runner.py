@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Callable
 
 from zgrasp.bench.episodes import BenchDir, BenchEpisode, Manifest
-from zgrasp.bench.reaper import start_time
+from zgrasp.bench.reaper import EXECUTIVE, start_time
 from zgrasp.common.messages import EpisodeRequest, EpisodeResult
 from zgrasp.common.transport import RemoteError, open_session
 from zgrasp.episode import run_episode
@@ -40,10 +40,11 @@ class Reaper:
         self.proc = subprocess.Popen([sys.executable, "-m", "zgrasp.bench.reaper"], stdin=subprocess.PIPE, text=True,
                                      start_new_session=True)
 
-    def register(self, pid: int) -> None:
+    def register(self, pid: int, executive: bool = False) -> None:
+        """Stop ``pid`` if this process dies; an executive is killed before the others are stopped."""
         started = start_time(pid)
         if started is not None and self.proc.stdin is not None:
-            self.proc.stdin.write(f"{pid} {started}\n")
+            self.proc.stdin.write(f"{pid} {started}{' ' + EXECUTIVE if executive else ''}\n")
             self.proc.stdin.flush()
 
     def close(self) -> None:
@@ -64,7 +65,7 @@ class BenchStack(Stack):
     def _spawn(self, name: str) -> None:
         super()._spawn(name)
         if self.reaper is not None:
-            self.reaper.register(self.processes[name].pid)
+            self.reaper.register(self.processes[name].pid, executive=name == "executive")
 
 
 def router_up(router: str) -> bool:
