@@ -194,3 +194,26 @@ def test_sim_cloud_back_projects_the_depth_frame_and_carries_the_true_sensor_pos
     T = np.asarray(cloud.T_world_sensor)
     assert np.linalg.norm(T[:3, 3] - T_true[:3, 3]) < 1e-3
     assert np.linalg.norm(T[:3, :3] - T_true[:3, :3]) < 2e-3
+
+
+def test_a_cloud_captured_right_after_a_move_carries_the_pose_it_was_taken_from(client, stack):
+    """The executive captures as soon as its move returns; the move's last joint state reaches the
+    camera by another path (sim -> arm relay -> camera) and may arrive after the capture request.
+    The cloud must be stamped from the joint state of the frame's moment, not an older one."""
+    from zgrasp.common.messages import MoveRequest, MoveResult
+
+    keys = Keys(stack.robot)
+    request(client, keys.sim("reset"), SceneReset(object="box", seed=0), SceneInfo, timeout_s=120.0)
+    home = request(client, keys.sim("ground_truth"), GroundTruthRequest(), GroundTruth, timeout_s=READY_S)
+    T_home = np.asarray(home.T_world_tcp)
+    errors = []
+    for k in range(6):
+        target = T_home.copy()
+        target[:3, 3] += (0.0, 0.06 if k % 2 == 0 else 0.0, -0.03 if k % 2 == 0 else 0.0)
+        moved = request(client, keys.arm_move, MoveRequest(target=target.tolist()), MoveResult, timeout_s=READY_S)
+        assert moved.ok, moved.reason
+        cloud = capture(client, keys)
+        truth = request(client, keys.sim("ground_truth"), GroundTruthRequest(), GroundTruth, timeout_s=READY_S)
+        T_true = np.asarray(truth.T_world_tcp) @ invert_transform(ROBOT.T_flange_tcp) @ ROBOT.T_flange_sensor
+        errors.append(float(np.linalg.norm(np.asarray(cloud.T_world_sensor)[:3, 3] - T_true[:3, 3])))
+    assert max(errors) < 1e-3, [f"{e * 1000:.1f} mm" for e in errors]
