@@ -8,6 +8,8 @@ import numpy as np
 import sapien
 from scipy.spatial.transform import Rotation
 
+from zgrasp.services.sim.quaternions import Quat, Vec3
+
 
 def pose_to_matrix(pose: sapien.Pose) -> np.ndarray:
     """The pose as a 4x4 matrix: the quaternion normalised and expanded in float64 with scipy's
@@ -28,3 +30,12 @@ def pose_to_matrix(pose: sapien.Pose) -> np.ndarray:
 def matrix_to_pose(T: np.ndarray) -> sapien.Pose:
     x, y, z, w = Rotation.from_matrix(np.asarray(T, dtype=np.float64)[:3, :3]).as_quat()
     return sapien.Pose(p=np.asarray(T[:3, 3], dtype=np.float32), q=np.array([w, x, y, z], dtype=np.float32))
+
+
+
+def pose_floats(pose: sapien.Pose) -> tuple[Vec3, Quat]:
+    """Position and unit quaternion of a SAPIEN pose as float64 scalars (cheap per-step reads)."""
+    w, x, y, z = (float(c) for c in pose.q)
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    px, py, pz = (float(c) for c in pose.p)
+    return (px, py, pz), (w / n, x / n, y / n, z / n)

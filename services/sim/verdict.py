@@ -31,14 +31,6 @@ class HoldRecord:
     contacts_right: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
-def pose_drift(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
-    """Translation (m) and rotation angle (rad) between two poses."""
-    dt = float(np.linalg.norm(T_a[:3, 3] - T_b[:3, 3]))
-    R = T_a[:3, :3].T @ T_b[:3, :3]
-    angle = float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
-    return dt, angle
-
-
 def _on_pads(points: np.ndarray, gripper: GripperSpec, margin: float) -> bool:
     if len(points) == 0:
         return False

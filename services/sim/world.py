@@ -41,11 +41,13 @@ from zgrasp.services.sim.params import SimParams, load_sim_params
 from zgrasp.services.sim.physics import Physics
 from zgrasp.services.sim.placement import check_object_pose, make_object, random_object_pose, settle
 from zgrasp.services.sim.poses import matrix_to_pose as _matrix_to_pose  # noqa: F401  (tests import it from here)
+from zgrasp.services.sim.poses import pose_floats
 from zgrasp.services.sim.poses import pose_to_matrix as _pose_to_matrix
+from zgrasp.services.sim.quaternions import Quat, Vec3, pose_drift, relative_pose
 from zgrasp.services.sim.robot import SimRobot
 from zgrasp.services.sim.scene import build_camera, build_table, make_scene
 from zgrasp.services.sim.urdf import CAMERA, FLANGE, TCP
-from zgrasp.services.sim.verdict import HoldRecord, judge, pose_drift
+from zgrasp.services.sim.verdict import HoldRecord, judge
 
 log = logging.getLogger("zgrasp.sim.world")
 
@@ -227,19 +229,21 @@ class SimWorld:
         return GroundTruth(object=self.object_spec.name if self.object_spec else "", T_world_object=as_pose(self.object_pose()),
                            T_world_tcp=as_pose(self.tcp_pose()), sim_time_s=self.sim_time_s)
 
-    def _object_in_tcp(self) -> np.ndarray:
-        return invert_transform(self.tcp_pose()) @ self.object_pose()
+    def _object_in_tcp(self, tcp: sapien.Entity) -> tuple[Vec3, Quat]:
+        return relative_pose(pose_floats(tcp.get_pose()), pose_floats(self.object_entity.get_pose()))
 
     def _hold_measuring_drift(self, hold_s: float) -> tuple[float, float]:
         """Hold for ``hold_s`` (shaking the wrist if configured); the largest slip (m) and turn (rad) in the hand."""
-        T0 = self._object_in_tcp()
+        tcp = self.links[TCP].entity
+        start = self._object_in_tcp(tcp)
         slip = rot = 0.0
         base = self._arm.target.copy()
+        shake = self.params.verdict_shake_amplitude_rad > 0
         for k in range(int(round(hold_s / self.dt))):
-            if self.params.verdict_shake_amplitude_rad > 0:
+            if shake:
                 self._arm.shake_wrist(base, k)
             self._physics.step()
-            d, a = pose_drift(T0, self._object_in_tcp())
+            d, a = pose_drift(start, self._object_in_tcp(tcp))
             slip, rot = max(slip, d), max(rot, a)
         self._arm.drive(base, np.zeros(6))
         return slip, rot
