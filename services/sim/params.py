@@ -132,7 +132,8 @@ class SimParams(BaseModel):
     object_linear_damping: NonNegativeFloat = 0.05
     object_angular_damping: NonNegativeFloat = 0.05
     settle_min_s: NonNegativeFloat = 0.3
-    settle_max_s: PositiveFloat = 3.0
+    settle_max_s: PositiveFloat = 6.0
+    settle_still_s: NonNegativeFloat = 0.5   # ... still this long without a break (not one still instant)
     settle_linear_velocity_m_s: PositiveFloat = 0.002
     settle_angular_velocity_rad_s: PositiveFloat = 0.02
     off_table_height_m: float = -0.05  # object below this z: it fell off the table

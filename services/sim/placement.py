@@ -74,13 +74,18 @@ def check_object_pose(T: np.ndarray, p: SimParams) -> np.ndarray:
 
 
 def settle(entity: sapien.Entity, name: str, p: SimParams, step: Callable[[], None]) -> float:
-    """Step until the object is still (at least ``settle_min_s``, at most ``settle_max_s``); the time it took."""
+    """Step until the object has been still for ``settle_still_s`` (at least ``settle_min_s`` in all, at
+    most ``settle_max_s``); the time it took. One still step is not enough: a rocking or rolling
+    object is still for an instant at each turn, then rolls on under the camera."""
     body = entity.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
     n_min, n_max = int(round(p.settle_min_s / p.dt_s)), int(round(p.settle_max_s / p.dt_s))
+    n_still, still = max(1, int(round(p.settle_still_s / p.dt_s))), 0
     for i in range(1, n_max + 1):
         step()
-        if i >= n_min and (np.linalg.norm(body.get_linear_velocity()) < p.settle_linear_velocity_m_s
-                           and np.linalg.norm(body.get_angular_velocity()) < p.settle_angular_velocity_rad_s):
+        moving = (np.linalg.norm(body.get_linear_velocity()) >= p.settle_linear_velocity_m_s
+                  or np.linalg.norm(body.get_angular_velocity()) >= p.settle_angular_velocity_rad_s)
+        still = 0 if moving else still + 1
+        if i >= n_min and still >= n_still:
             return i * p.dt_s
     log.warning("object %s still moving after the %.1f s settle", name, p.settle_max_s)
     return n_max * p.dt_s

@@ -7,26 +7,28 @@ from __future__ import annotations
 import pytest
 
 # (object, seed, grip force N (None: the gripper's maximum), held, object height m, slip m), measured at
-# commit c0f2994, before the throughput work (scripted_grasp after reset; the third seed with a weak grip)
+# commit c0f2994, before the throughput work (scripted_grasp after reset; the third seed with a weak grip);
+# measured again when the reset's settle rule changed (still for settle_still_s, not one instant): the
+# same verdicts, heights within 0.6 mm
 REFERENCE = [
-    ('spray_bottle', 1, None, True, 0.14985796809196472, 8.249104900366636e-07),
-    ('spray_bottle', 2, None, True, 0.14987342804670334, 6.857595022493224e-07),
-    ('spray_bottle', 3, 4.0, True, 0.14759641140699387, 0.0012682020382161917),
-    ('ikea_cup', 1, None, True, 0.14994040504097939, 3.517163161971453e-07),
-    ('ikea_cup', 2, None, True, 0.1499536894261837, 2.3355209706654625e-07),
-    ('ikea_cup', 3, 4.0, False, 0.15003878995776176, 0.019717597654350508),
-    ('water_bottle', 1, None, True, 0.14770504087209702, 7.586709654331357e-06),
-    ('water_bottle', 2, None, True, 0.14794307202100754, 4.636944426028892e-07),
-    ('water_bottle', 3, 4.0, True, 0.14618497341871262, 0.00047969806804754966),
-    ('oatmeal_box', 1, None, True, 0.14977893233299255, 5.656327429464314e-07),
-    ('oatmeal_box', 2, None, True, 0.14987310767173767, 4.483879909601241e-07),
-    ('oatmeal_box', 3, 4.0, True, 0.1474204808473587, 0.0011480046296128096),
-    ('beer_bottle', 1, None, True, 0.14948820322752, 5.811971837181068e-07),
-    ('beer_bottle', 2, None, True, 0.14950364083051682, 3.4599516714826914e-07),
-    ('beer_bottle', 3, 4.0, True, 0.14183976501226425, 0.004284016554399313),
-    ('mayo_jar', 1, None, True, 0.14985492825508118, 8.293609653705304e-07),
-    ('mayo_jar', 2, None, True, 0.14987832307815552, 7.934918004373856e-07),
-    ('mayo_jar', 3, 4.0, True, 0.14503607153892517, 0.002706330345015448),
+    ('spray_bottle', 1, None, True, 0.14985819160938263, 8.69553318329857e-07),
+    ('spray_bottle', 2, None, True, 0.1498735100030899, 6.26105446677986e-07),
+    ('spray_bottle', 3, 4.0, True, 0.1474016010761261, 0.00168117152591279),
+    ('ikea_cup', 1, None, True, 0.14994022250175476, 4.139783120067901e-07),
+    ('ikea_cup', 2, None, True, 0.14995462447404861, 2.995405821566252e-07),
+    ('ikea_cup', 3, 4.0, False, 0.15007120370864868, 0.01909974836383233),
+    ('water_bottle', 1, None, True, 0.1477019339799881, 1.2950257871353539e-06),
+    ('water_bottle', 2, None, True, 0.1479843556880951, 4.887205669611221e-07),
+    ('water_bottle', 3, 4.0, True, 0.1461629644036293, 0.000531309910748963),
+    ('oatmeal_box', 1, None, True, 0.149782195687294, 6.370892887066246e-07),
+    ('oatmeal_box', 2, None, True, 0.14987342059612274, 5.29890916924886e-07),
+    ('oatmeal_box', 3, 4.0, True, 0.14740656316280365, 0.00113129712027289),
+    ('beer_bottle', 1, None, True, 0.1494879350066185, 4.410916626401894e-07),
+    ('beer_bottle', 2, None, True, 0.14950646460056305, 4.1325589377188213e-07),
+    ('beer_bottle', 3, 4.0, True, 0.14189407974481583, 0.004319448532106897),
+    ('mayo_jar', 1, None, True, 0.14985450357198715, 6.608394859867024e-07),
+    ('mayo_jar', 2, None, True, 0.14987927675247192, 3.7571264650062086e-07),
+    ('mayo_jar', 3, 4.0, True, 0.1456412374973297, 0.0024917638763468997),
 ]
 # far below the spread of any change to the stepping (a changed settle or step size moves heights by >1e-4 m)
 TOLERANCE_M = 1e-6
