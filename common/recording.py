@@ -7,6 +7,7 @@ learn when an episode begins and ends from the executive's events.
 
 from __future__ import annotations
 
+import importlib.util
 import re
 import shutil
 import subprocess
@@ -94,7 +95,13 @@ def part_path(episode_dir: str | Path, service: str) -> Path:
 
 
 def rerun_cli() -> str:
-    """The ``rerun`` executable bundled with rerun-sdk (beside this interpreter), else on PATH."""
+    """The ``rerun`` executable bundled with rerun-sdk: its native binary (``rerun_cli/rerun`` in
+    site-packages: half the CPU of the Python wrapper, and every episode's merge waits on it), else
+    the wrapper beside this interpreter, else on PATH."""
+    spec = importlib.util.find_spec("rerun_cli")
+    native = Path(spec.origin).parent / "rerun" if spec is not None and spec.origin else None
+    if native is not None and native.exists():
+        return str(native)
     bundled = Path(sys.executable).parent / "rerun"
     return str(bundled) if bundled.exists() else (shutil.which("rerun") or "rerun")
 
