@@ -82,6 +82,10 @@ def check_endpoint(endpoint: str) -> str:
     return endpoint
 
 
+NO_ROUTER_WAIT_S = 2.0      # how long a client that does not wait for the router retries before "no router"
+CONNECT_RETRY_MS = 100      # ... and how often
+
+
 def session_config(mode: str = "client", connect: list[str] | None = None, listen: list[str] | None = None,
                    wait_for_router: bool = True, config_file: str | None = None) -> zenoh.Config:
     """A Zenoh config: the file ``config_file`` (or ``$ZGRASP_ZENOH_CONFIG``; TLS, access control, any
@@ -100,6 +104,12 @@ def session_config(mode: str = "client", connect: list[str] | None = None, liste
     conf.insert_json5("connect/endpoints", json.dumps(connect or []))
     if mode == "client" and wait_for_router:
         conf.insert_json5("connect/timeout_ms", "-1")  # wait for the router instead of failing at once
+    elif mode == "client":
+        # retry briefly: a router that has just restarted refuses a first connection now and then, and
+        # "no stack running" (a second stack started on its port) would be the wrong answer
+        conf.insert_json5("connect/timeout_ms", str(int(NO_ROUTER_WAIT_S * 1000)))
+        conf.insert_json5("connect/retry", json.dumps({"period_init_ms": CONNECT_RETRY_MS,
+                                                       "period_max_ms": CONNECT_RETRY_MS, "period_increase_factor": 1.0}))
     _check_tls(conf, (listen or []) if mode == "router" else (connect or []), mode, path)
     return conf
 
@@ -107,7 +117,8 @@ def session_config(mode: str = "client", connect: list[str] | None = None, liste
 def open_session(router: str | None = None, wait_for_router: bool = True, config_file: str | None = None) -> zenoh.Session:
     """A client session connected to the router (``$ZGRASP_ROUTER`` or loopback 7447).
 
-    With ``wait_for_router=False`` it raises :class:`RemoteError` at once when no router answers.
+    With ``wait_for_router=False`` it raises :class:`RemoteError` when no router answers within
+    ``NO_ROUTER_WAIT_S``.
     After a router restart the session reconnects by itself and re-declares what it had declared.
     """
     endpoint = router or router_endpoint()

@@ -71,7 +71,7 @@ def test_config_has_multicast_scouting_off_and_explicit_endpoints():
     assert json.loads(router.get_json("mode")) == "router"
 
 
-def test_no_router_is_a_clear_error_at_once():
+def test_no_router_is_a_clear_error():
     with pytest.raises(RemoteError) as e:
         open_session(free_loopback_endpoint(), wait_for_router=False)
     assert e.value.code == "no_router" and "127.0.0.1" in e.value.message
