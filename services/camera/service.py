@@ -9,6 +9,7 @@ from __future__ import annotations
 import itertools
 import logging
 import threading
+import time
 
 import numpy as np
 import rerun as rr
@@ -30,7 +31,9 @@ class CameraService:
         self.rt, self.params, self.backend, self.robot = rt, params, backend, robot
         self._joints = Latest(rt.session, rt.keys.arm_joint_states, JointState)
         self._publish = publisher(rt.session, rt.keys.camera_cloud, bulky=True)
-        self._seq = itertools.count(1)
+        # seqs go on increasing across restarts (they start at the start time, ms): the planner keeps the
+        # last clouds by seq, and a restarted camera counting from 1 again would name an old cloud
+        self._seq = itertools.count(time.time_ns() // 1_000_000)
         self._lock = threading.Lock()
         self._queryable = serve(rt.session, rt.keys.camera_capture, FrameRequest, self.capture, "camera")
 

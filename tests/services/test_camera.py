@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -135,6 +136,7 @@ def test_bad_frames_get_error_replies_and_the_camera_keeps_serving(router, good_
     np.savez(tmp_path / "b_bad_shape.npz", points=np.zeros((H, W, 4), np.float32))
     np.savez(tmp_path / "c_no_points.npz", depth=np.zeros((H, W), np.float32))
     keys = Keys(f"cambad{os.getpid()}")
+    started_ms = time.time_ns() // 1_000_000
     proc = start_camera(session, keys.robot, endpoint, "backend=replay", f"backends.replay.path={tmp_path}",
                         "joint_state_timeout_s=0.5")
     try:
@@ -152,7 +154,9 @@ def test_bad_frames_get_error_replies_and_the_camera_keeps_serving(router, good_
     assert no_joints.value.code == "no_joint_states"
     assert "end in shape" in bad_shape.value.message and "(3,)" in bad_shape.value.message
     assert "points" in no_points.value.message
-    assert good.seq == 4 and np.allclose(good.T_world_sensor, ROBOT.sensor_pose(Q))
+    # the fourth capture: seqs count from the camera's start time (ms), on across restarts
+    assert started_ms + 3 <= good.seq <= time.time_ns() // 1_000_000 + 3
+    assert np.allclose(good.T_world_sensor, ROBOT.sensor_pose(Q))
 
 
 def test_replay_without_clouds_refuses_to_start(router, tmp_path):
