@@ -113,13 +113,17 @@ def test_replay_plays_the_folder_in_name_order_looping(replay, good_clouds):
     session, keys, proc, clouds = replay
     headers = [capture(session, keys) for _ in range(3)]
     assert [h.seq for h in headers] == [headers[0].seq + k for k in range(3)]
+    played = []
     for h in headers:
         cloud = clouds.wait_for(lambda c, seq=h.seq: c.seq == seq, READY_S)
         assert cloud is not None, f"cloud {h.seq} not published"
-        # seq counts captures from 1 and every capture plays the next file: file (seq - 1) mod 2
-        expected = good_clouds[(h.seq - 1) % 2]
-        assert cloud.points.dtype == np.float32 and np.array_equal(cloud.points, expected, equal_nan=True)
+        assert cloud.points.dtype == np.float32
+        matches = [k for k, g in enumerate(good_clouds) if np.array_equal(cloud.points, g, equal_nan=True)]
+        assert len(matches) == 1, f"cloud {h.seq} is none of the folder's files"
+        played.append(matches[0])
         assert (cloud.stamp, cloud.T_world_sensor) == (h.stamp, h.T_world_sensor)
+    # every capture plays the next file, looping (seqs count from the camera's start time, not from 1)
+    assert played == [(played[0] + k) % 2 for k in range(3)]
     assert proc.poll() is None
 
 
