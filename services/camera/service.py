@@ -60,9 +60,6 @@ class CameraService:
             return cloud.model_copy(update={"points": np.zeros((0, 3), np.float32)})
 
     def _log(self, cloud: PointCloud, T: np.ndarray) -> None:
-        if not self.rt.recorder.active:
-            return
-
         def write(rec: rr.RecordingStream) -> None:
             pts = cloud.points.reshape(-1, 3)
             pts = pts[np.isfinite(pts).all(axis=1)]

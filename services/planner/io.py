@@ -19,6 +19,7 @@ import numpy as np
 
 from zgrasp.common.geometry import rigid_transform_error
 from zgrasp.common.limits import MAX_PAYLOAD_BYTES
+from zgrasp.services.planner.arrays import finite_rows
 
 # Kinect/Xtion-class sensors measure below ~10 m: a larger median depth means the cloud is in mm.
 MAX_PLAUSIBLE_DEPTH_M = 20.0
@@ -47,12 +48,6 @@ class CloudInput:
     points: np.ndarray
     T_world_sensor: np.ndarray
     source: str
-
-
-def finite_rows(points: np.ndarray) -> np.ndarray:
-    """Mask of the (N, 3) rows with three finite coordinates (a third of ``.all(axis=1)``'s time)."""
-    f = np.isfinite(points)
-    return f[:, 0] & f[:, 1] & f[:, 2]
 
 
 def validate_points(points: object, source: str = "cloud") -> np.ndarray:
