@@ -286,9 +286,7 @@ class MultiApproachPlanner(_Planner):
         if not xoz.diff < p.xoz_diff_max_m:
             return reject("G: |Z1-Z2| too large")
         with self.clock("grasp_pose"):
-            paper = approach.name == PAPER_APPROACH    # the paper's frame: the paper's depths too
-            found = collision_free_grasp(frame, curve, zone, i, xoz, *self.sorted_obstacles(approach),
-                                         self.trace.table_world, p, None if paper else sliding_depths(xoz, p))
+            found = self.collision_free(approach, (curve, zone, i), xoz)
         if isinstance(found, str):
             return reject(f"collision: {found}")
         support = points_between_pads(self.outline, found.T_world_tcp, p.gripper, found.opening_m)
@@ -318,6 +316,15 @@ class MultiApproachPlanner(_Planner):
         self.trace.candidates.append(Candidate(i, delta, xoz.diff, "sound", found.depth_z_m, approach=approach.name))
         return found
 
+    def collision_free(self, approach: Approach, rectangle: tuple, xoz: XozBalance,
+                       geometry: GraspGeometry | None = None) -> Grasp | str:
+        """:func:`collision_free_grasp` of step F's ``rectangle`` (curve, zone, index) in ``approach``
+        (``geometry``: the hand's own, else the rectangle's), with the depths sliding up the object
+        except in the paper's frame (the paper's depths there)."""
+        depths = None if approach.name == PAPER_APPROACH else sliding_depths(xoz, self.params)
+        return collision_free_grasp(approach.frame, *rectangle, xoz, *self.sorted_obstacles(approach),
+                                    self.trace.table_world, self.params, depths, geometry)
+
     def friction_needed(self, approach: Approach, contour: Contour, grasp: Grasp, xoz: XozBalance,
                         delta: float, mu_seen: float | None = None) -> tuple[float, str]:
         """(mu, how): the larger of the cloud normals' estimate and the pads on the seen hull's
@@ -343,11 +350,8 @@ class MultiApproachPlanner(_Planner):
                                                          g.closing_xy, grasp.opening_m, p)
         if not mu_turned < mu - p.contact_yaw_min_gain:
             return None
-        geometry = GraspGeometry(g.centre_xy, closing, g.width_m, g.max_span_m, opening)
-        paper = approach.name == PAPER_APPROACH
-        turned = collision_free_grasp(approach.frame, *rectangle, xoz,
-                                      *self.sorted_obstacles(approach), self.trace.table_world, p,
-                                      None if paper else sliding_depths(xoz, p), geometry)
+        turned = self.collision_free(approach, rectangle, xoz,
+                                     GraspGeometry(g.centre_xy, closing, g.width_m, g.max_span_m, opening))
         if isinstance(turned, str):
             return None
         mu_after, how = self.friction_needed(approach, contour, turned, xoz, delta, mu_turned)
