@@ -8,7 +8,10 @@ up to a depth, bounded by three facts:
 - symmetry: seen across the table, the back ends near where the observed front and top end: at
   most ``hidden_back_margin_share`` of the object's observed extent beyond its farthest observed
   point (a box whose top is seen has no back behind the top's far edge; a ball seen from 45
-  degrees shows 85 % of its depth);
+  degrees shows 85 % of its depth); and, seen from above, within ``hidden_back_footprint_margin_m``
+  of the footprint the observed points cover on the table (the convex hull of their vertical
+  projection): a box turned on the table ends at its top's far edge, which a line across the
+  view through its farthest corner leaves as a wedge the pads cannot balance across;
 - the table's extent under the object: nothing of the object is below the table top.
 
 The points of this model join the observed ones in every approach's XOY contour (so the hand
@@ -18,6 +21,7 @@ opens around the back too), in the centre-of-mass estimate and in the collision 
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from zgrasp.services.planner.collision import occlusion_shadow
 from zgrasp.services.planner.plane import Plane
@@ -31,15 +35,37 @@ def horizontal_view_direction(sensor_position: np.ndarray, centre: np.ndarray, u
     return ray / norm if norm > 1e-6 else None
 
 
+def table_plane_axes(up: np.ndarray) -> np.ndarray:
+    """(3, 2) orthonormal axes spanning the plane normal to ``up`` (the table's own u, v)."""
+    seed = np.eye(3)[int(np.argmin(np.abs(up)))]
+    u = np.cross(up, seed)
+    u /= np.linalg.norm(u)
+    return np.column_stack([u, np.cross(up, u)])
+
+
+def inside_footprint(points_world: np.ndarray, seen_world: np.ndarray, up: np.ndarray, margin_m: float) -> np.ndarray:
+    """Mask: which of ``points_world`` lie, seen straight down the table normal ``up``, within
+    ``margin_m`` of the convex hull of the observed points' vertical projection (the footprint the
+    camera saw: a box whose top is seen ends at the top's edges, however it is turned). All points
+    count as inside when the footprint is degenerate (fewer than 3 points, or all on a line)."""
+    axes = table_plane_axes(up)
+    try:
+        hull = ConvexHull(seen_world @ axes)
+    except (QhullError, ValueError):
+        return np.ones(len(points_world), bool)
+    return np.all((points_world @ axes) @ hull.equations[:, :2].T + hull.equations[:, 2] <= margin_m, axis=1)
+
+
 def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Plane, depth_m: float,
-                samples: int, margin_share: float) -> np.ndarray:
+                samples: int, margin_share: float, footprint_margin_m: float | None = None) -> np.ndarray:
     """Points standing for the unseen back of the object behind ``points_world`` (world frame, m).
 
     Each observed point is pushed away from the sensor along its ray in ``samples`` steps up to
     ``depth_m``; pushed points below the ``table`` plane are dropped (the table is there), and so
     are those farther from the sensor, across the table, than the object's farthest observed point
-    by more than ``margin_share`` of the object's observed extent that way (symmetry: the back is
-    about where the front and the top say it ends).
+    by more than ``margin_share`` of the object's observed extent that way, or (with
+    ``footprint_margin_m``) farther than that from the observed footprint (:func:`inside_footprint`)
+    (symmetry: the back is about where the front and the top say it ends).
     """
     if len(points_world) == 0 or samples == 0 or depth_m == 0:
         return np.zeros((0, 3))
@@ -49,8 +75,10 @@ def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Pl
     if away is None:
         return shadow
     seen = points_world @ away
-    limit = float(seen.max() + margin_share * np.ptp(seen))
-    return shadow[shadow @ away <= limit]
+    margin = margin_share * float(np.ptp(seen))
+    if footprint_margin_m is not None:
+        shadow = shadow[inside_footprint(shadow, points_world, table.normal, footprint_margin_m)]
+    return shadow[shadow @ away <= float(seen.max()) + margin]
 
 
 def centre_of_mass_estimate(observed_world: np.ndarray, back_world: np.ndarray) -> np.ndarray:

@@ -12,9 +12,11 @@ mass) is scored (:mod:`zgrasp.services.planner.antipodal`) and the top ``top_k``
 best first by score (in the paper's own frame with the paper's steps exactly: its hull, G, obstacle
 set and depths); each rejected candidate with why.
 The friction a grasp needs is the larger of two estimates: the cloud's surface normals at step G's
-boundary points, and the pads closed onto the concave hull of the observed points alone on the
-approach's XOY (:func:`zgrasp.services.planner.antipodal.contour_friction`: the corner a pad rests on,
-which step F's fitted side lines average away).
+boundary points (weighted by ``friction_normals_weight``: near a silhouette seen at a grazing angle
+they turn toward the camera, and alone they would refuse most grasps of a bottle from the side), and
+the pads closed onto the concave hull of the observed points alone on the approach's XOY
+(:func:`zgrasp.services.planner.antipodal.contour_friction`: the corner a pad rests on, which step
+F's fitted side lines average away).
 Approaches stop once ``enough_sound_grasps`` are found. Only when no approach gives a sound grasp
 does the plan ask for another view, with ranked candidate views (:mod:`zgrasp.services.planner.views`);
 on the last view the grasps refused only for their friction are returned instead, least first.
@@ -141,7 +143,7 @@ class MultiApproachPlanner(_Planner):
         with self.clock("hidden_back"):
             sources = t.object_world[::max(1, len(t.object_world) // p.hidden_back_max_points)]
             self.back = hidden_back(sources, self.T[:3, 3], t.table_world, p.hidden_back_depth_m,
-                                    p.hidden_back_samples, p.hidden_back_margin_share)
+                                    p.hidden_back_samples, p.hidden_back_margin_share, p.hidden_back_footprint_margin_m)
             self.com = centre_of_mass_estimate(t.object_world, self.back)
             self.outline = np.concatenate([self.raw_object_world(), self.back])
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
@@ -327,11 +329,14 @@ class MultiApproachPlanner(_Planner):
 
     def friction_needed(self, approach: Approach, contour: Contour, grasp: Grasp, xoz: XozBalance,
                         delta: float, mu_seen: float | None = None) -> tuple[float, str]:
-        """(mu, how): the larger of the cloud normals' estimate and the pads on the seen hull's
-        (``mu_seen`` when the caller has it already)."""
+        """(mu, how): the larger of the cloud normals' estimate, weighted by ``friction_normals_weight``,
+        and the pads on the seen hull's (``mu_seen`` when the caller has it already)."""
         frame, p = approach.frame, self.params
-        mu, how = grasp_friction(self.normals, frame.to_world(xoz.left_points), frame.to_world(xoz.right_points),
-                                 grasp.T_world_tcp[:3, 1], delta, p)
+        mu, how = 0.0, ""
+        if p.friction_normals_weight > 0:
+            mu, how = grasp_friction(self.normals, frame.to_world(xoz.left_points), frame.to_world(xoz.right_points),
+                                     grasp.T_world_tcp[:3, 1], delta, p)
+            mu *= p.friction_normals_weight
         if mu_seen is None:
             mu_seen = contour_friction(self.seen_contour(approach, contour).segments, grasp.geometry.centre_xy,
                                        grasp.geometry.closing_xy, grasp.opening_m, p)

@@ -169,6 +169,12 @@ class PlannerParams(BaseModel):
     hidden_back_margin_share: NonNegativeFloat = Field(
         0.05, description="multi_approach hidden back (symmetry): the back reaches at most this share of the object's "
                          "observed extent (across the table, away from the sensor) beyond its farthest observed point.")
+    hidden_back_footprint_margin_m: NonNegativeFloat | None = Field(
+        0.01, description="multi_approach hidden back (symmetry): bounded by the observed points' footprint on the "
+                           "table (their vertical projection's convex hull) grown by this, besides the line across "
+                           "the view: a box turned on the table, whose top is seen, ends at the top's far edge, not "
+                           "at a line through its farthest corner; None: the line alone (train split: 0.005-0.02 "
+                           "alike, 0.01 best).")
     hidden_back_samples: int = Field(5, ge=0, description="multi_approach hidden back: samples along each ray.")
     hidden_back_max_points: PositiveInt = Field(
         800, description="multi_approach hidden back: object voxels (evenly strided) whose rays are sampled.")
@@ -193,6 +199,12 @@ class PlannerParams(BaseModel):
     contact_normal_min_cos: float = Field(
         0.5, ge=0, le=1, description="Antipodality: a contact point's normal counts when within acos(this) of the "
                                      "finger's outward direction (points on faces turned to the camera do not).")
+    friction_normals_weight: NonNegativeFloat = Field(
+        0.6, description="Antipodality: the friction a grasp needs is the larger of this times the cloud normals' "
+                         "estimate and the pads' contacts on the seen contour (0: the contour's alone). Near a "
+                         "silhouette seen at a grazing angle the normals turn toward the camera (tuned on the "
+                         "procedural train split and the paper's objects at bench seed 3: 1.0 refused most side "
+                         "grasps of bottles; 0.6 and 0 alike, 0.6 keeps more lifts sound).")
     max_friction_mu: PositiveFloat = Field(
         0.45, description="Antipodality: a grasp whose contacts need more friction than this (estimated from the "
                          "cloud's normals) is rejected.")

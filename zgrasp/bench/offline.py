@@ -161,6 +161,7 @@ def _record(verdict: str, detail: str, views: list[dict], plan_ms: list[float], 
             T_world_tcp: np.ndarray | None = None, opening_m: float | None = None) -> dict:
     return {"success": verdict == SOUND, "first_view_success": verdict == SOUND and len(views) == 1,
             "verdict": verdict, "detail": detail, "views": len(views), "view_kinds": [v["kind"] for v in views],
+            "view_reasons": [v["reason"] for v in views],
             "mu_needed": mu, "plan_ms": [round(t, 3) for t in plan_ms], "ranked_sound": [],
             "grasp": None if T_world_tcp is None else {"T_world_tcp": np.asarray(T_world_tcp).tolist(), "opening": opening_m}}
 
