@@ -126,6 +126,7 @@ class Episode:
         self.episode_dir = self.runs_dir / self.episode_id
         self.start_wall_s = time.time()
         self.verdict: Verdict | None = None
+        self._blocked = False    # an approach of the current view's cloud was blocked (see _reach_grasp)
 
     # -- the episode ---------------------------------------------------------------------------
     def run(self) -> EpisodeResult:
@@ -188,7 +189,8 @@ class Episode:
     def _plan_and_reach(self) -> np.ndarray:
         """Look and plan from at most ``max_views`` views, and reach the grasp. When the arm refuses
         a grasp or a next view, the planner is asked for its next best answer on the same cloud
-        (``max_alternatives`` times a view). Returns the TCP pose reached, ready to close."""
+        (``max_alternatives`` times a view); after a blocked approach the next view looks again from
+        the same pose (:meth:`_look_again_from`). Returns the TCP pose reached, ready to close."""
         p = self.ctx.params
         max_views = min(self.req.max_views, p.max_views) if self.req.max_views else p.max_views
         refusals: list[str] = []
@@ -196,15 +198,30 @@ class Episode:
             self.views_used = view + 1
             header = self._timed("look", lambda: request(self.ctx.session, self.ctx.keys.camera_capture, FrameRequest(seq=view),
                                                          PointCloud, timeout_s=p.capture_timeout_s))
+            self._blocked = False
             if not self._answer_from_view(header.seq, view, max_views, refusals):
                 raise EpisodeFailed(self._phase, "; ".join(refusals))
             if self._reached is not None:
                 return self._reached
+            if self._blocked:
+                self._look_again_from(np.asarray(header.T_world_sensor), view + 1 < max_views, refusals)
         raise EpisodeFailed("plan", "no views left")
 
+    def _look_again_from(self, T_world_sensor: np.ndarray, view_left: bool, refusals: list[str]) -> None:
+        """After a blocked approach: the sensor back where the last cloud was taken, to look again
+        (the scene may have changed), or the episode fails when no view is left."""
+        if not view_left:
+            raise EpisodeFailed("approach", f"{'; '.join(refusals)}; the object may have moved and no view is "
+                                            "left to look again")
+        self._event("look_again", "an approach was blocked: looking again from the same pose")
+        moved = self._timed("next_view", lambda: self._move(T_world_sensor, "sensor", "free", self.ctx.params.free_speed_scale,
+                                                            raise_on_fail=False))
+        if not moved.ok:
+            raise EpisodeFailed("next_view", f"back to the last view {moved.code}: {moved.reason}")
+
     def _answer_from_view(self, seq: int, view: int, max_views: int, refusals: list[str]) -> bool:
-        """Act on the planner's answers for one cloud: True once a grasp is reached or the sensor
-        is at the next view; False when every answer was refused. The ranked grasps of one reply
+        """Act on the planner's answers for one cloud: True once a grasp is reached, the sensor
+        is at the next view or an approach was blocked; False when every answer was refused. The ranked grasps of one reply
         are tried in order with the arm's feedback, then the ranked next views until the arm
         reaches one; only then is the planner asked for its next answer (``alternative`` = how
         many answers the arm has refused so far)."""
@@ -224,6 +241,8 @@ class Episode:
                     if self._reached is not None:
                         self.plan = ranked
                         return True
+                    if self._blocked:
+                        return True     # the cloud may no longer show the scene: look again
                 continue
             for candidate in ranked_views(reply):
                 alternative += 1
@@ -260,6 +279,11 @@ class Episode:
             if approach.ok:
                 return candidate
             refusals.append(f"approach {approach.code}: {approach.reason}")
+            if approach.code == "execution_failed" and p.look_again_after_blocked_approach:
+                self._blocked = True
+                self._timed("approach", lambda: self._move(candidate @ back, "tcp", "linear", p.approach_speed_scale,
+                                                           raise_on_fail=False))
+                return None
         return None
 
     def _judge(self) -> Verdict:

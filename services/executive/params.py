@@ -37,4 +37,8 @@ class ExecutiveParams(BaseModel):
     max_alternatives: int = Field(3, ge=0, le=MAX_ALTERNATIVES,
                                   description="when the arm refuses a grasp or a next view, ask the planner for the "
                                               "next best this many times")
+    look_again_after_blocked_approach: bool = Field(
+        True, description="an approach the arm stopped short of its goal (it met something) may have moved the "
+                          "object: back out along the approach, return the sensor to where the cloud was taken "
+                          "and look again, as the next view, instead of trying that cloud's other grasps")
     recording_wait_s: float = Field(10.0, gt=0, description="how long to wait for services to open/close their parts")

@@ -167,6 +167,12 @@ def test_pushed_object_is_its_own_category():
     r = _result(ep, False, "verdict", "object not lifted", ground_truth={"reset": {"T_world_object": T0.tolist()},
                                                                           "close": {"T_world_object": T1.tolist()}})
     assert failure_category(r) == M.PUSHED_AWAY
+    knocked = _result(ep, False, "verdict", "gripper closed on nothing (width 0.0 mm)", ground_truth=r.ground_truth)
+    assert failure_category(knocked) == M.PUSHED_AWAY        # closed on nothing because the object was gone
+    T1[0, 3] = 0.01
+    stayed = _result(ep, False, "verdict", "gripper closed on nothing (width 0.0 mm)",
+                     ground_truth={"reset": {"T_world_object": T0.tolist()}, "close": {"T_world_object": T1.tolist()}})
+    assert failure_category(stayed) == M.CLOSED_ON_NOTHING
 
 
 def test_aggregates_count_each_result_once():

@@ -81,13 +81,13 @@ def failure_category(result: EpisodeResult) -> str:
     if phase in ("reset", "open", "survey", "look"):
         return SETUP_FAILURE
     if phase in ("verdict", "lift", "close"):
-        if "closed on nothing" in low:
-            return CLOSED_ON_NOTHING
         if "fell off the table" in low:
             return KNOCKED_OFF
         moved = object_displacement_m(result)
         if moved is not None and moved > PUSHED_M:
-            return PUSHED_AWAY
+            return PUSHED_AWAY          # also when the pads then closed on nothing: the object was gone
+        if "closed on nothing" in low:
+            return CLOSED_ON_NOTHING
         if "moved in the hand" in low:
             return SLIPPED_HOLD
         if "not lifted" in low or "not between" in low or phase == "lift":
