@@ -38,12 +38,12 @@ ROBOT = load_robot_model()
 
 
 @pytest.fixture()
-def episode(stack, client):
+def episode(stack, client, tmp_path):
     keys = Keys(stack.robot)
     standing = make_transform(np.eye(3), np.array([0.5, 0.0, 0.0])).tolist()
     info = request(client, keys.sim("reset"), SceneReset(object="box", pose=standing), SceneInfo, timeout_s=TIMEOUT_S)
     ep = Episode(EpisodeContext(client, keys, ExecutiveParams(), EpisodeRecorder("executive")),
-                 EpisodeRequest(object="box"))
+                 EpisodeRequest(object="box", runs_dir=str(tmp_path)))
     return ep, keys, np.asarray(info.T_world_object)
 
 
@@ -52,17 +52,34 @@ def tcp_now(client, keys: Keys) -> np.ndarray:
     return ROBOT.tcp_pose(np.asarray(state.positions))
 
 
-def test_a_blocked_approach_backs_out_to_the_pregrasp_and_asks_to_look_again(episode, client):
-    ep, keys, T_box = episode
+def press_into_the_box(ep: Episode, T_box: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """The fingers, 20 mm apart (narrower than the box), driven 3 cm down into its top: the TCP pose
+    aimed at and the refusals."""
     down = np.diag([1.0, -1.0, -1.0])                                   # TCP z (approach) pointing down
-    T_grasp = make_transform(down, T_box[:3, 3] + [0.0, 0.0, BOX_TOP_M - 0.03])   # pads 3 cm into the top
-    ep._gripper(GripperCommand(action="open", width_m=0.02))           # narrower than the box: the fingers meet it
+    T_grasp = make_transform(down, T_box[:3, 3] + [0.0, 0.0, BOX_TOP_M - 0.03])
+    ep._gripper(GripperCommand(action="open", width_m=0.02))
     refusals: list[str] = []
     assert ep._reach_grasp(T_grasp, refusals) is None
+    return T_grasp, refusals
+
+
+def test_a_blocked_approach_backs_out_to_the_pregrasp_and_asks_to_look_again(episode, client):
+    ep, keys, T_box = episode
+    T_grasp, refusals = press_into_the_box(ep, T_box)
     assert ep._blocked
     assert len(refusals) == 1 and refusals[0].startswith("approach execution_failed"), refusals
     pregrasp = T_grasp @ make_transform(np.eye(3), np.array([0.0, 0.0, -ep.ctx.params.pregrasp_offset_m]))
     assert np.linalg.norm(tcp_now(client, keys)[:3, 3] - pregrasp[:3, 3]) < 0.005    # backed out, not left pressing
+
+
+def test_without_looking_again_the_hand_stays_down_and_tries_the_turned_twin(episode, client):
+    ep, keys, T_box = episode
+    ep.ctx.params = ep.ctx.params.model_copy(update={"look_again_after_blocked_approach": False})
+    T_grasp, refusals = press_into_the_box(ep, T_box)
+    assert not ep._blocked
+    assert [r.split(":")[0] for r in refusals] == ["approach execution_failed"] * 2, refusals
+    pregrasp_z = T_grasp[2, 3] + ep.ctx.params.pregrasp_offset_m
+    assert tcp_now(client, keys)[2, 3] < pregrasp_z - 0.03          # still down on the box, not backed out
 
 
 def test_looking_again_returns_the_sensor_to_the_last_clouds_pose_or_fails_without_a_view(episode, client):
