@@ -10,12 +10,14 @@ import select
 import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
 from tests.zgrasp.up import Up, assert_recorded, children, kill_mid_episode
 from zgrasp.common.config import ConfigError
-from zgrasp.common.transport import ZENOH_CONFIG_ENV, insecure_listen_warning, open_session, session_config
+from zgrasp.common.transport import ZENOH_CONFIG_ENV, RemoteError, insecure_listen_warning, open_session, session_config
 from zgrasp.stack import free_loopback_endpoint
 
 
@@ -125,6 +127,19 @@ def wait_exit(pid: int) -> None:
         os.close(fd)
 
 
+def wait_for_router(router: str, up: subprocess.Popen, log: Path, timeout_s: float = 60.0) -> None:
+    """Until a (new) router answers on ``router``; fails when ``grasp up`` exits or time runs out."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        assert up.poll() is None, f"grasp up exited ({up.returncode}): {log.read_text()[-2000:]}"
+        try:
+            open_session(router, wait_for_router=False).close()
+            return
+        except RemoteError:
+            assert time.monotonic() < deadline, f"no router on {router} after {timeout_s:.0f} s"
+            time.sleep(0.1)
+
+
 def test_restarts_back_off_and_give_up_after_max_restarts(tmp_path):
     router = free_loopback_endpoint()
     with open(tmp_path / "up.log", "w") as log:
@@ -133,7 +148,7 @@ def test_restarts_back_off_and_give_up_after_max_restarts(tmp_path):
                               stdout=log, stderr=subprocess.STDOUT, text=True)
         try:
             for _ in range(3):
-                open_session(router).close()  # blocks until a (new) router answers
+                wait_for_router(router, up, tmp_path / "up.log")
                 pid = children(up.pid)["router"]
                 os.kill(pid, signal.SIGKILL)
                 wait_exit(pid)
