@@ -127,6 +127,18 @@ def wait_exit(pid: int) -> None:
         os.close(fd)
 
 
+STACK_READY = re.compile(r"^grasp up: stack \S+ ready on ", re.MULTILINE)
+
+
+def wait_for_line(pattern: re.Pattern, up: subprocess.Popen, log: Path, timeout_s: float = 120.0) -> None:
+    """Until ``grasp up``'s log has a line matching ``pattern``; fails when it exits or time runs out."""
+    deadline = time.monotonic() + timeout_s
+    while not pattern.search(log.read_text()):
+        assert up.poll() is None, f"grasp up exited ({up.returncode}): {log.read_text()[-2000:]}"
+        assert time.monotonic() < deadline, f"no {pattern.pattern!r} after {timeout_s:.0f} s: {log.read_text()[-2000:]}"
+        time.sleep(0.1)
+
+
 def wait_for_router(router: str, up: subprocess.Popen, log: Path, timeout_s: float = 60.0) -> None:
     """Until a (new) router answers on ``router``; fails when ``grasp up`` exits or time runs out."""
     deadline = time.monotonic() + timeout_s
@@ -147,6 +159,7 @@ def test_restarts_back_off_and_give_up_after_max_restarts(tmp_path):
                                "--set", "restart_backoff_initial_s=0.2", "--set", "max_restarts=2"],
                               stdout=log, stderr=subprocess.STDOUT, text=True)
         try:
+            wait_for_line(STACK_READY, up, tmp_path / "up.log")   # supervising: a router killed before is a failed start
             for _ in range(3):
                 wait_for_router(router, up, tmp_path / "up.log")
                 pid = children(up.pid)["router"]
