@@ -26,6 +26,8 @@ from scipy.spatial import ConvexHull, QhullError
 from zgrasp.services.planner.collision import occlusion_shadow
 from zgrasp.services.planner.plane import Plane
 
+AREA_EPS_M2 = 1e-10   # a footprint with less area is a line or a point
+
 
 def horizontal_view_direction(sensor_position: np.ndarray, centre: np.ndarray, up: np.ndarray) -> np.ndarray | None:
     """Unit direction, across the table normal ``up``, from the sensor toward ``centre`` (None: looking straight down)."""
@@ -81,8 +83,32 @@ def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Pl
     return shadow[shadow @ away <= float(seen.max()) + margin]
 
 
-def centre_of_mass_estimate(observed_world: np.ndarray, back_world: np.ndarray) -> np.ndarray:
-    """Centre-of-mass estimate (world, m): the mean of the observed points and the modelled back,
-    each weighted by its count (uniform density over the modelled volume's surface samples)."""
+def centre_of_mass_estimate(observed_world: np.ndarray, back_world: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Centre-of-mass estimate (world, m). Across the table (normal ``up``): the area centroid of
+    the footprint, the convex hull of the observed points' and the modelled back's vertical
+    projection (the camera samples the surface it faces far more densely than the rest, so the
+    points' own mean leans toward it: on the paper's objects seen from the survey view, 12 mm
+    median error against 3.5 mm for the footprint's centroid); along ``up``: the points' mean.
+    The points' mean alone where the footprint is degenerate."""
     both = np.concatenate([observed_world, back_world]) if len(back_world) else observed_world
-    return both.mean(axis=0)
+    mean = both.mean(axis=0)
+    axes = table_plane_axes(up)
+    centroid = footprint_centroid(both @ axes)
+    if centroid is None:
+        return mean
+    return axes @ centroid + (mean @ up) * up
+
+
+def footprint_centroid(points_2d: np.ndarray) -> np.ndarray | None:
+    """Area centroid (m) of the convex hull of ``points_2d`` (N, 2); None when it has no area."""
+    try:
+        hull = ConvexHull(points_2d)
+    except (QhullError, ValueError):
+        return None
+    corners = points_2d[hull.vertices]                     # counter-clockwise
+    following = np.roll(corners, -1, axis=0)
+    cross = corners[:, 0] * following[:, 1] - following[:, 0] * corners[:, 1]
+    area = cross.sum() / 2
+    if abs(area) < AREA_EPS_M2:
+        return None
+    return ((corners + following) * cross[:, None]).sum(axis=0) / (6 * area)
