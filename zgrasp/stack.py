@@ -10,14 +10,12 @@ from __future__ import annotations
 
 import contextlib
 import os
-import random
 import signal
 import socket
 import subprocess
 import sys
 import threading
 import time
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Self, TextIO
@@ -29,44 +27,14 @@ from zgrasp.services.sim.render_env import sim_startup_note
 
 START_ORDER = ("sim", "arm", "gripper", "camera", "planner", "executive")  # all started at once
 OPERATOR = "operator"  # the name the stack's own sessions (and grasp run) use in a per-name Zenoh config
-PRIVATE_PORT_FLOOR = 20000  # private routers' ports: from here up to the ephemeral range
-LINUX_EPHEMERAL_PORTS = (32768, 60999)  # the kernel's default, where /proc does not say
-PORT_DRAWS = 200
 DEAD_OUTPUT_WAIT_S = 2.0  # how long a dead process's last output may take to arrive before it is reported
-_PORT_DRAWS = random.Random()
-_HANDED_OUT: set[int] = set()
 
 
 def free_loopback_endpoint() -> str:
-    """A TCP endpoint on a loopback port that is free now (for a private router).
-
-    The port is drawn below the kernel's ephemeral range: a port the kernel hands out (``bind`` to
-    port 0) can be taken again by any outgoing connection, e.g. another stack's Zenoh client,
-    before the router binds it. Ports already handed out by this process are not drawn again."""
-    low, _ = _ephemeral_port_range()
-    for _ in range(PORT_DRAWS):
-        port = _PORT_DRAWS.randrange(PRIVATE_PORT_FLOOR, low)
-        if port not in _HANDED_OUT and _bindable(port):
-            _HANDED_OUT.add(port)
-            return f"tcp/127.0.0.1:{port}"
-    raise RuntimeError(f"no free loopback port in {PRIVATE_PORT_FLOOR}-{low - 1} after {PORT_DRAWS} draws")
-
-
-def _ephemeral_port_range() -> tuple[int, int]:
-    try:
-        low, high = map(int, Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split())
-    except (OSError, ValueError):
-        low, high = LINUX_EPHEMERAL_PORTS
-    return max(low, PRIVATE_PORT_FLOOR + 1), high
-
-
-def _bindable(port: int) -> bool:
+    """A TCP endpoint on a loopback port that is free now (for a private router)."""
     with socket.socket() as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def service_command(name: str, robot: str, router: str) -> list[str]:
@@ -95,7 +63,7 @@ class Stack:
     zenoh_config: str | None = None
     runs_dir: Path | None = None  # every service's runs directory (default: theirs, ``runs`` in the cwd)
     processes: dict[str, subprocess.Popen] = field(default_factory=dict)
-    _last_lines: dict[str, deque] = field(default_factory=dict)
+    _last_line: dict[str, str] = field(default_factory=dict)   # each process's last non-blank output line
     _pumps: dict[str, threading.Thread] = field(default_factory=dict)
 
     def config_for(self, name: str) -> str | None:
@@ -126,7 +94,6 @@ class Stack:
         proc = subprocess.Popen(service_command(name, self.robot, self.router), env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True, start_new_session=True)
         self.processes[name] = proc
-        self._last_lines[name] = deque(maxlen=1)
         self._pumps[name] = threading.Thread(target=self._pump, args=(name, proc), daemon=True)
         self._pumps[name].start()
 
@@ -136,7 +103,7 @@ class Stack:
             prefix = f"[{self.robot}/{name}] "
             for line in proc.stdout:
                 if line.strip():
-                    self._last_lines[name].append(line.strip())
+                    self._last_line[name] = line.strip()
                 if self.log is not None:
                     self.log.write(prefix + line)
                     self.log.flush()
@@ -193,8 +160,8 @@ class Stack:
     def _death(self, name: str) -> str:
         """``name (exit CODE: its last line of output)``."""
         self._pumps[name].join(DEAD_OUTPUT_WAIT_S)
-        last = self._last_lines[name]
-        return f"{name} (exit {self.processes[name].returncode}" + (f": {last[-1]})" if last else ")")
+        last = self._last_line.get(name)
+        return f"{name} (exit {self.processes[name].returncode}" + (f": {last})" if last else ")")
 
     def dead(self) -> list[str]:
         """Names of processes that have exited."""

@@ -51,11 +51,19 @@ def inside_footprint(points_world: np.ndarray, seen_world: np.ndarray, up: np.nd
     camera saw: a box whose top is seen ends at the top's edges, however it is turned). All points
     count as inside when the footprint is degenerate (fewer than 3 points, or all on a line)."""
     axes = table_plane_axes(up)
-    try:
-        hull = ConvexHull(seen_world @ axes)
-    except (QhullError, ValueError):
+    hull = footprint_hull(seen_world @ axes)
+    if hull is None:
         return np.ones(len(points_world), bool)
     return np.all((points_world @ axes) @ hull.equations[:, :2].T + hull.equations[:, 2] <= margin_m, axis=1)
+
+
+def footprint_hull(points_2d: np.ndarray) -> ConvexHull | None:
+    """Convex hull of ``points_2d`` (N, 2: points projected on the table's axes); None when it is
+    degenerate (fewer than 3 points, or all on a line)."""
+    try:
+        return ConvexHull(points_2d)
+    except (QhullError, ValueError):
+        return None
 
 
 def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Plane, depth_m: float,
@@ -101,9 +109,8 @@ def centre_of_mass_estimate(observed_world: np.ndarray, back_world: np.ndarray, 
 
 def footprint_centroid(points_2d: np.ndarray) -> np.ndarray | None:
     """Area centroid (m) of the convex hull of ``points_2d`` (N, 2); None when it has no area."""
-    try:
-        hull = ConvexHull(points_2d)
-    except (QhullError, ValueError):
+    hull = footprint_hull(points_2d)
+    if hull is None:
         return None
     corners = points_2d[hull.vertices]                     # counter-clockwise
     following = np.roll(corners, -1, axis=0)

@@ -12,6 +12,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -130,26 +131,21 @@ def wait_exit(pid: int) -> None:
 STACK_READY = re.compile(r"^grasp up: stack \S+ ready on ", re.MULTILINE)
 
 
-def wait_for_line(pattern: re.Pattern, up: subprocess.Popen, log: Path, timeout_s: float = 120.0) -> None:
-    """Until ``grasp up``'s log has a line matching ``pattern``; fails when it exits or time runs out."""
+def wait_until(ready: Callable[[], bool], what: str, up: subprocess.Popen, log: Path, timeout_s: float) -> None:
+    """Until ``ready()``; fails when ``grasp up`` exits or ``timeout_s`` passes first."""
     deadline = time.monotonic() + timeout_s
-    while not pattern.search(log.read_text()):
+    while not ready():
         assert up.poll() is None, f"grasp up exited ({up.returncode}): {log.read_text()[-2000:]}"
-        assert time.monotonic() < deadline, f"no {pattern.pattern!r} after {timeout_s:.0f} s: {log.read_text()[-2000:]}"
+        assert time.monotonic() < deadline, f"no {what} after {timeout_s:.0f} s: {log.read_text()[-2000:]}"
         time.sleep(0.1)
 
 
-def wait_for_router(router: str, up: subprocess.Popen, log: Path, timeout_s: float = 60.0) -> None:
-    """Until a (new) router answers on ``router``; fails when ``grasp up`` exits or time runs out."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        assert up.poll() is None, f"grasp up exited ({up.returncode}): {log.read_text()[-2000:]}"
-        try:
-            open_session(router, wait_for_router=False).close()
-            return
-        except RemoteError:
-            assert time.monotonic() < deadline, f"no router on {router} after {timeout_s:.0f} s"
-            time.sleep(0.1)
+def router_answers(router: str) -> bool:
+    try:
+        open_session(router, wait_for_router=False).close()
+    except RemoteError:
+        return False
+    return True
 
 
 def test_restarts_back_off_and_give_up_after_max_restarts(tmp_path):
@@ -159,9 +155,11 @@ def test_restarts_back_off_and_give_up_after_max_restarts(tmp_path):
                                "--set", "restart_backoff_initial_s=0.2", "--set", "max_restarts=2"],
                               stdout=log, stderr=subprocess.STDOUT, text=True)
         try:
-            wait_for_line(STACK_READY, up, tmp_path / "up.log")   # supervising: a router killed before is a failed start
+            log_path = tmp_path / "up.log"
+            # supervising only once ready: a router killed before that is a failed start
+            wait_until(lambda: STACK_READY.search(log_path.read_text()) is not None, "ready line", up, log_path, 120.0)
             for _ in range(3):
-                wait_for_router(router, up, tmp_path / "up.log")
+                wait_until(lambda: router_answers(router), f"router on {router}", up, log_path, 60.0)
                 pid = children(up.pid)["router"]
                 os.kill(pid, signal.SIGKILL)
                 wait_exit(pid)
