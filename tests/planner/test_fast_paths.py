@@ -4,6 +4,8 @@ drawn afresh in the turned axes."""
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -23,8 +25,19 @@ def test_outermost_is_the_quantile_share(values, share, sign, rounded):
     position = (len(x) - 1) * (1.0 - share)
     # within rounding of an order statistic numpy's interpolated quantile may land on either side of it
     assume(abs(position - round(position)) > 1e-6 or position == round(position))
-    expected = sign * x >= np.quantile(sign * x, 1.0 - share)
+    expected = [Fraction(k) >= exact_quantile(sign * x, position) for k in sign * x]
     np.testing.assert_array_equal(outermost(x, share, sign), expected)
+
+
+def exact_quantile(keys: np.ndarray, position: float) -> Fraction:
+    """numpy's linearly interpolated quantile at order-statistic ``position``, in exact arithmetic:
+    between two values a few ulps apart numpy's own rounds onto one of them (found with values
+    0 and 5e-324), so it cannot be the reference."""
+    ordered = sorted(Fraction(k) for k in keys)
+    below = int(np.floor(position))
+    above = min(below + 1, len(ordered) - 1)
+    t = Fraction(position) - below
+    return ordered[below] + t * (ordered[above] - ordered[below])
 
 
 @pytest.mark.parametrize("seed", range(3))
