@@ -130,6 +130,9 @@ class DryRunEpisode(CellEpisode):
     def _gripper(self, cmd: GripperCommand) -> GripperResult:
         return GripperResult(ok=True, width_m=cmd.width_m or 0.0, object_detected=False, reason="dry run: not commanded")
 
+    def _look_again_after(self, closed: GripperResult) -> bool:
+        return False    # the gripper was not commanded: its width says nothing about the object
+
     def _judge(self) -> Verdict:
         return _no_verdict(f"dry run: a grasp was planned and its {self.checked_moves} moves checked reachable; "
                            "nothing moved")

@@ -127,6 +127,7 @@ class Episode:
         self.start_wall_s = time.time()
         self.verdict: Verdict | None = None
         self._blocked = False    # an approach of the current view's cloud was blocked (see _reach_grasp)
+        self._last_cloud_pose: np.ndarray | None = None   # T_world_sensor of the last cloud planned on
 
     # -- the episode ---------------------------------------------------------------------------
     def run(self) -> EpisodeResult:
@@ -163,10 +164,10 @@ class Episode:
         survey = look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
         self._timed("survey", lambda: self._move(survey, "sensor", "free", p.free_speed_scale))
         T_grasp = self._plan_and_reach()
-        closed = self._timed("close", lambda: self._gripper(GripperCommand(action="close", force_n=p.close_force_n)))
-        self._record_ground_truth("close")
-        if not closed.object_detected:
-            self._event("close", "gripper closed on nothing")
+        closed = self._close()
+        while self._look_again_after(closed):
+            T_grasp = self._look_again_after_empty_close(T_grasp)
+            closed = self._close()
         lift = make_transform(np.eye(3), np.array([0.0, 0.0, p.lift_m])) @ T_grasp
         self._timed("lift", lambda: self._move(lift, "tcp", "linear", p.approach_speed_scale, contact=True))
         self.verdict = self._timed("verdict", self._judge)
@@ -186,26 +187,59 @@ class Episode:
         self.ctx.recorder.log("scene", rr.TextLog(f"object {info.object} seed {info.seed}"))
         return info
 
-    def _plan_and_reach(self) -> np.ndarray:
-        """Look and plan from at most ``max_views`` views, and reach the grasp. When the arm refuses
-        a grasp or a next view, the planner is asked for its next best answer on the same cloud
-        (``max_alternatives`` times a view); after a blocked approach the next view looks again from
-        the same pose (:meth:`_look_again_from`). Returns the TCP pose reached, ready to close."""
+    def _max_views(self) -> int:
         p = self.ctx.params
-        max_views = min(self.req.max_views, p.max_views) if self.req.max_views else p.max_views
+        return min(self.req.max_views, p.max_views) if self.req.max_views else p.max_views
+
+    def _plan_and_reach(self, first_view: int = 0) -> np.ndarray:
+        """Look and plan from views ``first_view`` .. ``max_views`` - 1, and reach the grasp. When the
+        arm refuses a grasp or a next view, the planner is asked for its next best answer on the same
+        cloud (``max_alternatives`` times a view); after a blocked approach the next view looks again
+        from the same pose (:meth:`_look_again_from`). Returns the TCP pose reached, ready to close."""
+        p = self.ctx.params
+        max_views = self._max_views()
         refusals: list[str] = []
-        for view in range(max_views):
+        for view in range(first_view, max_views):
             self.views_used = view + 1
             header = self._timed("look", lambda: request(self.ctx.session, self.ctx.keys.camera_capture, FrameRequest(seq=view),
                                                          PointCloud, timeout_s=p.capture_timeout_s))
+            self._last_cloud_pose = np.asarray(header.T_world_sensor)
             self._blocked = False
             if not self._answer_from_view(header.seq, view, max_views, refusals):
                 raise EpisodeFailed(self._phase, "; ".join(refusals))
             if self._reached is not None:
                 return self._reached
             if self._blocked:
-                self._look_again_from(np.asarray(header.T_world_sensor), view + 1 < max_views, refusals)
+                self._look_again_from(self._last_cloud_pose, view + 1 < max_views, refusals)
         raise EpisodeFailed("plan", "no views left")
+
+    def _close(self) -> GripperResult:
+        p = self.ctx.params
+        closed = self._timed("close", lambda: self._gripper(GripperCommand(action="close", force_n=p.close_force_n)))
+        self._record_ground_truth("close")
+        if not closed.object_detected:
+            self._event("close", "gripper closed on nothing")
+        return closed
+
+    def _look_again_after(self, closed: GripperResult) -> bool:
+        """Whether to look again after this close: it closed on nothing, ``look_again_after_empty_close``
+        is on and a view is left."""
+        return (not closed.object_detected and self.ctx.params.look_again_after_empty_close
+                and self.views_used < self._max_views())
+
+    def _look_again_after_empty_close(self, T_grasp: np.ndarray) -> np.ndarray:
+        """The gripper closed on nothing at ``T_grasp``: open, back out along the approach to the
+        pre-grasp, return the sensor to where the last cloud was taken and plan and reach from
+        there as the next view (the object may have been pushed or knocked over). Returns the TCP
+        pose reached."""
+        p = self.ctx.params
+        self._event("look_again", "the gripper closed on nothing: backing out to look again")
+        self._timed("open", lambda: self._gripper(GripperCommand(action="open")))
+        back = make_transform(np.eye(3), np.array([0.0, 0.0, -p.pregrasp_offset_m]))
+        self._timed("approach", lambda: self._move(T_grasp @ back, "tcp", "linear", p.approach_speed_scale,
+                                                   raise_on_fail=False))
+        self._look_again_from(self._last_cloud_pose, True, [])
+        return self._plan_and_reach(first_view=self.views_used)
 
     def _look_again_from(self, T_world_sensor: np.ndarray, view_left: bool, refusals: list[str]) -> None:
         """After a blocked approach: the sensor back where the last cloud was taken, to look again
@@ -251,7 +285,7 @@ class Episode:
                                                                     p.free_speed_scale, raise_on_fail=False))
                 if moved.ok:
                     return True
-                refusals.append(f"next view {moved.code}: {moved.reason}")
+                self._refused(refusals, f"next view {moved.code}: {moved.reason}")
         return False
 
     def _plan(self, seq: int, view: int, max_views: int, alternative: int = 0):
@@ -272,13 +306,13 @@ class Episode:
             pre = self._timed("pregrasp", lambda: self._move(candidate @ back, "tcp", "free", p.free_speed_scale,
                                                              raise_on_fail=False))
             if not pre.ok:
-                refusals.append(f"pregrasp {pre.code}: {pre.reason}")
+                self._refused(refusals, f"pregrasp {pre.code}: {pre.reason}")
                 continue
             approach = self._timed("approach", lambda: self._move(candidate, "tcp", "linear", p.approach_speed_scale,
                                                                   contact=True, raise_on_fail=False))
             if approach.ok:
                 return candidate
-            refusals.append(f"approach {approach.code}: {approach.reason}")
+            self._refused(refusals, f"approach {approach.code}: {approach.reason}")
             if approach.code == "execution_failed" and p.look_again_after_blocked_approach:
                 self._blocked = True
                 self._timed("approach", lambda: self._move(candidate @ back, "tcp", "linear", p.approach_speed_scale,
@@ -326,6 +360,12 @@ class Episode:
             return fn()
         finally:
             self.phase_times_s[phase] = self.phase_times_s.get(phase, 0.0) + time.perf_counter() - t0
+
+    def _refused(self, refusals: list[str], why: str) -> None:
+        """What the arm refused, kept for the failure reason and logged as it happens (a refusal
+        the episode recovers from would otherwise leave no trace in the recording)."""
+        refusals.append(why)
+        self._event("refused", why)
 
     def _event(self, phase: str, detail: str) -> None:
         self.ctx.publish_event(EpisodeEvent(episode_id=self.episode_id, phase=phase, detail=detail,

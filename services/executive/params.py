@@ -41,4 +41,8 @@ class ExecutiveParams(BaseModel):
         True, description="an approach the arm stopped short of its goal (it met something) may have moved the "
                           "object: back out along the approach, return the sensor to where the cloud was taken "
                           "and look again, as the next view, instead of trying that cloud's other grasps")
+    look_again_after_empty_close: bool = Field(
+        True, description="the gripper closed on nothing (its own width feedback): open, back out along the "
+                          "approach, return the sensor to where the cloud was taken and look again, as the next "
+                          "view, while a view is left (the approach may have pushed or knocked the object)")
     recording_wait_s: float = Field(10.0, gt=0, description="how long to wait for services to open/close their parts")

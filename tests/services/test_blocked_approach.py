@@ -17,34 +17,19 @@ import pytest
 from zgrasp.common.geometry import look_at, make_transform
 from zgrasp.common.keys import Keys
 from zgrasp.common.messages import (
-    EpisodeRequest,
     FrameRequest,
     GripperCommand,
     JointState,
     PointCloud,
-    SceneInfo,
-    SceneReset,
     StateRequest,
 )
-from zgrasp.common.recording import EpisodeRecorder
 from zgrasp.common.robot_model import load_robot_model
 from zgrasp.common.transport import request
-from zgrasp.services.executive.episode import Episode, EpisodeContext, EpisodeFailed
-from zgrasp.services.executive.params import ExecutiveParams
+from zgrasp.services.executive.episode import Episode, EpisodeFailed
 
 TIMEOUT_S = 120.0
 BOX_TOP_M = 0.12           # the library's "box" is 50 x 70 x 120 mm, standing
 ROBOT = load_robot_model()
-
-
-@pytest.fixture()
-def episode(stack, client, tmp_path):
-    keys = Keys(stack.robot)
-    standing = make_transform(np.eye(3), np.array([0.5, 0.0, 0.0])).tolist()
-    info = request(client, keys.sim("reset"), SceneReset(object="box", pose=standing), SceneInfo, timeout_s=TIMEOUT_S)
-    ep = Episode(EpisodeContext(client, keys, ExecutiveParams(), EpisodeRecorder("executive")),
-                 EpisodeRequest(object="box", runs_dir=str(tmp_path)))
-    return ep, keys, np.asarray(info.T_world_object)
 
 
 def tcp_now(client, keys: Keys) -> np.ndarray:
@@ -63,8 +48,8 @@ def press_into_the_box(ep: Episode, T_box: np.ndarray) -> tuple[np.ndarray, list
     return T_grasp, refusals
 
 
-def test_a_blocked_approach_backs_out_to_the_pregrasp_and_asks_to_look_again(episode, client):
-    ep, keys, T_box = episode
+def test_a_blocked_approach_backs_out_to_the_pregrasp_and_asks_to_look_again(box_episode, client):
+    ep, keys, T_box = box_episode
     T_grasp, refusals = press_into_the_box(ep, T_box)
     assert ep._blocked
     assert len(refusals) == 1 and refusals[0].startswith("approach execution_failed"), refusals
@@ -72,8 +57,8 @@ def test_a_blocked_approach_backs_out_to_the_pregrasp_and_asks_to_look_again(epi
     assert np.linalg.norm(tcp_now(client, keys)[:3, 3] - pregrasp[:3, 3]) < 0.005    # backed out, not left pressing
 
 
-def test_without_looking_again_the_hand_stays_down_and_tries_the_turned_twin(episode, client):
-    ep, keys, T_box = episode
+def test_without_looking_again_the_hand_stays_down_and_tries_the_turned_twin(box_episode, client):
+    ep, keys, T_box = box_episode
     ep.ctx.params = ep.ctx.params.model_copy(update={"look_again_after_blocked_approach": False})
     T_grasp, refusals = press_into_the_box(ep, T_box)
     assert not ep._blocked
@@ -82,8 +67,8 @@ def test_without_looking_again_the_hand_stays_down_and_tries_the_turned_twin(epi
     assert tcp_now(client, keys)[2, 3] < pregrasp_z - 0.03          # still down on the box, not backed out
 
 
-def test_looking_again_returns_the_sensor_to_the_last_clouds_pose_or_fails_without_a_view(episode, client):
-    ep, keys, _ = episode
+def test_looking_again_returns_the_sensor_to_the_last_clouds_pose_or_fails_without_a_view(box_episode, client):
+    ep, keys, _ = box_episode
     p = ep.ctx.params
     survey = look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
     assert np.linalg.norm(tcp_now(client, keys)[:3, 3] - survey[:3, 3]) > 0.05   # the reset left the arm at home
