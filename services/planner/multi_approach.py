@@ -12,7 +12,8 @@ mass) is scored (:mod:`zgrasp.services.planner.antipodal`) and the top ``top_k``
 best first by score (in the paper's own frame with the paper's steps exactly: its hull, G, obstacle
 set and depths); each rejected candidate with why.
 The friction a grasp needs is the larger of two estimates: the cloud's surface normals at step G's
-boundary points (weighted by ``friction_normals_weight``: near a silhouette seen at a grazing angle
+boundary points within the pads' length along the approach (:func:`within_pads_length`; weighted by
+``friction_normals_weight``: near a silhouette seen at a grazing angle
 they turn toward the camera, and alone they would refuse most grasps of a bottle from the side), and
 the pads closed onto the concave hull of the observed points alone on the approach's XOY
 (:func:`zgrasp.services.planner.antipodal.contour_friction`: the corner a pad rests on, which step
@@ -77,6 +78,15 @@ def sliding_depths(xoz: XozBalance, params: PlannerParams) -> np.ndarray:
     if deepest <= shallowest:
         return np.array([deepest])
     return np.linspace(deepest, shallowest, 2 * params.depth_samples)
+
+
+def within_pads_length(points_world: np.ndarray, T_world_tcp: np.ndarray, params: PlannerParams) -> np.ndarray:
+    """The points (world, m) within the pads' length along the approach of the grasp at
+    ``T_world_tcp`` (the pads are centred on the TCP): only those can be the pads' contacts."""
+    if not params.contact_within_pad_length:
+        return points_world
+    along = (points_world - T_world_tcp[:3, 3]) @ T_world_tcp[:3, 2]
+    return points_world[np.abs(along) <= 0.5 * params.gripper.pad_length_m]
 
 
 def horizontal_offset(point: np.ndarray, origin: np.ndarray, direction: np.ndarray, up: np.ndarray) -> float:
@@ -334,8 +344,8 @@ class MultiApproachPlanner(_Planner):
         frame, p = approach.frame, self.params
         mu, how = 0.0, ""
         if p.friction_normals_weight > 0:
-            mu, how = grasp_friction(self.normals, frame.to_world(xoz.left_points), frame.to_world(xoz.right_points),
-                                     grasp.T_world_tcp[:3, 1], delta, p)
+            sides = [within_pads_length(frame.to_world(s), grasp.T_world_tcp, p) for s in (xoz.left_points, xoz.right_points)]
+            mu, how = grasp_friction(self.normals, *sides, grasp.T_world_tcp[:3, 1], delta, p)
             mu *= p.friction_normals_weight
         if mu_seen is None:
             mu_seen = contour_friction(self.seen_contour(approach, contour).segments, grasp.geometry.centre_xy,

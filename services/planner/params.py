@@ -205,6 +205,10 @@ class PlannerParams(BaseModel):
                          "silhouette seen at a grazing angle the normals turn toward the camera (tuned on the "
                          "procedural train split and the paper's objects at bench seed 3: 1.0 refused most side "
                          "grasps of bottles; 0.6 and 0 alike, 0.6 keeps more lifts sound).")
+    contact_within_pad_length: bool = Field(
+        True, description="Antipodality from the cloud's normals: a side's contact points are its boundary points "
+                          "within the pads' length along the approach (false: at every depth step G saw; procedural "
+                          "train split 266 -> 268 of 300 sound, none lost; the paper's objects at seed 7 alike).")
     max_friction_mu: PositiveFloat = Field(
         0.45, description="Antipodality: a grasp whose contacts need more friction than this (estimated from the "
                          "cloud's normals) is rejected.")
