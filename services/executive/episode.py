@@ -300,13 +300,10 @@ class Episode:
         A parallel-jaw grasp may also be taken turned 180 deg about its approach: the twin that keeps
         the wrist camera (on the hand's +x side) higher goes first."""
         p = self.ctx.params
-        back = make_transform(np.eye(3), np.array([0.0, 0.0, -p.pregrasp_offset_m]))
         twins = sorted((T_grasp, T_grasp @ FLIP_ABOUT_APPROACH), key=lambda T: -T[2, 0])
         for candidate in twins:
-            pre = self._timed("pregrasp", lambda: self._move(candidate @ back, "tcp", "free", p.free_speed_scale,
-                                                             raise_on_fail=False))
-            if not pre.ok:
-                self._refused(refusals, f"pregrasp {pre.code}: {pre.reason}")
+            back = self._reach_pregrasp(candidate, refusals)
+            if back is None:
                 continue
             approach = self._timed("approach", lambda: self._move(candidate, "tcp", "linear", p.approach_speed_scale,
                                                                   contact=True, raise_on_fail=False))
@@ -317,6 +314,24 @@ class Episode:
                 self._blocked = True
                 self._timed("approach", lambda: self._move(candidate @ back, "tcp", "linear", p.approach_speed_scale,
                                                            raise_on_fail=False))
+                return None
+        return None
+
+    def _reach_pregrasp(self, T_grasp: np.ndarray, refusals: list[str]) -> np.ndarray | None:
+        """Move to the pre-grasp of ``T_grasp``, ``pregrasp_offset_m`` back along its approach, or,
+        when the arm has no IK solution there, ``pregrasp_near_offset_m`` back (a pre-grasp on the
+        robot's side of the object can fall inside the arm's inner workspace, around its base, where
+        the grasp itself does not). Returns the back-off transform reached, or None (reasons appended)."""
+        p = self.ctx.params
+        offsets = [p.pregrasp_offset_m] + ([p.pregrasp_near_offset_m] if p.pregrasp_near_offset_m > 0 else [])
+        for offset in offsets:
+            back = make_transform(np.eye(3), np.array([0.0, 0.0, -offset]))
+            pre = self._timed("pregrasp", lambda: self._move(T_grasp @ back, "tcp", "free", p.free_speed_scale,
+                                                             raise_on_fail=False))
+            if pre.ok:
+                return back
+            self._refused(refusals, f"pregrasp {pre.code}: {pre.reason}")
+            if pre.code != "unreachable":
                 return None
         return None
 

@@ -17,6 +17,10 @@ class ExecutiveParams(BaseModel):
     survey_target_m: list[float] = Field([0.50, 0.0, 0.0], description="first view: point the sensor looks at (m)")
     survey_up_hint: list[float] = Field([0.0, 0.0, 1.0], description="world direction shown up in the image")
     pregrasp_offset_m: float = Field(0.10, gt=0, description="pre-grasp pose: this far back along the approach axis")
+    pregrasp_near_offset_m: float = Field(
+        0.05, ge=0, description="pre-grasp pose when the arm has no IK solution at pregrasp_offset_m: this far "
+                                "back along the approach instead (0: none); a pre-grasp on the robot's side of "
+                                "the object can fall inside the arm's inner workspace around its base")
     lift_m: float = Field(0.15, gt=0, description="lift height after closing")
     hold_s: float = Field(2.0, gt=0, description="hold time for the physics verdict")
     min_lift_m: float = Field(0.10, gt=0, description="the object must rise at least this much to count as held")

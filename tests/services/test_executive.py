@@ -116,9 +116,10 @@ def test_a_failed_phase_still_writes_result_index_and_recording(executive, scena
 
 
 def test_an_arm_refusal_makes_the_executive_ask_the_planner_again(executive):
-    """No pre-grasp 1.5 m back along the approach is reachable: each grasp the planner gives is
-    refused by the arm (both twins), and the executive asks the planner for its next answer."""
-    executive.use(("pregrasp_offset_m=1.5",))
+    """No pre-grasp 1.5 m back along the approach is reachable (and no nearer one is tried): each
+    grasp the planner gives is refused by the arm (both twins), and the executive asks the planner
+    for its next answer."""
+    executive.use(("pregrasp_offset_m=1.5", "pregrasp_near_offset_m=0"))
     events = Inbox(executive.session, executive.keys.executive_events, EpisodeEvent)
     try:
         result = executive.run("refused")
