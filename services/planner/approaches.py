@@ -6,7 +6,9 @@ object, an object too wide across the one scanned axis) is often easy from above
 other axis. Each approach here is an object frame with the same origin Oc (step C) and a
 different Z (the approach, from the hand into the object): the line of sight, straight down
 (-table normal), tilts between them, level with the table along the line of sight's horizontal
-part, and straight down tilted to either side across the view.
+part, and straight down tilted to either side across the view; last, straight down over only the
+object's top ``approach_top_slab_m`` (``slab_m``: the part the hand meets first, a bottle's neck or
+a spray bottle's head, scanned on its own instead of inside the body's wider outline).
 Each Z comes with two in-plane Y axes (steps E-F scan along Y and close across it): the cloud's
 principal axis across Z, and the axis perpendicular to it. Pure numpy.
 """
@@ -31,6 +33,7 @@ class Approach:
     name: str
     frame: ObjectFrame
     tilt_from_view_rad: float     # angle between this Z and the line of sight
+    slab_m: float = 0.0           # > 0: only the object's part within this depth of its nearest point along Z
 
 
 def frame_from_axes(origin: np.ndarray, z: np.ndarray, y_hint: np.ndarray) -> ObjectFrame:
@@ -91,3 +94,9 @@ def approach_family(points_world: np.ndarray, paper_frame: ObjectFrame, sensor_p
         tilt = float(np.arccos(np.clip(z @ view_dir, -1.0, 1.0)))
         yield Approach(name, frame_from_axes(origin, z, y), tilt)
         yield Approach(f"{name}_across", frame_from_axes(origin, z, np.cross(z, y)), tilt)
+    if params.approach_top_slab_m > 0:       # the part the hand meets first from above: a bottle's neck
+        z = -up / np.linalg.norm(up)
+        y = axis_across_view(points_world, z)
+        tilt = float(np.arccos(np.clip(z @ view_dir, -1.0, 1.0)))
+        yield Approach("down_top", frame_from_axes(origin, z, y), tilt, params.approach_top_slab_m)
+        yield Approach("down_top_across", frame_from_axes(origin, z, np.cross(z, y)), tilt, params.approach_top_slab_m)

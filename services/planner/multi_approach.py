@@ -3,7 +3,9 @@
 Steps A-C are the paper's (``_Planner.segment``). Then, for each approach frame of
 :mod:`zgrasp.services.planner.approaches` (the paper's frame of eq. (1) first), the same segmented cloud,
 with the modelled hidden back (:mod:`zgrasp.services.planner.hidden_back`), is re-projected onto that
-frame's XOY and run through the paper's own step functions: concave hull (D), graspable zone (E),
+frame's XOY (an approach with a slab: only the object's part within it of the nearest point along
+its Z, :meth:`MultiApproachPlanner.near_part`) and run through the paper's own step functions:
+concave hull (D), graspable zone (E),
 force balance on XOY (F) and XOZ (G), then the TCP pose with the deepest collision-free depth
 (table-aware: the depth slides back along the approach until the fingertips clear the table with
 ``table_clearance_m``; higher rectangles slide the grasp up the object). Every sound grasp
@@ -159,8 +161,8 @@ class MultiApproachPlanner(_Planner):
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
-        self._last_contour: tuple | None = None   # (frame, contour) of the last approach off the paper's frame
-        self._seen_contours: dict[str, tuple] = {}   # approach name -> (frame, hull of the observed points alone)
+        self._last_contour: tuple | None = None   # (frame, contour, slab) of the last approach off the paper's frame
+        self._seen_contours: dict[str, tuple] = {}   # approach name -> (frame, hull of the observed points alone, slab)
         self._slippery: list[tuple[float, Grasp]] = []   # (mu needed, grasp) refused only for its friction
         sound: list[Grasp] = []
         self.intermediates: dict[int, tuple] = {}   # id(grasp) -> (frame, contour, zone, curve, xoz), for the log
@@ -216,7 +218,7 @@ class MultiApproachPlanner(_Planner):
             why = "E: no graspable zone" if not zone.graspable.any() else "F: zone narrower than the hand width"
             self.trace.candidates.append(Candidate(-1, np.nan, np.nan, why, approach=approach.name))
             return []
-        observed = frame.to_object(self.trace.object_world)
+        observed = frame.to_object(self.near_part(approach, self.trace.object_world))
         found, tried_y = [], []
         for i in (int(i) for i in ranking):
             y_c = float(curve.y_centre[i])
@@ -234,11 +236,12 @@ class MultiApproachPlanner(_Planner):
         """Step D on ``approach``'s XOY; an approach off the paper's frame with the same Z as the one
         before it (its ``_across`` twin, the XOY axes turned 90 degrees) reuses that one's hull, turned."""
         p, last = self.params, self._last_contour
-        twin = None if last is None or approach.name == PAPER_APPROACH else turned_from_twin(*last, approach.frame)
+        twin = (None if last is None or approach.name == PAPER_APPROACH or last[2] != approach.slab_m
+                else turned_from_twin(last[0], last[1], approach.frame))
         if twin is not None:
             return twin
         contour = concave_hull(self.outline_xoy(approach), p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
-        self._last_contour = None if approach.name == PAPER_APPROACH else (approach.frame, contour)
+        self._last_contour = None if approach.name == PAPER_APPROACH else (approach.frame, contour, approach.slab_m)
         return contour
 
     def seen_contour(self, approach: Approach, contour: Contour) -> Contour:
@@ -249,17 +252,18 @@ class MultiApproachPlanner(_Planner):
             return contour
         if approach.name not in self._seen_contours:
             self._seen_contours[approach.name] = (approach.frame, self.twin_seen_contour(approach)
-                                                  or self.hull_of_seen(approach))
+                                                  or self.hull_of_seen(approach), approach.slab_m)
         return self._seen_contours[approach.name][1]
 
     def hull_of_seen(self, approach: Approach) -> Contour:
         p = self.params
-        seen = approach.frame.to_object(self.raw_object_world())[:, :2]
+        seen = approach.frame.to_object(self.near_part(approach, self.raw_object_world()))[:, :2]
         return concave_hull(seen, p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
 
     def twin_seen_contour(self, approach: Approach) -> Contour | None:
         """The seen hull of an approach with the same Z, made already, turned into ``approach``'s XOY."""
-        turned = (turned_from_twin(frame, contour, approach.frame) for frame, contour in self._seen_contours.values())
+        turned = (turned_from_twin(frame, contour, approach.frame) for frame, contour, slab in self._seen_contours.values()
+                  if slab == approach.slab_m)
         return next((c for c in turned if c is not None), None)
 
     def sorted_obstacles(self, approach: Approach) -> tuple[np.ndarray, np.ndarray]:
@@ -271,13 +275,21 @@ class MultiApproachPlanner(_Planner):
                                               approach.frame)
         return self._sorted_obstacles
 
+    def near_part(self, approach: Approach, points_world: np.ndarray) -> np.ndarray:
+        """``points_world`` within ``approach.slab_m`` along its Z of the observed object's nearest
+        point (all of them when the approach has no slab)."""
+        if approach.slab_m <= 0:
+            return points_world
+        z = lambda w: (w - approach.frame.origin) @ approach.frame.rotation[:, 2]  # noqa: E731
+        return points_world[z(points_world) <= z(self.trace.object_world).min() + approach.slab_m]
+
     def outline_xoy(self, approach: Approach) -> np.ndarray:
         """Step D's input on ``approach``'s XOY: in the paper's own frame exactly the paper's (the
         object's raw points; the hidden back lies behind them along Z), else the raw points and the
         modelled hidden back."""
         if approach.name == PAPER_APPROACH:
             return self.raw_object_xoy()
-        return approach.frame.to_object(self.outline)[:, :2]
+        return approach.frame.to_object(self.near_part(approach, self.outline))[:, :2]
 
     def try_rectangle(self, approach: Approach, observed: np.ndarray, contour, curve, zone, i: int,
 ) -> Grasp | None:

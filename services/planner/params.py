@@ -147,6 +147,9 @@ class PlannerParams(BaseModel):
         True, description="multi_approach: also approach level with the table, along the line of sight's horizontal "
                           "part (a tall object's near side is then one radius in front of its contacts, not the "
                           "longer chord along a line of sight from above).")
+    approach_top_slab_m: NonNegativeFloat = Field(
+        0.04, description="multi_approach: last, straight down over only the object's top this deep (m; 0: none), "
+                          "so a bottle's neck is scanned on its own instead of inside the body's outline.")
     approach_side_tilt_rad: NonNegativeFloat = Field(
         0.0, description="multi_approach: straight down also tilted by this to either side across the view "
                          "(0: none).")

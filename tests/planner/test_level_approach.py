@@ -33,9 +33,10 @@ def first_view(ev: Evaluator, name: str, pose: int):
 def test_a_standing_bottle_is_grasped_level_from_the_first_view(evaluator, pose):
     points, T, truth = first_view(evaluator, "water_bottle", pose)
     plan = evaluator.planners["multi_approach"]
-    without = plan(points, T, evaluator.planner_params.model_copy(update={"approach_level": False}), 0, 0)
+    params = evaluator.planner_params.model_copy(update={"approach_top_slab_m": 0.0})   # the level approach alone
+    without = plan(points, T, params.model_copy(update={"approach_level": False}), 0, 0)
     assert without.kind == "next_view", without.reason
-    result = plan(points, T, evaluator.planner_params, 0, 0)
+    result = plan(points, T, params, 0, 0)
     assert result.kind == "grasp", result.reason
     best = result.ranked_grasps[0]
     assert best.approach.startswith("level")
