@@ -98,6 +98,11 @@ class TokenWatch:
             return [k for k in keys if (k in self._alive) != alive]
 
 
+def back_off(offset_m: float) -> np.ndarray:
+    """TCP-frame transform ``offset_m`` back along the approach (the TCP's -z): ``T_grasp @ back_off(d)``."""
+    return make_transform(np.eye(3), np.array([0.0, 0.0, -offset_m]))
+
+
 @dataclass
 class EpisodeContext:
     session: zenoh.Session
@@ -235,9 +240,8 @@ class Episode:
         p = self.ctx.params
         self._event("look_again", "the gripper closed on nothing: backing out to look again")
         self._timed("open", lambda: self._gripper(GripperCommand(action="open")))
-        back = make_transform(np.eye(3), np.array([0.0, 0.0, -p.pregrasp_offset_m]))
-        self._timed("approach", lambda: self._move(T_grasp @ back, "tcp", "linear", p.approach_speed_scale,
-                                                   raise_on_fail=False))
+        self._timed("approach", lambda: self._move(T_grasp @ back_off(p.pregrasp_offset_m), "tcp", "linear",
+                                                   p.approach_speed_scale, raise_on_fail=False))
         self._look_again_from(self._last_cloud_pose, True, [])
         return self._plan_and_reach(first_view=self.views_used)
 
@@ -325,7 +329,7 @@ class Episode:
         p = self.ctx.params
         offsets = [p.pregrasp_offset_m] + ([p.pregrasp_near_offset_m] if p.pregrasp_near_offset_m > 0 else [])
         for offset in offsets:
-            back = make_transform(np.eye(3), np.array([0.0, 0.0, -offset]))
+            back = back_off(offset)
             pre = self._timed("pregrasp", lambda: self._move(T_grasp @ back, "tcp", "free", p.free_speed_scale,
                                                              raise_on_fail=False))
             if pre.ok:

@@ -90,13 +90,17 @@ def approach_family(points_world: np.ndarray, paper_frame: ObjectFrame, sensor_p
     yield Approach(PAPER_APPROACH, paper_frame, 0.0)
     yield Approach("line_of_sight_across", frame_from_axes(origin, paper_z, np.cross(paper_z, paper_y)), 0.0)
     for name, z in approach_directions(view_dir, up, params)[1:]:
-        y = axis_across_view(points_world, z)
-        tilt = float(np.arccos(np.clip(z @ view_dir, -1.0, 1.0)))
-        yield Approach(name, frame_from_axes(origin, z, y), tilt)
-        yield Approach(f"{name}_across", frame_from_axes(origin, z, np.cross(z, y)), tilt)
+        yield from twin_approaches(name, z, points_world, origin, view_dir)
     if params.approach_top_slab_m > 0:       # the part the hand meets first from above: a bottle's neck
-        z = -up / np.linalg.norm(up)
-        y = axis_across_view(points_world, z)
-        tilt = float(np.arccos(np.clip(z @ view_dir, -1.0, 1.0)))
-        yield Approach("down_top", frame_from_axes(origin, z, y), tilt, params.approach_top_slab_m)
-        yield Approach("down_top_across", frame_from_axes(origin, z, np.cross(z, y)), tilt, params.approach_top_slab_m)
+        yield from twin_approaches("down_top", -up / np.linalg.norm(up), points_world, origin, view_dir,
+                                   params.approach_top_slab_m)
+
+
+def twin_approaches(name: str, z: np.ndarray, points_world: np.ndarray, origin: np.ndarray, view_dir: np.ndarray,
+                    slab_m: float = 0.0) -> Iterator[Approach]:
+    """The approach along ``z`` (unit) with the cloud's principal axis across it as Y, then its
+    ``_across`` twin (Y turned 90 degrees about Z)."""
+    y = axis_across_view(points_world, z)
+    tilt = float(np.arccos(np.clip(z @ view_dir, -1.0, 1.0)))
+    yield Approach(name, frame_from_axes(origin, z, y), tilt, slab_m)
+    yield Approach(f"{name}_across", frame_from_axes(origin, z, np.cross(z, y)), tilt, slab_m)

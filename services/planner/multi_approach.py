@@ -125,12 +125,13 @@ def ranking_key(grasp: Grasp) -> float:
     return -grasp.score
 
 
-def turned_from_twin(frame, contour: Contour, into) -> Contour | None:
-    """``contour`` (drawn in ``frame``'s XOY) seen in frame ``into``'s XOY when the two share their
-    Z (twins turned about it: only the axes differ), else None."""
-    if frame.rotation[:, 2] @ into.rotation[:, 2] <= 1.0 - 1e-12:
+def turned_from_twin(approach: Approach, contour: Contour, into: Approach) -> Contour | None:
+    """``contour`` (drawn in ``approach``'s XOY) seen in ``into``'s XOY when the two share their Z
+    and their slab (twins turned about Z: only the axes differ), else None."""
+    frame, other = approach.frame, into.frame
+    if approach.slab_m != into.slab_m or frame.rotation[:, 2] @ other.rotation[:, 2] <= 1.0 - 1e-12:
         return None
-    return turned_contour(contour, into.rotation[:, :2].T @ frame.rotation[:, :2])   # old xy -> new xy
+    return turned_contour(contour, other.rotation[:, :2].T @ frame.rotation[:, :2])   # old xy -> new xy
 
 
 def top_grasps(sound: list[Grasp], params: PlannerParams, count: int) -> list[Grasp]:
@@ -161,8 +162,8 @@ class MultiApproachPlanner(_Planner):
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
-        self._last_contour: tuple | None = None   # (frame, contour, slab) of the last approach off the paper's frame
-        self._seen_contours: dict[str, tuple] = {}   # approach name -> (frame, hull of the observed points alone, slab)
+        self._last_contour: tuple | None = None   # (approach, contour) of the last approach off the paper's frame
+        self._seen_contours: dict[str, tuple] = {}   # approach name -> (approach, hull of the observed points alone)
         self._slippery: list[tuple[float, Grasp]] = []   # (mu needed, grasp) refused only for its friction
         sound: list[Grasp] = []
         self.intermediates: dict[int, tuple] = {}   # id(grasp) -> (frame, contour, zone, curve, xoz), for the log
@@ -236,12 +237,11 @@ class MultiApproachPlanner(_Planner):
         """Step D on ``approach``'s XOY; an approach off the paper's frame with the same Z as the one
         before it (its ``_across`` twin, the XOY axes turned 90 degrees) reuses that one's hull, turned."""
         p, last = self.params, self._last_contour
-        twin = (None if last is None or approach.name == PAPER_APPROACH or last[2] != approach.slab_m
-                else turned_from_twin(last[0], last[1], approach.frame))
+        twin = None if last is None or approach.name == PAPER_APPROACH else turned_from_twin(*last, approach)
         if twin is not None:
             return twin
         contour = concave_hull(self.outline_xoy(approach), p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
-        self._last_contour = None if approach.name == PAPER_APPROACH else (approach.frame, contour, approach.slab_m)
+        self._last_contour = None if approach.name == PAPER_APPROACH else (approach, contour)
         return contour
 
     def seen_contour(self, approach: Approach, contour: Contour) -> Contour:
@@ -251,8 +251,8 @@ class MultiApproachPlanner(_Planner):
         if approach.name == PAPER_APPROACH:
             return contour
         if approach.name not in self._seen_contours:
-            self._seen_contours[approach.name] = (approach.frame, self.twin_seen_contour(approach)
-                                                  or self.hull_of_seen(approach), approach.slab_m)
+            self._seen_contours[approach.name] = (approach, self.twin_seen_contour(approach)
+                                                  or self.hull_of_seen(approach))
         return self._seen_contours[approach.name][1]
 
     def hull_of_seen(self, approach: Approach) -> Contour:
@@ -262,8 +262,7 @@ class MultiApproachPlanner(_Planner):
 
     def twin_seen_contour(self, approach: Approach) -> Contour | None:
         """The seen hull of an approach with the same Z, made already, turned into ``approach``'s XOY."""
-        turned = (turned_from_twin(frame, contour, approach.frame) for frame, contour, slab in self._seen_contours.values()
-                  if slab == approach.slab_m)
+        turned = (turned_from_twin(twin, contour, approach) for twin, contour in self._seen_contours.values())
         return next((c for c in turned if c is not None), None)
 
     def sorted_obstacles(self, approach: Approach) -> tuple[np.ndarray, np.ndarray]:
