@@ -40,8 +40,16 @@ from zgrasp.services.planner.antipodal import (
 )
 from zgrasp.services.planner.approaches import PAPER_APPROACH, Approach, approach_family
 from zgrasp.services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
-from zgrasp.services.planner.collision import hand_reach_m, near_points, occlusion_shadow, points_between_pads
+from zgrasp.services.planner.collision import (
+    box_corners,
+    gripper_boxes,
+    hand_reach_m,
+    near_points,
+    occlusion_shadow,
+    points_between_pads,
+)
 from zgrasp.services.planner.contour import Contour, concave_hull, turned_contour
+from zgrasp.services.planner.field_of_view import beyond_border_spans, border_spans, pinhole, pixels_at_border
 from zgrasp.services.planner.frames import to_world
 from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates
 from zgrasp.services.planner.hidden_back import centre_of_mass_estimate, hidden_back
@@ -162,6 +170,7 @@ class MultiApproachPlanner(_Planner):
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
+            self.cut_by_border = self.object_at_image_border()
         self._last_contour: tuple | None = None   # (approach, contour) of the last approach off the paper's frame
         self._seen_contours: dict[str, tuple] = {}   # approach name -> (approach, hull of the observed points alone)
         self._slippery: list[tuple[float, Grasp]] = []   # (mu needed, grasp) refused only for its friction
@@ -184,6 +193,31 @@ class MultiApproachPlanner(_Planner):
         index = self.trace.acquisition.object_point_index
         index = index[::max(1, len(index) // self.params.approach_hull_max_points)]
         return to_world(self.points.reshape(-1, 3)[index].astype(float), self.T)
+
+    def object_at_image_border(self) -> tuple[np.ndarray, tuple[int, int], np.ndarray] | None:
+        """(pinhole, image shape, the object's spans along the sides) when the object's pixels touch
+        the image's border (``view_border_min_pixels`` within ``view_border_margin_px``): the object
+        may run on beyond it (:mod:`zgrasp.services.planner.field_of_view`); None otherwise, or for
+        an unorganised cloud."""
+        p = self.params
+        if self.points.ndim != 3 or p.view_border_min_pixels <= 0:
+            return None
+        shape = self.points.shape[:2]
+        index = self.trace.acquisition.object_point_index
+        if pixels_at_border(index, shape, p.view_border_margin_px) < p.view_border_min_pixels:
+            return None
+        return pinhole(self.points), shape, border_spans(index, shape, p.view_border_margin_px)
+
+    def fingers_beyond_view(self, grasp: Grasp) -> bool:
+        """Whether the object runs out of the image and an open finger of ``grasp`` lies beyond the
+        image's border next to it, where the camera could not see what the finger would close on."""
+        if self.cut_by_border is None:
+            return False
+        camera, shape, spans = self.cut_by_border
+        fingers = box_corners(gripper_boxes(self.params.gripper, grasp.opening_m)[:2]).reshape(-1, 3)
+        T_sensor_tcp = np.linalg.solve(self.T, grasp.T_world_tcp)
+        return beyond_border_spans(camera, shape, spans, self.params.view_border_pad_px,
+                                   fingers @ T_sensor_tcp[:3, :3].T + T_sensor_tcp[:3, 3])
 
     def obstacles_with_back(self) -> np.ndarray:
         """What the hand must not touch (world): the observed voxels near the object, the unseen
@@ -321,6 +355,9 @@ class MultiApproachPlanner(_Planner):
             if turned is not None:
                 found, mu, how = turned
             closing = found.T_world_tcp[:3, 1]
+        if self.fingers_beyond_view(found):
+            return reject("view: an open finger beyond the image's border, where the object runs on unseen",
+                          found.depth_z_m)
         limit = p.paper_frame_max_friction_mu if approach.name == PAPER_APPROACH else p.max_friction_mu
         com = horizontal_offset(self.com, found.T_world_tcp[:3, 3], closing, self.trace.table_world.normal)
         found.approach = approach.name

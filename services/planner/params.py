@@ -181,6 +181,15 @@ class PlannerParams(BaseModel):
     hidden_back_samples: int = Field(5, ge=0, description="multi_approach hidden back: samples along each ray.")
     hidden_back_max_points: PositiveInt = Field(
         800, description="multi_approach hidden back: object voxels (evenly strided) whose rays are sampled.")
+    view_border_margin_px: PositiveInt = Field(
+        2, description="multi_approach field of view: object pixels this near the image's border touch it.")
+    view_border_min_pixels: int = Field(
+        10, ge=0, description="multi_approach field of view: with this many object pixels at the image's border the "
+                              "object runs on beyond it, and a grasp with an open finger beyond the border is refused "
+                              "(0: never).")
+    view_border_pad_px: NonNegativeFloat = Field(
+        20.0, description="multi_approach field of view: beyond a side of the image, a finger this many pixels "
+                          "along the side from where the object meets it counts as next to it.")
     normal_neighbours: int = Field(8, ge=4, description="Antipodality: voxels in each surface-normal fit (PCA).")
     contact_outer_share: float = Field(
         0.3, gt=0, le=1, description="Antipodality: the outermost share of a side's boundary points is its contact.")

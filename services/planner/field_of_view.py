@@ -1,0 +1,75 @@
+"""What the image's border cuts off (for the ``multi_approach`` planner).
+
+The camera sees only its field of view. A tall or long object near the edge of the view runs out
+of the image: its cloud ends at the image's border, though the object goes on beyond it (a cereal
+box's far top edge above the top of the image). Every step from D on takes the cloud for the whole
+object, so a hand sized to what is left closes its far finger onto the part the camera cut off.
+
+Beyond the border is unseen, like the space behind the object. When the object's pixels touch the
+border, a grasp with an open finger beyond the border, next to where the object meets it
+(projected into the image), may close on the unseen part and is refused; the other grasps of the
+same view stand. Pure numpy, organised
+clouds only (an unorganised cloud has no image).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def pinhole(points: np.ndarray, max_fit_points: int = 2000) -> np.ndarray:
+    """(2, 2) pinhole of the organised cloud ``points`` ((H, W, 3), sensor frame, m), fitted by least
+    squares to its valid pixels: rows (a, b), (c, d) with x / z = a * column + b, y / z = c * row + d
+    (a = 1 / fx, b = -cx / fx; c = 1 / fy, d = -cy / fy)."""
+    width = points.shape[1]
+    flat = points.reshape(-1, 3)
+    valid = np.flatnonzero(flat[:, 2] > 0)   # NaN compares False: no return
+    valid = valid[::max(1, len(valid) // max_fit_points)]
+    rows, cols = np.divmod(valid, width)
+    ones = np.ones(len(valid))
+    fit = lambda pixel, ratio: np.linalg.lstsq(np.column_stack([pixel, ones]), ratio, rcond=None)[0]  # noqa: E731
+    return np.stack([fit(cols, flat[valid, 0] / flat[valid, 2]), fit(rows, flat[valid, 1] / flat[valid, 2])])
+
+
+def project(camera: np.ndarray, points_sensor: np.ndarray) -> np.ndarray:
+    """(N, 2) pixel (row, column) of ``points_sensor`` ((N, 3), optical frame, m, z > 0) in the
+    :func:`pinhole` ``camera``."""
+    z = points_sensor[:, 2]
+    col = (points_sensor[:, 0] / z - camera[0, 1]) / camera[0, 0]
+    row = (points_sensor[:, 1] / z - camera[1, 1]) / camera[1, 0]
+    return np.column_stack([row, col])
+
+
+def pixels_at_border(pixel_index: np.ndarray, shape: tuple[int, int], margin_px: int) -> int:
+    """How many of the flat ``pixel_index`` (into an image of ``shape`` (H, W)) lie within
+    ``margin_px`` pixels of the image's border."""
+    height, width = shape
+    rows, cols = np.divmod(pixel_index, width)
+    return int(np.count_nonzero((rows < margin_px) | (rows >= height - margin_px)
+                                | (cols < margin_px) | (cols >= width - margin_px)))
+
+
+def border_spans(pixel_index: np.ndarray, shape: tuple[int, int], margin_px: int) -> np.ndarray:
+    """(4, 2) span, along each side of an image of ``shape`` (H, W) (top, bottom, left, right), of
+    the flat ``pixel_index`` within ``margin_px`` of that side: [first, last] column (top, bottom)
+    or row (left, right); [inf, -inf] where none is."""
+    height, width = shape
+    rows, cols = np.divmod(pixel_index, width)
+    sides = ((rows < margin_px, cols), (rows >= height - margin_px, cols),
+             (cols < margin_px, rows), (cols >= width - margin_px, rows))
+    return np.array([[along[at].min(), along[at].max()] if at.any() else [np.inf, -np.inf] for at, along in sides],
+                    float)
+
+
+def beyond_border_spans(camera: np.ndarray, shape: tuple[int, int], spans: np.ndarray, pad_px: float,
+                        points_sensor: np.ndarray) -> bool:
+    """Whether any of ``points_sensor`` ((N, 3), optical frame, m) is behind the camera, or projects
+    beyond a side of the image of ``shape`` (H, W) within ``pad_px`` of that side's span
+    (:func:`border_spans`) of the object: where the object runs on beyond the border."""
+    if np.any(points_sensor[:, 2] <= 0):
+        return True
+    row, col = project(camera, points_sensor).T
+    height, width = shape
+    beyond = ((row < -0.5, col), (row > height - 0.5, col), (col < -0.5, row), (col > width - 0.5, row))
+    return any(bool(np.any(out & (along >= lo - pad_px) & (along <= hi + pad_px)))
+               for (out, along), (lo, hi) in zip(beyond, spans))
