@@ -466,7 +466,8 @@ class MultiApproachPlanner(_Planner):
         if t.view_index + 1 >= p.max_views:
             return self.result("no_grasp", f"{why} (view {t.view_index + 1} of {p.max_views})", failed=step)
         with self.clock("next_view"):
-            views = ranked_next_views(t.object_points, t.frame, self.T, t.table_world, p, why)
+            views = ranked_next_views(t.object_points, t.frame, self.T, t.table_world, p, why,
+                                      self.cut_by_border is not None and p.view_recentre_back_off_m > 0)
         if not views:
             return self.result("no_grasp", f"H: no next view above the table (after {why})", failed="H")
         t.next_view = views[0]

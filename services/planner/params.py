@@ -254,6 +254,9 @@ class PlannerParams(BaseModel):
                                                         "tried after the paper's step H views.")
     view_elevations_rad: list[float] = Field(
         [0.6, 1.0], description="Next views: elevations above the table of those candidate views.")
+    view_recentre_back_off_m: NonNegativeFloat = Field(
+        0.10, description="Next views (multi_approach): when the object ran out of the image, the first candidate "
+                          "looks at Oc from the same side this much farther away (0: none).")
     view_max_candidates: PositiveInt = Field(12, description="Next views: ranked candidates returned.")
 
     @model_validator(mode="after")

@@ -65,9 +65,23 @@ def orbit_views(frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane, pa
     return [view for _, view in sorted(ranked, key=lambda kv: kv[0])]
 
 
+def recentred_view(frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane, params: PlannerParams,
+                   why: str) -> NextView:
+    """The sensor moved back ``view_recentre_back_off_m`` (m) along its line to Oc and turned to look
+    at Oc: the view for an object that ran out of the image, the whole of it in the next image."""
+    origin = frame.origin
+    away = np.asarray(T_world_sensor)[:3, 3] - origin
+    distance = float(np.linalg.norm(away)) + params.view_recentre_back_off_m
+    T = look_at(origin + distance * away / np.linalg.norm(away), origin, table.normal)
+    reason = f"{why}; the object runs out of the image: the same side again, centred, {distance:.2f} m from Oc"
+    return NextView(T, 0.0, 0.0, "recentred", None, distance, reason)
+
+
 def ranked_next_views(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane,
-                      params: PlannerParams, why: str) -> list[NextView]:
-    """Candidate next sensor poses, best first, at most ``view_max_candidates``."""
-    views = paper_views(points_object, frame, T_world_sensor, table, params, why)
+                      params: PlannerParams, why: str, cut_by_border: bool = False) -> list[NextView]:
+    """Candidate next sensor poses, best first, at most ``view_max_candidates``; first the
+    :func:`recentred_view` when the object ran out of the image (``cut_by_border``)."""
+    views = [recentred_view(frame, T_world_sensor, table, params, why)] if cut_by_border else []
+    views += paper_views(points_object, frame, T_world_sensor, table, params, why)
     views += orbit_views(frame, T_world_sensor, table, params, why)
     return views[:params.view_max_candidates]

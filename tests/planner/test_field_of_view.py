@@ -1,7 +1,9 @@
 """The object runs out of the image (issue 8): a tall box at the far edge of the survey view, its top's
 far edge above the top of the image. Sized to what the image holds, today's first grasp closes its far
 finger onto the part the camera cut off; refusing the grasps with an open finger beyond the border next
-to the object, the planner's first grasp (or its next view) is sound on the true mesh.
+to the object, the planner's first grasp (or its next view) is sound on the true mesh. When no grasp of
+the first view is left, the next view looks at the object again from the same side, farther back and
+centred: the whole box is in the image and its grasp is sound.
 
 The pure parts run on a made image: the pinhole fitted from an organised cloud is the renderer's, and
 the border spans and the beyond-the-border test read pixels as the image does. The pose is the
@@ -14,8 +16,10 @@ import numpy as np
 import pytest
 
 from tests.planner.scenes import pixel_rays
-from tests.planner.test_first_view_tall_objects import first_view
+from tests.planner.test_first_view_tall_objects import TUNING_SEED, first_view
+from zgrasp.bench.episodes import episode_seed
 from zgrasp.bench.offline import Evaluator, _judge
+from zgrasp.services.planner.acquire import acquire
 from zgrasp.services.planner.field_of_view import (
     beyond_border_spans,
     border_spans,
@@ -79,3 +83,20 @@ def test_a_box_running_out_of_the_image_is_not_grasped_by_its_unseen_part(evalua
         assert verdict.sound, verdict.detail
     else:
         assert result.kind == "next_view", result.reason
+
+
+@pytest.mark.parametrize("pose", [4, 13])
+def test_the_next_view_of_a_box_that_ran_out_of_the_image_sees_all_of_it(evaluator, pose):
+    seed = episode_seed(TUNING_SEED, "oatmeal_box", pose)
+    _, _, world = evaluator.place("oatmeal_box", seed)
+    points, T, _, truth = first_view(evaluator, "oatmeal_box", pose)
+    params, plan = evaluator.planner_params, evaluator.planners["multi_approach"]
+    assert pixels_at_border(acquire(points, T, params).object_point_index, points.shape[:2], 2) > 0
+    result = plan(points, T, params, 0, 0)
+    assert result.kind == "next_view" and result.next_view.rule == "recentred", result.reason
+    points, T = evaluator.cloud([*evaluator.table_meshes(), world], result.next_view.T_world_sensor, seed, 1)
+    assert pixels_at_border(acquire(points, T, params).object_point_index, points.shape[:2], 2) == 0
+    second = plan(points, T, params, 1, 0)
+    assert second.kind == "grasp", second.reason
+    verdict = _judge(evaluator, second.ranked_grasps[0], truth)
+    assert verdict.sound, verdict.detail

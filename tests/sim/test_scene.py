@@ -40,6 +40,19 @@ def test_reset_places_in_reach_upright_settled_arm_home(world):
     np.testing.assert_allclose(np.asarray(gt.T_world_tcp), world.tcp_pose())
 
 
+@pytest.mark.parametrize(("name", "seed"), [("oatmeal_box", 1706065987), ("oatmeal_box", 1935503207),
+                                          ("spray_bottle", 1252426294), ("spray_bottle", 60330685)])
+def test_a_tall_object_stands_where_the_reset_put_it(world, name, seed):
+    """Placed under a hand at home 0.28 m above the table these were thrown by the reset (the 28 cm box
+    0.56 m away, on its side); the home keeps the hand above any object of the library."""
+    seeded = world.random_object_pose(get_object(name, world.params), seed)
+    T = np.asarray(world.reset(name, seed=seed).T_world_object)
+    assert np.linalg.norm(T[:2, 3] - seeded[:2, 3]) < 5e-3 and T[2, 2] > 0.999
+    hand_bottom = world.tcp_pose()[2, 3] - 0.5 * world.gripper.pad_length_m
+    tallest = max(max(p.mesh.bounds[1][2] for p in get_object(n, world.params).parts) for n in object_names())
+    assert hand_bottom > tallest + 0.1
+
+
 def test_reset_with_given_pose(world):
     T = np.eye(4)
     T[:3, 3] = (0.5, -0.05, 0.0)

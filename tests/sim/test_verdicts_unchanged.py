@@ -13,14 +13,16 @@ from zgrasp.services.sim.params import SimParams
 # (object, seed, grip force N (None: the gripper's maximum), held, object height m, slip m), measured at
 # commit c0f2994, before the throughput work (scripted_grasp after reset; the third seed with a weak grip);
 # measured again when the reset's settle rule changed (still for settle_still_s, not one instant): the
-# same verdicts, heights within 0.6 mm
+# same verdicts, heights within 0.6 mm; and when the arm's home was raised (the hand 0.28 -> 0.46 m above the
+# table: the scripted grasp comes down from there): the same, but the weak grip on the Ikea cup, which had
+# slipped 19 mm, holds
 REFERENCE = [
     ('spray_bottle', 1, None, True, 0.14985819160938263, 8.69553318329857e-07),
     ('spray_bottle', 2, None, True, 0.1498735100030899, 6.26105446677986e-07),
     ('spray_bottle', 3, 4.0, True, 0.1474016010761261, 0.00168117152591279),
     ('ikea_cup', 1, None, True, 0.14994022250175476, 4.139783120067901e-07),
     ('ikea_cup', 2, None, True, 0.14995462447404861, 2.995405821566252e-07),
-    ('ikea_cup', 3, 4.0, False, 0.15007120370864868, 0.01909974836383233),
+    ('ikea_cup', 3, 4.0, True, 0.1499563753604889, 2.2172279117277361e-07),
     ('water_bottle', 1, None, True, 0.1477019339799881, 1.2950257871353539e-06),
     ('water_bottle', 2, None, True, 0.1479843556880951, 4.887205669611221e-07),
     ('water_bottle', 3, 4.0, True, 0.1461629644036293, 0.000531309910748963),
