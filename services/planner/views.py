@@ -1,6 +1,8 @@
 """Ranked candidate next views (``multi_approach``): the paper's step H views first, then an orbit.
 
-The executive tries them in order until the arm reaches one. First the views of the paper's step H
+The executive tries them in order until the arm reaches one. When the object ran out of the image
+(:mod:`zgrasp.services.planner.field_of_view`), first the same side again, farther back and centred
+on Oc (:func:`recentred_view`). Then the views of the paper's step H
 (:func:`zgrasp.services.planner.next_view.plan_next_view`: the rotation toward the main plane's
 direction, the other way round, then nearer), then sensor poses on an orbit about the table
 normal through Oc: each rotation of ``view_rotations_rad`` from the current azimuth, at each
