@@ -8,8 +8,7 @@ object, so a hand sized to what is left closes its far finger onto the part the 
 Beyond the border is unseen, like the space behind the object. When the object's pixels touch the
 border, a grasp with an open finger beyond the border, next to where the object meets it
 (projected into the image), may close on the unseen part and is refused; the other grasps of the
-same view stand. Pure numpy, organised
-clouds only (an unorganised cloud has no image).
+same view stand. Pure numpy, organised clouds only (an unorganised cloud has no image).
 """
 
 from __future__ import annotations
@@ -40,25 +39,29 @@ def project(camera: np.ndarray, points_sensor: np.ndarray) -> np.ndarray:
     return np.column_stack([row, col])
 
 
+def border_sides(pixel_index: np.ndarray, shape: tuple[int, int], margin_px: int
+                 ) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """For each side of an image of ``shape`` (H, W) (top, bottom, left, right): the mask of the flat
+    ``pixel_index`` within ``margin_px`` of it, and their coordinate along it (column, or row)."""
+    height, width = shape
+    rows, cols = np.divmod(pixel_index, width)
+    return ((rows < margin_px, cols), (rows >= height - margin_px, cols),
+            (cols < margin_px, rows), (cols >= width - margin_px, rows))
+
+
 def pixels_at_border(pixel_index: np.ndarray, shape: tuple[int, int], margin_px: int) -> int:
     """How many of the flat ``pixel_index`` (into an image of ``shape`` (H, W)) lie within
     ``margin_px`` pixels of the image's border."""
-    height, width = shape
-    rows, cols = np.divmod(pixel_index, width)
-    return int(np.count_nonzero((rows < margin_px) | (rows >= height - margin_px)
-                                | (cols < margin_px) | (cols >= width - margin_px)))
+    sides = border_sides(pixel_index, shape, margin_px)
+    return int(np.count_nonzero(np.logical_or.reduce([at for at, _ in sides])))
 
 
 def border_spans(pixel_index: np.ndarray, shape: tuple[int, int], margin_px: int) -> np.ndarray:
     """(4, 2) span, along each side of an image of ``shape`` (H, W) (top, bottom, left, right), of
     the flat ``pixel_index`` within ``margin_px`` of that side: [first, last] column (top, bottom)
     or row (left, right); [inf, -inf] where none is."""
-    height, width = shape
-    rows, cols = np.divmod(pixel_index, width)
-    sides = ((rows < margin_px, cols), (rows >= height - margin_px, cols),
-             (cols < margin_px, rows), (cols >= width - margin_px, rows))
-    return np.array([[along[at].min(), along[at].max()] if at.any() else [np.inf, -np.inf] for at, along in sides],
-                    float)
+    return np.array([[along[at].min(), along[at].max()] if at.any() else [np.inf, -np.inf]
+                     for at, along in border_sides(pixel_index, shape, margin_px)], float)
 
 
 def beyond_border_spans(camera: np.ndarray, shape: tuple[int, int], spans: np.ndarray, pad_px: float,

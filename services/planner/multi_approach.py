@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from zgrasp.common.geometry import invert_transform, transform_points
 from zgrasp.services.planner.antipodal import (
     NormalField,
     contour_friction,
@@ -215,9 +216,8 @@ class MultiApproachPlanner(_Planner):
             return False
         camera, shape, spans = self.cut_by_border
         fingers = box_corners(gripper_boxes(self.params.gripper, grasp.opening_m)[:2]).reshape(-1, 3)
-        T_sensor_tcp = np.linalg.solve(self.T, grasp.T_world_tcp)
-        return beyond_border_spans(camera, shape, spans, self.params.view_border_pad_px,
-                                   fingers @ T_sensor_tcp[:3, :3].T + T_sensor_tcp[:3, 3])
+        fingers_sensor = transform_points(invert_transform(self.T) @ grasp.T_world_tcp, fingers)
+        return beyond_border_spans(camera, shape, spans, self.params.view_border_pad_px, fingers_sensor)
 
     def obstacles_with_back(self) -> np.ndarray:
         """What the hand must not touch (world): the observed voxels near the object, the unseen
