@@ -20,6 +20,10 @@ they turn toward the camera, and alone they would refuse most grasps of a bottle
 the pads closed onto the concave hull of the observed points alone on the approach's XOY
 (:func:`zgrasp.services.planner.antipodal.contour_friction`: the corner a pad rests on, which step
 F's fitted side lines average away).
+A sound grasp whose closing axis leaves the table plane by more than ``max_level_closing_tilt_rad``
+is tilted: flat pads squeezing a wall a few degrees off its normal rest on it at opposite ends. Tilted
+grasps are ranked after every level one and do not count toward ``enough_sound_grasps``, so the scan
+goes on looking for level ones; they are answered when no level grasp is found.
 Approaches stop once ``enough_sound_grasps`` are found. Only when no approach gives a sound grasp
 does the plan ask for another view, with ranked candidate views (:mod:`zgrasp.services.planner.views`);
 on the last view the grasps refused only for their friction are returned instead, least first.
@@ -146,6 +150,8 @@ def turned_from_twin(approach: Approach, contour: Contour, into: Approach) -> Co
 def top_grasps(sound: list[Grasp], params: PlannerParams, count: int) -> list[Grasp]:
     """The ``count`` best distinct sound grasps, in :func:`ranking_key` order (ties: the order found)."""
     kept: list[Grasp] = []
+    if count <= 0:
+        return kept
     for g in sorted(sound, key=ranking_key):
         if distinct(g, kept, params):
             kept.append(g)
@@ -175,15 +181,18 @@ class MultiApproachPlanner(_Planner):
         self._last_contour: tuple | None = None   # (approach, contour) of the last approach off the paper's frame
         self._seen_contours: dict[str, tuple] = {}   # approach name -> (approach, hull of the observed points alone)
         self._slippery: list[tuple[float, Grasp]] = []   # (mu needed, grasp) refused only for its friction
+        self._tilted: list[Grasp] = []   # sound, but the closing axis out of the table plane: ranked last
         sound: list[Grasp] = []
         self.intermediates: dict[int, tuple] = {}   # id(grasp) -> (frame, contour, zone, curve, xoz), for the log
         for approach in approach_family(t.object_world, t.frame, self.T[:3, 3], t.table_world.normal, p):
             sound += self.scan(approach, p.enough_sound_grasps - len(sound))
             if len(sound) >= p.enough_sound_grasps:
                 break
-        ranked = top_grasps(sound, p, p.top_k + self.alternative)[self.alternative:]
+        wanted = p.top_k + self.alternative
+        level = top_grasps(sound, p, wanted)
+        ranked = (level + top_grasps(self._tilted, p, wanted - len(level)))[self.alternative:]
         if ranked:
-            return self.grasp_result(ranked, len(sound))
+            return self.grasp_result(ranked, len(sound) + len(self._tilted))
         if t.view_index + 1 >= p.max_views and self._slippery:
             return self.least_slippery()
         return self.no_sound_grasp(len(sound))
@@ -373,6 +382,11 @@ class MultiApproachPlanner(_Planner):
         if com > p.max_com_offset_m:
             return reject(f"centre of mass: {com * 1000:.0f} mm from the closing line across the table "
                           f"> {p.max_com_offset_m * 1000:.0f} mm", found.depth_z_m)
+        if closing_tilt > p.max_level_closing_tilt_rad:
+            self._tilted.append(found)
+            return reject(f"tilted: the closing axis {np.degrees(closing_tilt):.1f} deg out of the table plane > "
+                          f"{np.degrees(p.max_level_closing_tilt_rad):.1f} deg (ranked after the level grasps)",
+                          found.depth_z_m)
         self.trace.candidates.append(Candidate(i, delta, xoz.diff, "sound", found.depth_z_m, approach=approach.name))
         return found
 

@@ -243,6 +243,12 @@ class PlannerParams(BaseModel):
     score_closing_tilt_cost: NonNegativeFloat = Field(
         10.0, description="Score: cost per radian of the closing axis out of the table plane (pads squeezing "
                           "up or down a wall meet its top edge first; train split: 8-30 alike, 3 less).")
+    max_level_closing_tilt_rad: NonNegativeFloat = Field(
+        0.07, description="Ranking: a sound grasp whose closing axis leaves the table plane by more than this "
+                          "(rad) counts as tilted: ranked after every level one, and not toward "
+                          "enough_sound_grasps. Flat pads closing up or down a wall a few degrees off its normal "
+                          "rest on it at opposite ends, so the contact line runs off the closing axis (planner-only "
+                          "on the train split, 600 objects: 520 -> 530 sound; 0.035-0.105 alike).")
     grasp_min_separation_m: PositiveFloat = Field(
         0.006, description="Ranking: a grasp whose TCP is this close to a better one with a similar axis is a duplicate.")
     grasp_min_separation_rad: PositiveFloat = Field(

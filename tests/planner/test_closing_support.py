@@ -5,6 +5,11 @@
 - A level closing axis: a book-like slab standing on its edge, seen from the executive's survey
   view; a closing axis tilted out of the table plane squeezes up the slab's faces and meets its top
   edge first (judged on the true mesh). With the closing-tilt cost the best grasp closes level.
+  Along the camera's line of sight other slabs' closing axes leave the table plane by 6-8 degrees:
+  the flat pads squeeze the faces a few degrees off their normal and rest on them at opposite ends,
+  so the contact line runs 38-47 degrees off the normals (mu 0.8-1.1). Ranked after the level grasps
+  (``max_level_closing_tilt_rad``), the first grasp closes level from above and needs almost none.
+  The slabs are the procedural train split's (tuning data).
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ import pytest
 import trimesh
 
 from zgrasp.bench.episodes import episode_seed
-from zgrasp.bench.grasp_check import TrueObject
+from zgrasp.bench.grasp_check import SOUND, TrueObject
 from zgrasp.bench.offline import Evaluator, _judge
 from zgrasp.services.planner.collision import closing_box, points_between_pads
 from zgrasp.services.planner.multi_approach import plan_multi_approach
@@ -23,6 +28,7 @@ from . import scenes as S
 from .test_random_scenes import random_scene
 
 UP = np.array([0.0, 0.0, 1.0])
+ANY_TILT = 10.0   # a max_level_closing_tilt_rad no closing axis reaches: every sound grasp counts as level
 
 
 def rod(radius: float, height: float, step: float = 0.002) -> np.ndarray:
@@ -81,7 +87,8 @@ def test_a_slab_on_its_edge_is_closed_level(evaluator):
     points, T = evaluator.cloud([*evaluator.table_meshes(), world], evaluator.survey_pose(), seed, 0)
     truth = TrueObject.from_mesh(spec.visual_mesh(), T_object, 5000, seed=1)
     plan = evaluator.planners["multi_approach"]
-    untilted = plan(points, T, evaluator.planner_params.model_copy(update={"score_closing_tilt_cost": 0.0}), 0, 0)
+    no_preference = {"score_closing_tilt_cost": 0.0, "max_level_closing_tilt_rad": ANY_TILT}
+    untilted = plan(points, T, evaluator.planner_params.model_copy(update=no_preference), 0, 0)
     tilted = untilted.ranked_grasps[0].T_world_tcp[:3, 1] @ UP
     assert abs(tilted) > np.sin(np.radians(5.0))
     assert not _judge(evaluator, untilted.ranked_grasps[0], truth).sound
@@ -90,3 +97,48 @@ def test_a_slab_on_its_edge_is_closed_level(evaluator):
     verdict = _judge(evaluator, best, truth)
     assert verdict.sound, verdict.detail
     assert best.score_parts["closing_tilt"] >= 0.0
+
+
+SLABS = ("proc-train-0733", "proc-train-0847", "proc-train-0871")
+
+
+def first_view(ev: Evaluator, name: str):
+    seed = episode_seed(0, name, 0)
+    spec, T_object, world = ev.place(name, seed)
+    points, T = ev.cloud([*ev.table_meshes(), world], ev.survey_pose(), seed, 0)
+    return points, T, TrueObject.from_mesh(spec.visual_mesh(), T_object, 5000, seed=1)
+
+
+def closing_tilt_rad(grasp) -> float:
+    return float(np.arcsin(min(1.0, abs(grasp.T_world_tcp[2, 1]))))
+
+
+def plan_with(ev: Evaluator, points, T, **update):
+    return ev.planners["multi_approach"](points, T, ev.planner_params.model_copy(update=update), 0, 0)
+
+
+@pytest.mark.parametrize("name", SLABS)
+def test_a_standing_slab_is_grasped_level_and_soundly(evaluator, name):
+    points, T, truth = first_view(evaluator, name)
+    limit = evaluator.planner_params.max_level_closing_tilt_rad
+    before = plan_with(evaluator, points, T, max_level_closing_tilt_rad=ANY_TILT)
+    assert before.kind == "grasp" and closing_tilt_rad(before.ranked_grasps[0]) > limit
+    assert _judge(evaluator, before.ranked_grasps[0], truth).mu_needed > 0.6
+
+    after = plan_with(evaluator, points, T)
+    assert after.kind == "grasp"
+    best = after.ranked_grasps[0]
+    assert closing_tilt_rad(best) <= limit
+    verdict = _judge(evaluator, best, truth)
+    assert verdict.verdict == SOUND and verdict.mu_needed < 0.2
+    tilts = [closing_tilt_rad(g) > limit for g in after.ranked_grasps]
+    assert tilts == sorted(tilts)          # every level grasp before every tilted one
+
+
+def test_tilted_grasps_fill_the_ranking_when_too_few_level_ones_are_found(evaluator):
+    points, T, _ = first_view(evaluator, SLABS[0])
+    result = plan_with(evaluator, points, T, max_level_closing_tilt_rad=0.0)   # only an exactly level axis is level
+    assert result.kind == "grasp" and len(result.ranked_grasps) == evaluator.planner_params.top_k
+    tilted = [closing_tilt_rad(g) > 0.0 for g in result.ranked_grasps]
+    assert any(tilted) and tilted == sorted(tilted)
+    assert any(c.outcome.startswith("tilted:") for c in result.trace.candidates)
