@@ -248,7 +248,7 @@ class PlannerParams(BaseModel):
                           "(rad) counts as tilted: ranked after every level one, and not toward "
                           "enough_sound_grasps. Flat pads closing up or down a wall a few degrees off its normal "
                           "rest on it at opposite ends, so the contact line runs off the closing axis (planner-only "
-                          "on the train split, 600 objects: 520 -> 530 sound; 0.035-0.105 alike).")
+                          "on the train split, 600 objects: 520 -> 530 sound; 0.035 alike, 0.105 526).")
     grasp_min_separation_m: PositiveFloat = Field(
         0.006, description="Ranking: a grasp whose TCP is this close to a better one with a similar axis is a duplicate.")
     grasp_min_separation_rad: PositiveFloat = Field(
