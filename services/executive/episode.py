@@ -209,6 +209,7 @@ class Episode:
             header = self._timed("look", lambda: request(self.ctx.session, self.ctx.keys.camera_capture, FrameRequest(seq=view),
                                                          PointCloud, timeout_s=p.capture_timeout_s))
             self._last_cloud_pose = np.asarray(header.T_world_sensor)
+            self._record_ground_truth("look")   # the object as this cloud saw it (a first try may have moved it)
             self._blocked = False
             if not self._answer_from_view(header.seq, view, max_views, refusals):
                 raise EpisodeFailed(self._phase, "; ".join(refusals))

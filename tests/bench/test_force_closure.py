@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from zgrasp.bench.force_closure import MU_SWEEP, ray_mesh_first_hit, required_friction
+from zgrasp.bench.force_closure import MU_SWEEP, grasp_quality, ray_mesh_first_hit, required_friction
 from zgrasp.common.geometry import make_transform
 from zgrasp.common.gripper import load_gripper_spec
+from zgrasp.common.messages import EpisodeResult
 
 SPEC = load_gripper_spec()
 
@@ -84,3 +85,19 @@ def test_a_pad_inside_the_object_has_no_closure():
     box = trimesh.creation.box((0.05, 0.10, 0.12))
     r = required_friction(box.vertices, box.faces, np.eye(4), 0.06, SPEC)    # opening < 100 mm width
     assert r.mu_class is None and "inside" in r.reason
+
+
+def test_a_planned_grasp_is_judged_where_its_cloud_saw_the_object():
+    """The library box (50 x 70 x 120 mm) knocked 0.2 m along x between the reset and the last look:
+    a grasp planned on the last cloud closes across it there; judged at the reset pose it would
+    close on nothing. Results without a look pose (recorded before) fall back to the reset's."""
+    reset, look = make_transform(np.eye(3), np.array([0.4, 0.0, 0.75])), make_transform(np.eye(3), np.array([0.6, 0.0, 0.75]))
+    tcp = make_transform(rot_z(np.pi / 2), look[:3, 3] + [0, 0, 0.06])     # closing along x, across the 50 mm
+    plan = {"T_world_tcp": tcp.tolist(), "opening": 0.075}
+    truth = {"reset": {"T_world_object": reset.tolist()}, "look": {"T_world_object": look.tolist()}}
+    r = EpisodeResult(episode_id="e", object="box", seed=0, planner="multi_approach", success=True, plan=plan,
+                      ground_truth=truth)
+    planned = grasp_quality(r, SPEC, "planned")
+    assert planned.contacts is not None and planned.mu_needed == pytest.approx(0.0, abs=1e-6), planned.reason
+    before = r.model_copy(update={"ground_truth": {"reset": truth["reset"]}})
+    assert grasp_quality(before, SPEC, "planned").contacts is None

@@ -144,15 +144,19 @@ def required_friction(vertices_world: np.ndarray, faces: np.ndarray, T_world_tcp
     return ClosureResult((c1, c2), (a1, a2), mu, f"contact angles {np.degrees(a1):.1f} / {np.degrees(a2):.1f} deg")
 
 
-def grasp_quality(result, spec: GripperSpec, moment: str = "reset") -> ClosureResult | None:
-    """Force closure of an episode's planned grasp on the true mesh at the ground-truth pose of
-    ``moment`` ("reset": the pose the planner saw; "close": as executed, with the TCP where it was
-    at the close). None when the episode has no grasp or no ground truth."""
-    plan, gt = result.plan or {}, (result.ground_truth or {}).get(moment, {})
+def grasp_quality(result, spec: GripperSpec, moment: str = "planned") -> ClosureResult | None:
+    """Force closure of an episode's planned grasp on the true mesh, at the ground-truth pose of
+    ``moment``: "planned", the planned TCP and the object where it was when the camera took the cloud
+    the grasp was planned from (the last "look"; a first try may have knocked it over; results
+    without one: the pose after the reset); "close", as executed, with the TCP where it was at the
+    close. None when the episode has no grasp or no ground truth."""
+    gt_all = result.ground_truth or {}
+    plan = result.plan or {}
+    gt = gt_all.get("look", gt_all.get("reset", {})) if moment == "planned" else gt_all.get(moment, {})
     if not plan or "T_world_object" not in gt:
         return None
     T_obj = np.asarray(gt["T_world_object"], float)
-    T_tcp = np.asarray(plan["T_world_tcp"] if moment == "reset" else gt["T_world_tcp"], float)
+    T_tcp = np.asarray(plan["T_world_tcp"] if moment == "planned" else gt["T_world_tcp"], float)
     mesh = _mesh(result.object)
     vertices = mesh[0] @ T_obj[:3, :3].T + T_obj[:3, 3]
     return required_friction(vertices, mesh[1], T_tcp, float(plan["opening"]), spec)

@@ -301,12 +301,13 @@ def paired(results: list[EpisodeResult], a: str, b: str) -> tuple[int, int, int,
 
 def compute_quality(results: list[EpisodeResult]) -> dict[str, dict[str, dict]]:
     """``{planner: {episode_id: {"planned": ..., "executed": ...}}}``: force closure of every episode's
-    grasp on the true mesh, as planned (object at its pose after the reset, the planned TCP) and as
-    executed (object and TCP where the ground truth had them at the close)."""
+    grasp on the true mesh, as planned (the object where it was when the camera took the cloud the
+    grasp was planned from, the planned TCP) and as executed (object and TCP where the ground truth
+    had them at the close)."""
     spec = load_gripper_spec()
     out: dict[str, dict[str, dict]] = defaultdict(dict)
     for r in results:
-        planned = grasp_quality(r, spec, "reset")
+        planned = grasp_quality(r, spec, "planned")
         if planned is None:
             continue
         executed = grasp_quality(r, spec, "close")
@@ -552,7 +553,8 @@ def write_report(benches: list[BenchDir], out_dir: Path | None = None, offline_d
                   "planned opening; its contact is the patch it meets within 2 mm of travel after its first touch "
                   "(centroid and mean surface normal); the number is the least friction coefficient of the sweep "
                   "0.2 ... 1.2 at which the two contacts are force-closure (`zgrasp/bench/force_closure.py`). "
-                  "*Planned*: the object at its pose after the reset (what the planner saw), the planned TCP. "
+                  "*Planned*: the object where it was when the camera took the cloud the grasp was planned from "
+                  "(what the planner saw: after a first try it may have been knocked over), the planned TCP. "
                   "*Executed*: object and TCP where the sim had them at the close (after the approach may have "
                   "pushed the object). \"Hand intersects object\": at that pose the open pads are already inside the "
                   "true object, so the grasp only worked by pushing it. Sound: held with a planned mu <= 0.4; lucky: "
