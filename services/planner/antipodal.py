@@ -135,6 +135,17 @@ def segment_hits(origins: np.ndarray, directions: np.ndarray, segments: np.ndarr
     return dist, np.where(np.isfinite(dist), first, -1)
 
 
+def segments_within(segments: np.ndarray, centre: np.ndarray, radius_m: float) -> np.ndarray:
+    """The ``segments`` (E, 2, 2) that come within ``radius_m`` of ``centre`` (2D, m), in their order:
+    a closing pad's rays cannot meet the others before they pass the other pad."""
+    if len(segments) == 0:
+        return segments
+    a, edge = segments[:, 0] - centre, segments[:, 1] - segments[:, 0]
+    along = np.clip(-np.sum(a * edge, axis=1) / np.maximum(np.sum(edge * edge, axis=1), 1e-24), 0.0, 1.0)
+    nearest = a + along[:, None] * edge
+    return segments[np.sum(nearest * nearest, axis=1) <= (radius_m * (1.0 + 1e-9) + 1e-12) ** 2]
+
+
 def pad_contacts_2d(segments: np.ndarray, centre: np.ndarray, closings: np.ndarray, openings_m: np.ndarray,
                     pad_width_m: float, band_m: float, rays: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where each pad of K hand poses (closing directions ``closings`` (K, 2), unit, and openings
@@ -145,6 +156,9 @@ def pad_contacts_2d(segments: np.ndarray, centre: np.ndarray, closings: np.ndarr
     outward edge normals (unit, turned toward the pad) for the pads at -closing and +closing, and
     a (K, 2) mask of the pads that touch anything."""
     k = len(closings)
+    segments = segments_within(segments, centre, float(np.hypot(0.5 * np.max(openings_m), 0.5 * pad_width_m)))
+    if len(segments) == 0:                                         # nothing within reach: both pads close on air
+        return np.zeros((k, 2, 2)), np.zeros((k, 2, 2)), np.zeros((k, 2), bool)
     sides = np.array([-1.0, 1.0])
     across = np.column_stack([-closings[:, 1], closings[:, 0]])                       # (K, 2)
     offsets = np.linspace(-0.5 * pad_width_m, 0.5 * pad_width_m, rays)
