@@ -89,3 +89,13 @@ def look_at(eye: np.ndarray, target: np.ndarray, up_hint: np.ndarray) -> np.ndar
     y /= np.linalg.norm(y)
     x = np.cross(y, z)
     return make_transform(np.column_stack([x, y, z]), eye)
+
+
+def point_segment_distance(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Distances from points ``P`` (M, D) to segments ``A``-``B`` (..., D), in any dimension D: shape (..., M)."""
+    d = B - A
+    dd = np.maximum(np.einsum("...i,...i", d, d), 1e-12)
+    rel = P - A[..., None, :]
+    t = np.clip(np.einsum("...mi,...i->...m", rel, d) / dd[..., None], 0.0, 1.0)
+    closest = A[..., None, :] + t[..., None] * d[..., None, :]
+    return np.linalg.norm(P - closest, axis=-1)

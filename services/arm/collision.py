@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from zgrasp.common.geometry import point_segment_distance
 from zgrasp.common.gripper import GripperSpec
 from zgrasp.common.robot_model import RobotModel
 from zgrasp.services.arm.ik import ArmKinematics
@@ -232,13 +233,3 @@ def segment_distance(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndar
     c1 = p1 + s[..., None] * d1
     c2 = p2 + t[..., None] * d2
     return np.linalg.norm(c1 - c2, axis=-1)
-
-
-def point_segment_distance(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Distances from points ``P`` (M, 3) to segments ``A``-``B`` (..., 3): shape (..., M)."""
-    d = B - A
-    dd = np.maximum(np.einsum("...i,...i", d, d), 1e-12)
-    rel = P - A[..., None, :]
-    t = np.clip(np.einsum("...mi,...i->...m", rel, d) / dd[..., None], 0.0, 1.0)
-    closest = A[..., None, :] + t[..., None] * d[..., None, :]
-    return np.linalg.norm(P - closest, axis=-1)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from zgrasp.common.geometry import point_segment_distance
 from zgrasp.services.planner.params import PlannerParams
 
 ORDER_TOLERANCE = 1e-9   # rounding slack of a quantile's position, in order-statistic steps
@@ -140,10 +141,8 @@ def segments_within(segments: np.ndarray, centre: np.ndarray, radius_m: float) -
     a closing pad's rays cannot meet the others before they pass the other pad."""
     if len(segments) == 0:
         return segments
-    a, edge = segments[:, 0] - centre, segments[:, 1] - segments[:, 0]
-    along = np.clip(-np.sum(a * edge, axis=1) / np.maximum(np.sum(edge * edge, axis=1), 1e-24), 0.0, 1.0)
-    nearest = a + along[:, None] * edge
-    return segments[np.sum(nearest * nearest, axis=1) <= (radius_m * (1.0 + 1e-9) + 1e-12) ** 2]
+    distance = point_segment_distance(np.asarray(centre, float)[None], segments[:, 0], segments[:, 1])[:, 0]
+    return segments[distance <= radius_m * (1.0 + 1e-9) + 1e-12]
 
 
 def pad_contacts_2d(segments: np.ndarray, centre: np.ndarray, closings: np.ndarray, openings_m: np.ndarray,
