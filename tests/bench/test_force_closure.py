@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 import trimesh
 
-from zgrasp.bench.force_closure import MU_SWEEP, grasp_quality, ray_mesh_first_hit, required_friction
+from zgrasp.bench.force_closure import (
+    MU_SWEEP,
+    PAD_GRID,
+    faces_in_pad_path,
+    grasp_quality,
+    ray_mesh_first_hit,
+    required_friction,
+)
 from zgrasp.common.geometry import make_transform
 from zgrasp.common.gripper import load_gripper_spec
 from zgrasp.common.messages import EpisodeResult
@@ -27,6 +34,32 @@ def test_ray_hits_the_nearest_face_only_in_front():
     assert dist[0] == pytest.approx(0.95) and face[0] >= 0
     assert np.isinf(dist[1]) and face[1] == -1                    # passes beside the box
     assert dist[2] == pytest.approx(0.05)                          # from inside: the exit face
+
+
+def test_the_faces_a_pad_can_meet_hold_every_face_its_rays_hit():
+    """The pads' rays are cast only at the faces in their path: on a lumpy mesh, at random grasps
+    (some inside it, some beside it), every face any ray hits in the whole mesh is among them, and
+    most faces are not."""
+    rng = np.random.default_rng(4)
+    mesh = trimesh.creation.icosphere(3, 0.04)
+    mesh.vertices *= 1.0 + 0.3 * rng.random((len(mesh.vertices), 1))
+    vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    xs = np.linspace(-0.5 * SPEC.pad_width_m, 0.5 * SPEC.pad_width_m, PAD_GRID)
+    zs = np.linspace(-0.5 * SPEC.pad_length_m, 0.5 * SPEC.pad_length_m, PAD_GRID)
+    pad = np.array([(x, z) for x in xs for z in zs])
+    hit_somewhere = 0
+    for _ in range(40):
+        R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+        R[:, 2] = np.cross(R[:, 0], R[:, 1])              # right-handed
+        T = make_transform(R, rng.normal(size=3) * 0.03)
+        for side in (-1.0, 1.0):
+            origins = T[:3, 3] + side * 0.04 * R[:, 1] + pad[:, :1] * R[:, 0] + pad[:, 1:] * R[:, 2]
+            _, face = ray_mesh_first_hit(origins, np.tile(-side * R[:, 1], (len(origins), 1)), vertices, faces)
+            in_path = faces_in_pad_path(vertices, faces, T, side, 0.08, SPEC)
+            assert set(face[face >= 0].tolist()) <= set(in_path.tolist())
+            assert len(in_path) < 0.5 * len(faces)
+            hit_somewhere += int((face >= 0).any())
+    assert hit_somewhere > 40      # most pads met the mesh
 
 
 def test_box_across_its_faces_needs_no_friction():

@@ -31,12 +31,15 @@ MU_SWEEP = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2)
 PAD_GRID = 9        # rays per pad side: PAD_GRID x PAD_GRID over the pad face (odd: the centre ray is one)
 CONTACT_BAND_M = 0.002   # a pad's contact patch: what it meets within this much travel after its first touch
 _EPS = 1e-9
+PATH_MARGIN_M = 1e-6     # a face this near a pad's path still gets its rays (far above the hit test's rounding)
 
 
 def ray_mesh_first_hit(origins: np.ndarray, directions: np.ndarray, vertices: np.ndarray, faces: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray]:
     """Distance along each ray (unit ``directions``) to its first triangle, and that triangle's index
     (``inf`` and -1 for a miss). Hits at t <= 0 (behind the origin) are ignored."""
+    if len(faces) == 0:
+        return np.full(len(origins), np.inf), np.full(len(origins), -1)
     v0, v1, v2 = (vertices[faces[:, k]] for k in range(3))
     e1, e2 = v1 - v0, v2 - v0                                       # (F, 3)
     p = np.cross(directions[:, None, :], e2[None])                  # (R, F, 3)
@@ -86,6 +89,22 @@ class ClosureResult:
                 "contacts": None if self.contacts is None else [c.point.tolist() for c in self.contacts]}
 
 
+def faces_in_pad_path(vertices: np.ndarray, faces: np.ndarray, T_world_tcp: np.ndarray, side: float,
+                      opening_m: float, spec: GripperSpec) -> np.ndarray:
+    """Indices (ascending) of the ``faces`` a ray of the pad on ``side`` can meet anywhere along its
+    way (:func:`pad_contact`): those whose bounding box in the TCP frame overlaps the pad's face
+    across x and z, and reaches the pad's open position or beyond it toward the other pad (grown by
+    ``PATH_MARGIN_M``). The first hit among them is the first hit among all faces: the rest miss."""
+    R, o = T_world_tcp[:3, :3], T_world_tcp[:3, 3]
+    corners = ((vertices - o) @ R)[faces]                          # (F, 3, 3) in the TCP frame
+    lo, hi = corners.min(axis=1), corners.max(axis=1)
+    half_x, half_z = 0.5 * spec.pad_width_m + PATH_MARGIN_M, 0.5 * spec.pad_length_m + PATH_MARGIN_M
+    start_y = side * 0.5 * opening_m
+    across = (lo[:, 0] <= half_x) & (hi[:, 0] >= -half_x) & (lo[:, 2] <= half_z) & (hi[:, 2] >= -half_z)
+    ahead = lo[:, 1] <= start_y + PATH_MARGIN_M if side > 0 else hi[:, 1] >= start_y - PATH_MARGIN_M
+    return np.flatnonzero(across & ahead)
+
+
 def pad_contact(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, T_world_tcp: np.ndarray,
                 side: float, opening_m: float, spec: GripperSpec, grid: int = PAD_GRID,
                 band_m: float = CONTACT_BAND_M) -> Contact | str:
@@ -97,7 +116,10 @@ def pad_contact(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, T_
     gx, gz = np.meshgrid(xs, zs, indexing="ij")
     origins = o + side * 0.5 * opening_m * y + gx.reshape(-1, 1) * x + gz.reshape(-1, 1) * z
     direction = -side * y
-    dist, face = ray_mesh_first_hit(origins, np.tile(direction, (len(origins), 1)), vertices, faces)
+    reachable = faces_in_pad_path(vertices, faces, T_world_tcp, side, opening_m, spec)
+    dist, face = ray_mesh_first_hit(origins, np.tile(direction, (len(origins), 1)), vertices, faces[reachable])
+    if len(reachable):
+        face = np.where(face >= 0, reachable[np.maximum(face, 0)], -1)   # back to the mesh's own face indices
     name = "+y" if side > 0 else "-y"
     hit = face >= 0
     if np.any(normals[face[hit]] @ direction > 0):             # the first face a ray meets is an exit face
