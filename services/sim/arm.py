@@ -27,6 +27,7 @@ class ArmController:
         self._params = p
         self._physics = physics
         self.target: np.ndarray | None = None
+        self._setters = [(j.set_drive_target, j.set_drive_velocity_target) for j in robot.arm_joints]
 
     def qpos(self) -> np.ndarray:
         return self._robot.qpos()[self._robot.arm_idx]
@@ -36,9 +37,9 @@ class ArmController:
 
     def drive(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Set the drives' position and velocity targets without changing ``target``."""
-        for j, qi, vi in zip(self._robot.arm_joints, q, qd):
-            j.set_drive_target(float(qi))
-            j.set_drive_velocity_target(float(vi))
+        for (set_target, set_velocity), qi, vi in zip(self._setters, np.asarray(q).tolist(), np.asarray(qd).tolist()):
+            set_target(qi)
+            set_velocity(vi)
 
     def hold_at(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
         self.drive(q, np.zeros(6) if qd is None else qd)
@@ -57,8 +58,9 @@ class ArmController:
             self.hold_at(q, qd)
             self._physics.step()
             err = np.abs(self.qpos() - q)
-            max_err = max(max_err, float(err.max()))
-            if err.max() > p.execute_abort_error_rad:
+            worst = float(err.max())
+            max_err = max(max_err, worst)
+            if worst > p.execute_abort_error_rad:
                 return self._protective_stop(err, t_start, max_err)
         return self._settle_on(positions[-1], t_start, max_err)
 

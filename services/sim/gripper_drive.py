@@ -72,8 +72,8 @@ class GripperDrive:
     def _press(self) -> None:
         # force mode: a common target F/k inside the fingers' mean position, so each presses with F
         # and an off-centre object is pushed back to the middle (like the real linkage)
-        q = self._finger_qpos()
-        self.target = max(2 * (float(np.mean(q)) - self.force_n / self._params.gripper_stiffness_n_m), self.goal)
+        left, right = self._finger_qpos().tolist()
+        self.target = max(2 * ((left + right) / 2 - self.force_n / self._params.gripper_stiffness_n_m), self.goal)
         self.apply_target()
 
     def _ramp(self, dt: float) -> None:

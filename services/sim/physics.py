@@ -21,7 +21,7 @@ class Physics:
 
     def __init__(self, scene: sapien.Scene, robot: SimRobot, gripper: GripperDrive, p: SimParams,
                  on_publish: Callable[[], None]):
-        self._scene = scene
+        self._step_physx = scene.physx_system.step   # bound once: the scene wrapper looks the system up per step
         self._robot = robot
         self._gripper = gripper
         self._on_publish = on_publish  # called every publish period of sim time
@@ -35,7 +35,7 @@ class Physics:
     def step(self) -> None:
         self._gripper.update(self.dt)
         self._robot.compensate_gravity()
-        self._scene.step()
+        self._step_physx()
         self.steps += 1
         self.sim_time_s += self.dt
         if self.steps % self._publish_every == 0:
