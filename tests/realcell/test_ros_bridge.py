@@ -102,8 +102,10 @@ def test_a_ros2_only_client_decodes_the_bridges_grasp(router, planner_and_bridge
 
     subs = [ros.declare_subscriber(KEYS[style][n], keep(n)) for n in ("pose", "width")]
     try:
-        ros.put(KEYS[style]["tf_static"], tf_cdr(T_world_sensor))
         for _ in range(6):  # the bridge plans the newest cloud; publish again if the first was missed
+            # tf_static is latched in ROS 2 (a late subscriber still gets it); a fresh Zenoh session's
+            # first put can go before it has learnt of the bridge's subscriber, so it is sent again too
+            ros.put(KEYS[style]["tf_static"], tf_cdr(T_world_sensor))
             ros.put(KEYS[style]["cloud"], cloud_cdr(points))
             if arrived.wait(10.0):
                 break
