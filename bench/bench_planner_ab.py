@@ -45,7 +45,7 @@ TREE_PARTS = ("zgrasp", "common", "services", "config")   # what a worker import
 
 # A worker: plans cloud k of the .npz on request ("k" on stdin), answers "ms fingerprint" on stdout.
 WORKER = """
-import hashlib, os, sys, time
+import hashlib, sys, time
 import numpy as np
 from zgrasp.services.planner.params import load_planner_params
 from zgrasp.services.planner.registry import PLANNERS
