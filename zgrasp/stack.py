@@ -23,6 +23,7 @@ from typing import Callable, Self, TextIO
 from zgrasp.common.keys import SERVICES, Keys
 from zgrasp.common.service_runtime import RUNS_DIR_ENV
 from zgrasp.common.transport import ROUTER_ENV, ZENOH_CONFIG_ENV, RemoteError, open_session, wait_alive
+from zgrasp.prefork import ForkedProcess, start_process
 from zgrasp.services.sim.render_env import sim_startup_note
 
 START_ORDER = ("sim", "arm", "gripper", "camera", "planner", "executive")  # all started at once
@@ -62,7 +63,7 @@ class Stack:
     extra_env: dict[str, str] = field(default_factory=dict)
     zenoh_config: str | None = None
     runs_dir: Path | None = None  # every service's runs directory (default: theirs, ``runs`` in the cwd)
-    processes: dict[str, subprocess.Popen] = field(default_factory=dict)
+    processes: dict[str, subprocess.Popen | ForkedProcess] = field(default_factory=dict)
     _last_line: dict[str, str] = field(default_factory=dict)   # each process's last non-blank output line
     _pumps: dict[str, threading.Thread] = field(default_factory=dict)
 
@@ -91,13 +92,12 @@ class Stack:
             env[ZENOH_CONFIG_ENV] = self.config_for(name)
         if self.runs_dir:
             env[RUNS_DIR_ENV] = str(Path(self.runs_dir).resolve())
-        proc = subprocess.Popen(service_command(name, self.robot, self.router), env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        proc = start_process(service_command(name, self.robot, self.router), env)
         self.processes[name] = proc
         self._pumps[name] = threading.Thread(target=self._pump, args=(name, proc), daemon=True)
         self._pumps[name].start()
 
-    def _pump(self, name: str, proc: subprocess.Popen) -> None:
+    def _pump(self, name: str, proc: subprocess.Popen | ForkedProcess) -> None:
         log_file = self.log_dir / f"{self.robot}-{name}.log" if self.log_dir else None
         with open(log_file, "a") if log_file else contextlib.nullcontext() as sink:
             prefix = f"[{self.robot}/{name}] "

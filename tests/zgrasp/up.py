@@ -26,19 +26,22 @@ def grasp(*args: str, **kw) -> subprocess.Popen:
 
 
 def children(pid: int) -> dict[str, int]:
-    """``{process name: pid}`` of the processes ``grasp up`` started (``… serve NAME …``)."""
-    found = {}
+    """``{process name: pid}`` of the processes ``grasp up`` started (``… serve NAME …``): its
+    children, or its zygote's (``zgrasp/prefork.py``), whose command line is set as one string."""
+    procs = {}
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
         try:
             ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            argv = (entry / "cmdline").read_bytes().split(b"\0")
+            argv = (entry / "cmdline").read_bytes().replace(b"\0", b" ").split()
         except (OSError, IndexError, ValueError):
             continue
-        if ppid == pid and b"serve" in argv:
-            found[argv[argv.index(b"serve") + 1].decode()] = int(entry.name)
-    return found
+        procs[int(entry.name)] = (ppid, argv)
+    started = {p for p, (ppid, _) in procs.items() if ppid == pid}
+    started |= {p for p, (ppid, _) in procs.items() if ppid in started}
+    return {argv[argv.index(b"serve") + 1].decode(): p for p, (_, argv) in procs.items()
+            if p in started and b"serve" in argv[:-1]}
 
 
 class Up:
