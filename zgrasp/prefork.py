@@ -90,7 +90,8 @@ def preloaded_modules() -> list[str]:
 def preload() -> list[str]:
     """Import every module of :func:`preloaded_modules` below what :data:`NEVER_PRELOADED` refuses
     (a module stops at its first refused import; what it imported before stays); the modules left
-    unimported."""
+    unimported (refused, or failing to import here: each child that needs one imports it again and
+    meets the same error there, where it belongs)."""
     refused = _Refused()
     sys.meta_path.insert(0, refused)
     left = []
@@ -98,7 +99,7 @@ def preload() -> list[str]:
         for name in preloaded_modules():
             try:
                 importlib.import_module(name)
-            except ImportError:
+            except Exception:   # refused, or an optional backend's library missing: the child imports it
                 left.append(name)
     finally:
         sys.meta_path.remove(refused)
