@@ -49,6 +49,8 @@ from typing import Mapping
 
 import setproctitle
 
+from zgrasp.bench.reaper import start_time  # None once a process has ended (a zombie counts)
+
 log = logging.getLogger("zgrasp.prefork")
 
 PREFORK_ENV = "ZGRASP_PREFORK"
@@ -208,15 +210,6 @@ def zygote_main(fd: int) -> int:
 
 
 # --- the caller's side ------------------------------------------------------------------------------
-def running(pid: int) -> bool:
-    """Whether process ``pid`` exists and has not ended (a zombie has)."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return False
-
-
 class ForkedProcess:
     """A child of the zygote, as much of :class:`subprocess.Popen` as a stack uses: ``pid``,
     ``stdout`` (text lines), ``poll``, ``wait``, ``returncode``, ``terminate``, ``kill``."""
@@ -231,7 +224,7 @@ class ForkedProcess:
         self._ended.set()
 
     def poll(self) -> int | None:
-        if self.returncode is None and not self._zygote.alive() and not running(self.pid):
+        if self.returncode is None and not self._zygote.alive() and start_time(self.pid) is None:
             self._exited(UNKNOWN_EXIT)
         return self.returncode
 
