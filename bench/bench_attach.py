@@ -28,7 +28,7 @@ from statistics import median
 from zgrasp.bench.episodes import BenchDir
 from zgrasp.stack import Stack, free_loopback_endpoint
 
-from report_path import report_path  # bench/, beside this script
+from report_path import report_path, write_report  # bench/, beside this script
 
 OUT = report_path("attach.md")
 ROOT = Path(__file__).resolve().parents[1]
@@ -165,8 +165,7 @@ def main() -> int:
         "Both hosts share these cores: (b) against (a) is the throughput one more executive adds on this "
         "machine, not a speed-up; on two machines host B brings its own cores."])
     print(text)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(f"# bench_attach\n\nCommand: `.venv/bin/python bench/bench_attach.py`\n\n{text}\n")
+    write_report(OUT, f"# bench_attach\n\nCommand: `.venv/bin/python bench/bench_attach.py`\n\n{text}\n")
     return 1 if left else 0
 
 

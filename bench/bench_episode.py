@@ -21,7 +21,7 @@ from zgrasp.common.messages import EpisodeRequest
 from zgrasp.episode import run_episode
 from zgrasp.stack import Stack, free_loopback_endpoint
 
-from report_path import report_path  # bench/, beside this script
+from report_path import report_path, write_report  # bench/, beside this script
 
 OBJECTS = ("water_bottle", "box", "mug", "flat_box", "spray_bottle")
 SEEDS = (0, 1)
@@ -69,8 +69,7 @@ def main() -> int:
         f"| **all** | **{sum(cpu.values()) / n:.3f}** |",
     ])
     print(table)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(f"# bench_episode\n\nCommand: `.venv/bin/python bench/bench_episode.py`\n\n{table}\n")
+    write_report(OUT, f"# bench_episode\n\nCommand: `.venv/bin/python bench/bench_episode.py`\n\n{table}\n")
     return 0
 
 

@@ -31,7 +31,7 @@ from zgrasp.common.transport import RemoteError, open_router, open_session, publ
 from zgrasp.services.planner.sample import sample_cloud
 from zgrasp.stack import free_loopback_endpoint
 
-from report_path import report_path  # bench/, beside this script
+from report_path import report_path, write_report  # bench/, beside this script
 
 WARMUP_CLOUDS = 10
 CLIENT_THREADS = 8          # queries in flight from the bench at most (the rest wait their turn here)
@@ -164,9 +164,8 @@ def main(argv: list[str] | None = None) -> int:
         text = table(args, load, rounds, rss, lag_s)
         print(text)
         out = report_path("load-inline.md" if args.inline else "load.md")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(f"# bench_load\n\nCommand: `.venv/bin/python bench/bench_load.py --rate-hz {args.rate_hz:g} "
-                       f"--duration-s {args.duration_s:g}{' --inline' if args.inline else ''}`\n\n{text}\n")
+        write_report(out, f"# bench_load\n\nCommand: `.venv/bin/python bench/bench_load.py --rate-hz {args.rate_hz:g} "
+                     f"--duration-s {args.duration_s:g}{' --inline' if args.inline else ''}`\n\n{text}\n")
     finally:
         planner.terminate()
         planner.wait(10)

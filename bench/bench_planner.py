@@ -40,7 +40,7 @@ from zgrasp.services.planner.params import PlannerParams, load_planner_params  #
 from zgrasp.services.planner.pipeline import STEPS, plan  # noqa: E402
 from zgrasp.services.planner.registry import PLANNERS as REGISTRY  # noqa: E402
 
-from report_path import report_path  # noqa: E402  (bench/, beside this script)
+from report_path import report_path, write_report  # noqa: E402  (bench/, beside this script)
 
 RUNS = int(os.environ.get("BENCH_PLANNER_RUNS", "20"))
 HELDOUT = int(os.environ.get("BENCH_PLANNER_HELDOUT", "16"))   # procedural held-out clouds (0: none)
@@ -261,8 +261,7 @@ def main() -> int:
         parts.append(cli_section())
     report = "\n\n".join([*parts, table_one(params)]) + "\n"
     print(report)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(report)
+    write_report(RESULTS, report)
     return 0
 
 

@@ -38,7 +38,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench_planner import HELDOUT, clouds_for_timing, clouds_heldout  # noqa: E402  (bench/, beside this script)
 
-from report_path import report_path  # noqa: E402
+from report_path import report_path, write_report  # noqa: E402
 
 RESULTS = report_path("planner_ab.md")
 TREE_PARTS = ("zgrasp", "common", "services", "config")   # what a worker imports and reads
@@ -148,8 +148,7 @@ def main() -> int:
                 w.close()
     report = "\n".join(lines) + "\n"
     print(report)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(report)
+    write_report(RESULTS, report)
     return 0
 
 

@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from report_path import report_path  # noqa: E402  (bench/, beside this script)
+from report_path import report_path, write_report  # noqa: E402  (bench/, beside this script)
 
 OUT = report_path("sim.md")
 
@@ -117,8 +117,7 @@ def main() -> int:
     lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
     text = "\n".join(lines) + "\n"
     print(text)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text)
+    write_report(OUT, text)
     return 0  # report, never fail `make bench` on a slow machine
 
 

@@ -26,7 +26,7 @@ from zgrasp.services.sim.params import config_copy_with_sim
 from zgrasp.services.sim.render_env import STATE_DIR_ENV
 from zgrasp.stack import Stack, free_loopback_endpoint
 
-from report_path import report_path  # bench/, beside this script
+from report_path import report_path, write_report  # bench/, beside this script
 
 OUT = report_path("startup.md")
 OBJECT, SEED = "box", 0
@@ -68,8 +68,7 @@ def main() -> int:
                       "| sim depth renderer | start | all services up s | first episode result s | accepted | load average |",
                       "|---|---|---|---|---|---|", *rows])
     print(text)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(f"# bench_startup\n\nCommand: `.venv/bin/python bench/bench_startup.py`\n\n{text}\n")
+    write_report(OUT, f"# bench_startup\n\nCommand: `.venv/bin/python bench/bench_startup.py`\n\n{text}\n")
     return 0
 
 

@@ -38,7 +38,7 @@ from zgrasp.common.transport import (
 from zgrasp.services.planner.sample import sample_cloud
 from zgrasp.stack import free_loopback_endpoint
 
-from report_path import report_path  # bench/, beside this script
+from report_path import report_path, write_report  # bench/, beside this script
 
 ROUNDS = 40
 WARM_UP = 5
@@ -196,8 +196,7 @@ def main() -> int:
                 p.close()
             router.close()
     print(text)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(f"# bench_zenoh\n\nCommand: `.venv/bin/python bench/bench_zenoh.py`\n\n{text}\n")
+    write_report(OUT, f"# bench_zenoh\n\nCommand: `.venv/bin/python bench/bench_zenoh.py`\n\n{text}\n")
     return 0
 
 

@@ -20,3 +20,9 @@ def report_path(name: str) -> Path:
     if os.environ.get("UPDATE_REFERENCE") == "1":
         return REFERENCE_DIR / name
     return Path(os.environ.get("BENCH_OUT_DIR") or SCRATCH_DIR) / name
+
+
+def write_report(path: Path, text: str) -> None:
+    """Write a benchmark's report ``text`` to ``path`` (from :func:`report_path`), making its folder."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
