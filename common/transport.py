@@ -12,6 +12,7 @@ import logging
 import os
 import queue
 import re
+import socket
 import threading
 import time
 from pathlib import Path
@@ -71,6 +72,7 @@ def router_endpoint() -> str:
 
 ENDPOINT_FORM = "tcp/HOST:PORT (e.g. tcp/127.0.0.1:7447)"
 _ENDPOINT = re.compile(r"(?:tcp|udp|tls|quic|ws)/(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):(\d{1,5})(?:[?#].*)?")
+_TCP_ENDPOINT = re.compile(r"(?:tcp|tls)/(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):(\d{1,5})")  # host, port
 
 
 def check_endpoint(endpoint: str) -> str:
@@ -123,10 +125,29 @@ def open_session(router: str | None = None, wait_for_router: bool = True, config
     """
     endpoint = router or router_endpoint()
     conf = session_config("client", connect=[endpoint], wait_for_router=wait_for_router, config_file=config_file)
+    if not wait_for_router and refuses_connections(endpoint):
+        raise RemoteError("no_router", f"no Zenoh router at {endpoint}: connection refused")
     try:
         return zenoh.open(conf)
     except zenoh.ZError as e:
         raise RemoteError("no_router", f"no Zenoh router at {endpoint}: {_first_line(e)}") from e
+
+
+def refuses_connections(endpoint: str) -> bool:
+    """Whether nothing listens on a TCP-based endpoint (``tcp/``, ``tls/``) now: its host refuses
+    the connection. Then there is no router to retry for (Zenoh's retry would spend
+    ``NO_ROUTER_WAIT_S``, on every ``grasp run`` or bench that starts its own stack); any other
+    answer (a listener, a timeout, another protocol) is left to Zenoh."""
+    match = _TCP_ENDPOINT.match(endpoint)
+    if match is None:
+        return False
+    try:
+        socket.create_connection((match.group(1).strip("[]"), int(match.group(2))), timeout=NO_ROUTER_WAIT_S).close()
+    except ConnectionRefusedError:
+        return True
+    except OSError:
+        return False
+    return False
 
 
 def open_router(listen: str | None = None, config_file: str | None = None,

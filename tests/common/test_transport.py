@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 import threading
 
 import numpy as np
@@ -26,6 +27,7 @@ from zgrasp.common.transport import (
     declare_alive,
     open_session,
     publisher,
+    refuses_connections,
     request,
     serve,
     session_config,
@@ -75,6 +77,23 @@ def test_no_router_is_a_clear_error():
     with pytest.raises(RemoteError) as e:
         open_session(free_loopback_endpoint(), wait_for_router=False)
     assert e.value.code == "no_router" and "127.0.0.1" in e.value.message
+
+
+def test_only_a_port_nothing_listens_on_refuses_connections(router):
+    """A free port refuses (no router: say so without Zenoh's retry); a port something listens on,
+    the router's included, does not, nor does an endpoint that is not TCP (left to Zenoh)."""
+    free = free_loopback_endpoint()
+    assert refuses_connections(free)
+    with pytest.raises(RemoteError, match="connection refused") as e:
+        open_session(free, wait_for_router=False)
+    assert e.value.code == "no_router"
+    with socket.socket() as listener:
+        listener.bind(("127.0.0.1", 0))
+        listener.listen()
+        assert not refuses_connections(f"tcp/127.0.0.1:{listener.getsockname()[1]}")
+        assert not refuses_connections(f"udp/127.0.0.1:{listener.getsockname()[1]}")
+    assert not refuses_connections(router)
+    open_session(router, wait_for_router=False).close()
 
 
 def test_published_messages_arrive_whole_and_malformed_ones_are_dropped(a, b):
