@@ -71,15 +71,16 @@ def router_endpoint() -> str:
 
 
 ENDPOINT_FORM = "tcp/HOST:PORT (e.g. tcp/127.0.0.1:7447)"
-_ENDPOINT = re.compile(r"(?:tcp|udp|tls|quic|ws)/(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):(\d{1,5})(?:[?#].*)?")
-_TCP_ENDPOINT = re.compile(r"(?:tcp|tls)/(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):(\d{1,5})")  # host, port
+_ENDPOINT = re.compile(r"(?P<protocol>tcp|udp|tls|quic|ws)/(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+)"
+                       r":(?P<port>\d{1,5})(?:[?#].*)?")
+TCP_PROTOCOLS = ("tcp", "tls")
 
 
 def check_endpoint(endpoint: str) -> str:
     """``endpoint`` unchanged if it is a Zenoh locator ``PROTOCOL/HOST:PORT``, else a ConfigError that
     shows the expected form (Zenoh's own error is a multi-line JSON5 parse message)."""
     match = _ENDPOINT.fullmatch(endpoint)
-    if match is None or int(match.group(1)) > 65535:
+    if match is None or int(match["port"]) > 65535:
         raise ConfigError(f"bad Zenoh endpoint {endpoint!r}: expected {ENDPOINT_FORM}")
     return endpoint
 
@@ -138,15 +139,15 @@ def refuses_connections(endpoint: str) -> bool:
     the connection. Then there is no router to retry for (Zenoh's retry would spend
     ``NO_ROUTER_WAIT_S``, on every ``grasp run`` or bench that starts its own stack); any other
     answer (a listener, a timeout, another protocol) is left to Zenoh."""
-    match = _TCP_ENDPOINT.match(endpoint)
-    if match is None:
+    match = _ENDPOINT.fullmatch(endpoint)
+    if match is None or match["protocol"] not in TCP_PROTOCOLS:
         return False
     try:
-        socket.create_connection((match.group(1).strip("[]"), int(match.group(2))), timeout=NO_ROUTER_WAIT_S).close()
+        socket.create_connection((match["host"].strip("[]"), int(match["port"])), timeout=NO_ROUTER_WAIT_S).close()
     except ConnectionRefusedError:
         return True
     except OSError:
-        return False
+        pass
     return False
 
 
