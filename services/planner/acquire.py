@@ -204,7 +204,8 @@ def acquire(points: np.ndarray, T_world_sensor: np.ndarray, params: PlannerParam
     """Step A on a raw cloud ``(H, W, 3)`` or ``(N, 3)`` in the sensor frame (m, NaN = no return):
     distance filter, table removal, down sampling, stray-point removal, clustering."""
     flat = points.reshape(-1, 3)
-    valid = depth_range_mask(flat[:, 2], params.sensor_min_range_m, params.sensor_max_range_m)
+    depth = np.ascontiguousarray(flat[:, 2])   # compared twice: a strided column costs six times more
+    valid = depth_range_mask(depth, params.sensor_min_range_m, params.sensor_max_range_m)
     valid_index = np.flatnonzero(valid)
     table = find_table(flat, valid_index, up_in_sensor(T_world_sensor), params) if len(valid_index) >= 3 else None
     if table is None:

@@ -11,28 +11,42 @@ scored from the XOY angle between its sides alone. Pure numpy (scipy's KD-tree f
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.spatial import cKDTree
 
 from zgrasp.common.geometry import point_segment_distance
+from zgrasp.services.planner.arrays import column_median
 from zgrasp.services.planner.params import PlannerParams
 
 ORDER_TOLERANCE = 1e-9   # rounding slack of a quantile's position, in order-statistic steps
 
 
 class NormalField:
-    """Surface normals of the object's voxels, fitted on demand at query points (world frame)."""
+    """Surface normals of the object's voxels, fitted on demand at query points (world frame) and
+    kept per point: a plan asks again at the same boundary points for every rectangle that shares
+    them and for the hand turned about its approach."""
 
     def __init__(self, voxels_world: np.ndarray, neighbours: int):
         self.voxels = voxels_world
         self.k = min(neighbours, len(voxels_world))
         self.tree = cKDTree(voxels_world) if len(voxels_world) else None
+        self._fitted: dict[bytes, np.ndarray] = {}   # query point's bytes -> its unit normal
 
     def normals_at(self, points: np.ndarray) -> np.ndarray:
         """(N, 3) unit normals (unsigned) of the surface around each of ``points``: the least
-        principal axis of its ``k`` nearest voxels."""
+        principal axis of its ``k`` nearest voxels (each point's own, whichever points it is asked with)."""
         if self.tree is None or len(points) == 0 or self.k < 3:
             return np.zeros((len(points), 3))
+        keys = [row.tobytes() for row in np.ascontiguousarray(points, float)]
+        new = [key for key in dict.fromkeys(keys) if key not in self._fitted]
+        if new:
+            self._fitted.update(zip(new, self.fit(np.frombuffer(b"".join(new)).reshape(-1, 3))))
+        return np.array([self._fitted[key] for key in keys])
+
+    def fit(self, points: np.ndarray) -> np.ndarray:
+        """(N, 3) least principal axes of the ``k`` nearest voxels of each of ``points``."""
         _, index = self.tree.query(points, k=self.k)
         near = self.voxels[index]                                  # (N, k, 3)
         centred = near - near.mean(axis=1, keepdims=True)
@@ -63,7 +77,7 @@ def side_normal(field: NormalField, contact_world: np.ndarray, outward: np.ndarr
     normals = normals[normals @ outward >= min_cos]
     if len(normals) == 0:
         return None
-    n = np.median(normals, axis=0)
+    n = column_median(normals)
     norm = float(np.linalg.norm(n))
     return n / norm if norm > 1e-9 else None
 
@@ -122,14 +136,16 @@ def segment_hits(origins: np.ndarray, directions: np.ndarray, segments: np.ndarr
     segment's index (``inf`` and -1 for a miss)."""
     if len(segments) == 0:
         return np.full(len(origins), np.inf), np.full(len(origins), -1)
-    d = np.broadcast_to(np.asarray(directions, float), origins.shape)[:, None, :]      # (R, 1, 2)
-    a, edge = segments[:, 0], segments[:, 1] - segments[:, 0]             # (E, 2)
-    denom = d[..., 0] * edge[:, 1] - d[..., 1] * edge[:, 0]                # cross(direction, edge): (R, E)
+    d = np.broadcast_to(np.asarray(directions, float), origins.shape)
+    d0, d1 = d[:, 0:1], d[:, 1:2]                                          # (R, 1)
+    a0, a1 = segments[:, 0, 0], segments[:, 0, 1]
+    e0, e1 = segments[:, 1, 0] - a0, segments[:, 1, 1] - a1                # (E,): each segment's edge
+    denom = d0 * e1 - d1 * e0                                              # cross(direction, edge): (R, E)
     ok = np.abs(denom) > 1e-12
     inv = np.where(ok, 1.0 / np.where(ok, denom, 1.0), 0.0)
-    s = a[None] - origins[:, None]                                          # (R, E, 2)
-    t = (s[..., 0] * edge[:, 1] - s[..., 1] * edge[:, 0]) * inv             # along the ray
-    u = (s[..., 0] * d[..., 1] - s[..., 1] * d[..., 0]) * inv               # along the segment
+    s0, s1 = a0 - origins[:, 0:1], a1 - origins[:, 1:2]                    # ray origin to segment start: (R, E)
+    t = (s0 * e1 - s1 * e0) * inv                                          # along the ray
+    u = (s0 * d1 - s1 * d0) * inv                                          # along the segment
     t = np.where(ok & (u >= 0.0) & (u <= 1.0) & (t >= 0.0), t, np.inf)
     first = np.argmin(t, axis=1)
     dist = t[np.arange(len(origins)), first]
@@ -206,18 +222,43 @@ def contour_friction(segments: np.ndarray, centre: np.ndarray, closing: np.ndarr
     return float(contour_frictions(segments, centre, closing[None], np.array([opening_m]), params)[0])
 
 
-def least_friction_yaw(segments: np.ndarray, centre: np.ndarray, closing: np.ndarray, opening_m: float,
-                       params: PlannerParams) -> tuple[np.ndarray, float, float]:
-    """The hand turned about its approach by each of ``contact_yaw_offsets_rad`` (and not at all):
-    the closing direction (unit, XOY), opening (m: widened by 1 / cos of the turn, at most the
-    gripper's) and :func:`contour_frictions` of the turn that needs the least friction (the first
-    of equals, not turning first)."""
+@dataclass(frozen=True)
+class HandTurns:
+    """The hand turned about its approach by 0 and each of ``contact_yaw_offsets_rad``, in that
+    order: closing directions (K, 2) (unit, XOY), openings (K,) (m) and :func:`contour_frictions` (K,)."""
+
+    closings: np.ndarray
+    openings_m: np.ndarray
+    mu: np.ndarray
+
+    @property
+    def unturned_mu(self) -> float:
+        """The friction the pads need with the hand as step F closes it (not turned)."""
+        return float(self.mu[0])
+
+    def least(self) -> tuple[np.ndarray, float, float]:
+        """(closing, opening, mu) of the turn that needs the least friction (the first of equals,
+        not turning first)."""
+        best = int(np.argmin(self.mu))
+        return self.closings[best], float(self.openings_m[best]), float(self.mu[best])
+
+
+def hand_turns(segments: np.ndarray, centre: np.ndarray, closing: np.ndarray, opening_m: float,
+               params: PlannerParams) -> HandTurns:
+    """The hand turned about its approach by each of ``contact_yaw_offsets_rad`` (and not at all,
+    first): the closing direction, the opening (m: widened by 1 / cos of the turn, at most the
+    gripper's) and :func:`contour_frictions` of every turn, in one batch (the unturned one's is
+    :func:`contour_friction`'s, to the last bit: each pose's rays are its own)."""
     yaws = np.array([0.0, *params.contact_yaw_offsets_rad])
     c, s = np.cos(yaws), np.sin(yaws)
     closings = np.column_stack([c * closing[0] - s * closing[1], s * closing[0] + c * closing[1]])
     closings[0] = closing
     openings = np.minimum(opening_m / c, params.max_opening_m)
     openings[0] = opening_m
-    mu = contour_frictions(segments, centre, closings, openings, params)
-    best = int(np.argmin(mu))
-    return closings[best], float(openings[best]), float(mu[best])
+    return HandTurns(closings, openings, contour_frictions(segments, centre, closings, openings, params))
+
+
+def least_friction_yaw(segments: np.ndarray, centre: np.ndarray, closing: np.ndarray, opening_m: float,
+                       params: PlannerParams) -> tuple[np.ndarray, float, float]:
+    """(closing, opening, mu) of the :func:`hand_turns` turn that needs the least friction."""
+    return hand_turns(segments, centre, closing, opening_m, params).least()

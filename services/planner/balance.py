@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from zgrasp.services.planner.arrays import median
 from zgrasp.services.planner.zone import Zone
 
 
@@ -145,6 +146,4 @@ def force_balance_xoz(points_object: np.ndarray, curve: SearchCurve, i: int, ste
     xl, xr = curve.x_left(i, inside[:, 1]), curve.x_right(i, inside[:, 1])
     left = inside[inside[:, 0] <= xl + band_m]
     right = inside[inside[:, 0] >= xr - band_m]
-    z1 = float(np.median(left[:, 2])) if len(left) else np.nan
-    z2 = float(np.median(right[:, 2])) if len(right) else np.nan
-    return XozBalance(left, right, z1, z2)
+    return XozBalance(left, right, median(left[:, 2]), median(right[:, 2]))   # NaN for a side with no point

@@ -108,13 +108,11 @@ def hand_collisions(T_world_tcp: np.ndarray, backoffs_m: np.ndarray, obstacles_w
     boxes = swept_boxes(gripper_boxes(spec, opening_m), approach_m)
     backoffs = np.asarray(backoffs_m, float)
     local = transform_points(invert_transform(T_world_tcp), obstacles_world)
+    x, y, z = (np.ascontiguousarray(local[:, k]) for k in range(3))   # compared three times each
     hits = np.zeros(len(backoffs), np.int64)
-    for lo, hi in boxes:
-        lo, hi = lo - point_margin_m, hi + point_margin_m
-        x, y = local[:, 0], local[:, 1]
-        z = local[(x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]), 2]
-        shifted = z[None, :] + backoffs[:, None]
-        hits += np.count_nonzero((shifted >= lo[2]) & (shifted <= hi[2]), axis=1)
+    for (x0, y0, z0), (x1, y1, z1) in (boxes + np.array([-point_margin_m, point_margin_m])[:, None]).tolist():
+        shifted = z[(x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)][None, :] + backoffs[:, None]
+        hits += np.count_nonzero((shifted >= z0) & (shifted <= z1), axis=1)
     climb = float(table_world.normal @ T_world_tcp[:3, 2])    # height change per metre along TCP z
     gaps = lowest_above_table(T_world_tcp, boxes, spec, approach_m, table_world) - backoffs * climb - table_clearance_m
     return [CollisionReport(int(h), float(g)) for h, g in zip(hits, gaps)]

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from zgrasp.common.geometry import make_transform
+from zgrasp.services.planner.arrays import cross3
 from zgrasp.services.planner.balance import SearchCurve
 from zgrasp.services.planner.frames import ObjectFrame
 from zgrasp.services.planner.params import PlannerParams
@@ -47,7 +48,7 @@ def tcp_rotation(frame: ObjectFrame, closing_xy: np.ndarray) -> np.ndarray:
     """World rotation of the TCP: z = object Z (approach), y = closing direction, x = y x z."""
     z = frame.rotation[:, 2]
     y = frame.rotation[:, :2] @ closing_xy
-    return np.column_stack([np.cross(y, z), y, z])
+    return np.column_stack([cross3(y, z), y, z])
 
 
 def depth_candidates(contact_z: float, params: PlannerParams) -> np.ndarray:

@@ -36,14 +36,15 @@ import numpy as np
 
 from zgrasp.common.geometry import invert_transform, transform_points
 from zgrasp.services.planner.antipodal import (
+    HandTurns,
     NormalField,
-    contour_friction,
     grasp_friction,
-    least_friction_yaw,
+    hand_turns,
     score,
     score_parts,
 )
 from zgrasp.services.planner.approaches import PAPER_APPROACH, Approach, approach_family
+from zgrasp.services.planner.arrays import median
 from zgrasp.services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
 from zgrasp.services.planner.collision import (
     box_corners,
@@ -59,7 +60,15 @@ from zgrasp.services.planner.frames import to_world
 from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates
 from zgrasp.services.planner.hidden_back import centre_of_mass_estimate, hidden_back
 from zgrasp.services.planner.params import PlannerParams
-from zgrasp.services.planner.pipeline import Candidate, Grasp, PlanResult, _Planner, collision_free_grasp, y_sorted
+from zgrasp.services.planner.pipeline import (
+    Candidate,
+    Grasp,
+    PlanResult,
+    SortedObstacles,
+    _Planner,
+    collision_free_grasp,
+    y_sorted,
+)
 from zgrasp.services.planner.views import ranked_next_views
 from zgrasp.services.planner.zone import graspable_zone
 
@@ -78,7 +87,7 @@ def shared_xoz(xoz: XozBalance) -> XozBalance:
     left, right = (s[(s[:, 2] >= lo) & (s[:, 2] <= hi)] for s in (left, right))
     if len(left) == 0 or len(right) == 0:
         return XozBalance(xoz.left_points, xoz.right_points, np.nan, np.nan)
-    return XozBalance(left, right, float(np.median(left[:, 2])), float(np.median(right[:, 2])))
+    return XozBalance(left, right, median(left[:, 2]), median(right[:, 2]))
 
 
 def sliding_depths(xoz: XozBalance, params: PlannerParams) -> np.ndarray:
@@ -308,7 +317,7 @@ class MultiApproachPlanner(_Planner):
         turned = (turned_from_twin(twin, contour, approach) for twin, contour in self._seen_contours.values())
         return next((c for c in turned if c is not None), None)
 
-    def sorted_obstacles(self, approach: Approach) -> tuple[np.ndarray, np.ndarray]:
+    def sorted_obstacles(self, approach: Approach) -> SortedObstacles:
         """What the hand must not touch in ``approach`` (the paper's own set in its frame), sorted by
         the frame's y (:func:`zgrasp.services.planner.pipeline.y_sorted`), once per frame."""
         if self._sorted_obstacles is None:
@@ -359,8 +368,9 @@ class MultiApproachPlanner(_Planner):
         if support < p.min_points_between_pads:
             return reject(f"nothing to close on: {support} object points between the pads", found.depth_z_m)
         with self.clock("antipodality"):
-            mu, how = self.friction_needed(approach, contour, found, xoz, delta)
-            turned = self.turned_for_friction(approach, contour, (curve, zone, i), found, xoz, delta, mu)
+            turns = self.hand_turns(approach, contour, found)
+            mu, how = self.friction_needed(approach, found, xoz, delta, turns.unturned_mu)
+            turned = self.turned_for_friction(approach, (curve, zone, i), found, xoz, delta, mu, turns)
             if turned is not None:
                 found, mu, how = turned
             closing = found.T_world_tcp[:3, 1]
@@ -396,42 +406,45 @@ class MultiApproachPlanner(_Planner):
         (``geometry``: the hand's own, else the rectangle's), with the depths sliding up the object
         except in the paper's frame (the paper's depths there)."""
         depths = None if approach.name == PAPER_APPROACH else sliding_depths(xoz, self.params)
-        return collision_free_grasp(approach.frame, *rectangle, xoz, *self.sorted_obstacles(approach),
+        return collision_free_grasp(approach.frame, *rectangle, xoz, self.sorted_obstacles(approach),
                                     self.trace.table_world, self.params, depths, geometry)
 
-    def friction_needed(self, approach: Approach, contour: Contour, grasp: Grasp, xoz: XozBalance,
-                        delta: float, mu_seen: float | None = None) -> tuple[float, str]:
+    def hand_turns(self, approach: Approach, contour: Contour, grasp: Grasp) -> HandTurns:
+        """The pads of ``grasp`` closed onto the seen hull, the hand not turned and turned about its
+        approach (:func:`zgrasp.services.planner.antipodal.hand_turns`)."""
+        g = grasp.geometry
+        return hand_turns(self.seen_contour(approach, contour).segments, g.centre_xy, g.closing_xy, grasp.opening_m,
+                          self.params)
+
+    def friction_needed(self, approach: Approach, grasp: Grasp, xoz: XozBalance, delta: float, mu_seen: float
+                        ) -> tuple[float, str]:
         """(mu, how): the larger of the cloud normals' estimate, weighted by ``friction_normals_weight``,
-        and the pads on the seen hull's (``mu_seen`` when the caller has it already)."""
+        and ``mu_seen``, the pads' on the seen hull."""
         frame, p = approach.frame, self.params
         mu, how = 0.0, ""
         if p.friction_normals_weight > 0:
             sides = [within_pads_length(frame.to_world(s), grasp.T_world_tcp, p) for s in (xoz.left_points, xoz.right_points)]
             mu, how = grasp_friction(self.normals, *sides, grasp.T_world_tcp[:3, 1], delta, p)
             mu *= p.friction_normals_weight
-        if mu_seen is None:
-            mu_seen = contour_friction(self.seen_contour(approach, contour).segments, grasp.geometry.centre_xy,
-                                       grasp.geometry.closing_xy, grasp.opening_m, p)
         return (mu_seen, "the pads' contacts on the contour of the seen points") if mu_seen > mu else (mu, how)
 
-    def turned_for_friction(self, approach: Approach, contour: Contour, rectangle: tuple, grasp: Grasp,
-                            xoz: XozBalance, delta: float, mu: float) -> tuple[Grasp, float, str] | None:
-        """The grasp turned about its approach so the pads need less friction on the seen hull
-        (:func:`least_friction_yaw`), collision-checked again and its friction found again; None
-        when no turn gains ``contact_yaw_min_gain`` or the turned hand collides. ``rectangle``:
-        (curve, zone, index) of step F's rectangle the grasp came from."""
+    def turned_for_friction(self, approach: Approach, rectangle: tuple, grasp: Grasp, xoz: XozBalance,
+                            delta: float, mu: float, turns: HandTurns) -> tuple[Grasp, float, str] | None:
+        """The grasp turned about its approach so the pads need less friction on the seen hull (the
+        least of ``turns``), collision-checked again and its friction found again; None when no turn
+        gains ``contact_yaw_min_gain`` or the turned hand collides. ``rectangle``: (curve, zone,
+        index) of step F's rectangle the grasp came from."""
         p, g = self.params, grasp.geometry
         if mu < p.contact_yaw_min_gain or not p.contact_yaw_offsets_rad:   # no turn can gain that much
             return None
-        closing, opening, mu_turned = least_friction_yaw(self.seen_contour(approach, contour).segments, g.centre_xy,
-                                                         g.closing_xy, grasp.opening_m, p)
+        closing, opening, mu_turned = turns.least()
         if not mu_turned < mu - p.contact_yaw_min_gain:
             return None
         turned = self.collision_free(approach, rectangle, xoz,
                                      GraspGeometry(g.centre_xy, closing, g.width_m, g.max_span_m, opening))
         if isinstance(turned, str):
             return None
-        mu_after, how = self.friction_needed(approach, contour, turned, xoz, delta, mu_turned)
+        mu_after, how = self.friction_needed(approach, turned, xoz, delta, mu_turned)
         return (turned, mu_after, f"{how}, turned about the approach") if mu_after < mu else None
 
     # -- answers ------------------------------------------------------------------------------

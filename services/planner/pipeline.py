@@ -266,7 +266,7 @@ class _Planner:
     def choose_grasp(self) -> Grasp | None:
         """Steps F-G and the pose: the first ranked rectangle balanced on XOZ with a collision-free hand."""
         p, t = self.params, self.trace
-        obstacles, obstacles_y = y_sorted(self.obstacles(), t.frame)
+        obstacles = y_sorted(self.obstacles(), t.frame)
         tried_y: list[float] = []
         passed_over = 0
         for i in t.ranking:
@@ -282,7 +282,7 @@ class _Planner:
                 t.candidates.append(Candidate(i, delta, xoz.diff, "G: |Z1-Z2| too large"))
                 continue
             with self.clock("grasp_pose"):
-                found = self.collision_free_pose(i, xoz, obstacles, obstacles_y)
+                found = self.collision_free_pose(i, xoz, obstacles)
             if isinstance(found, Grasp) and passed_over < self.alternative:
                 passed_over += 1  # the caller could not execute this one: the next best is wanted
                 t.candidates.append(Candidate(i, delta, xoz.diff, PASSED_OVER, found.depth_z_m))
@@ -294,11 +294,10 @@ class _Planner:
             t.candidates.append(Candidate(i, delta, xoz.diff, f"collision: {found}"))
         return None
 
-    def collision_free_pose(self, i: int, xoz: XozBalance, obstacles: np.ndarray, obstacles_y: np.ndarray
-                            ) -> Grasp | str:
+    def collision_free_pose(self, i: int, xoz: XozBalance, obstacles: SortedObstacles) -> Grasp | str:
         """The deepest collision-free TCP pose for rectangle ``i`` (:func:`collision_free_grasp`)."""
         t = self.trace
-        return collision_free_grasp(t.frame, t.curve, t.zone, i, xoz, obstacles, obstacles_y, t.table_world, self.params)
+        return collision_free_grasp(t.frame, t.curve, t.zone, i, xoz, obstacles, t.table_world, self.params)
 
     def why_no_candidate(self) -> tuple[str, str]:
         """Step letter and reason when every ranked rectangle failed G or the collision check."""
@@ -332,31 +331,42 @@ class _Planner:
         return self.result("next_view", view.reason, view=view, failed=step)
 
 
-def y_sorted(obstacles: np.ndarray, frame: ObjectFrame) -> tuple[np.ndarray, np.ndarray]:
-    """Obstacles (world, m) in ascending order of their ``frame`` y, and those y: the input of
-    :func:`collision_free_grasp`, whose slab along Y is then one slice (sorted once per frame)."""
+@dataclass(frozen=True)
+class SortedObstacles:
+    """What the hand must not touch (world, m) in ascending order of their object-frame y, and
+    those y (m): the input of :func:`collision_free_grasp`, where a hand's slab along Y is then one
+    slice (sorted once per frame)."""
+
+    points: np.ndarray
+    y: np.ndarray
+
+    def within(self, y_m: float, reach_m: float) -> np.ndarray:
+        """The points whose y is within ``reach_m`` of ``y_m``."""
+        return self.points[np.searchsorted(self.y, y_m - reach_m, "left"):np.searchsorted(self.y, y_m + reach_m, "right")]
+
+
+def y_sorted(obstacles: np.ndarray, frame: ObjectFrame) -> SortedObstacles:
+    """Obstacles (world, m) sorted by their ``frame`` y (:class:`SortedObstacles`)."""
     y = frame.to_object(obstacles)[:, 1]
-    order = np.argsort(y, kind="stable")
-    return obstacles[order], y[order]
+    order = np.argsort(y)   # not stable: only how many points fall in a box counts, not their order
+    return SortedObstacles(obstacles[order], y[order])
 
 
 def collision_free_grasp(frame: ObjectFrame, curve: SearchCurve, zone: Zone, i: int, xoz: XozBalance,
-                         obstacles: np.ndarray, obstacles_y: np.ndarray, table: Plane, params: PlannerParams,
+                         obstacles: SortedObstacles, table: Plane, params: PlannerParams,
                          depths: np.ndarray | None = None, geometry: GraspGeometry | None = None) -> Grasp | str:
     """The deepest collision-free TCP pose for rectangle ``i`` of ``curve`` in ``frame``, or why
     every depth collides (the hand boxes vs the observed points and the table plane).
 
     ``depths`` (object Z, m, deepest first) default to :func:`depth_candidates` of the contact line;
     ``geometry`` to the rectangle's own (:func:`grasp_geometry`).
-    Only obstacles whose object-frame y (``obstacles_y``, ascending: :func:`y_sorted`) is within the
-    hand's reach along Y are checked: one slice of the sorted obstacles."""
+    Only obstacles whose object-frame y is within the hand's reach along Y are checked: one slice
+    of the sorted obstacles (:meth:`SortedObstacles.within`)."""
     p = params
     geometry = grasp_geometry(curve, i, zone, p) if geometry is None else geometry
     half_x, half_y = hand_half_extents_m(p.gripper, geometry.opening_m)
     reach_y = half_x * abs(geometry.closing_xy[0]) + half_y * abs(geometry.closing_xy[1]) + p.point_clearance_m
-    y_c = geometry.centre_xy[1]
-    obstacles = obstacles[np.searchsorted(obstacles_y, y_c - reach_y, "left"):
-                          np.searchsorted(obstacles_y, y_c + reach_y, "right")]
+    obstacles = obstacles.within(geometry.centre_xy[1], reach_y)
     depths = depth_candidates(xoz.contact_z, p) if depths is None else depths
     T_deepest = tcp_pose(frame, geometry, float(depths[0]))
     reports = hand_collisions(T_deepest, depths[0] - depths, obstacles, table, p.gripper,

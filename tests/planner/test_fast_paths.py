@@ -1,6 +1,9 @@
 """The planner's fast paths give what the plain definitions give: the contact share of a side by
 order statistic against numpy's interpolated quantile; a hull turned with its axes against the hull
-drawn afresh in the turned axes."""
+drawn afresh in the turned axes; the small-array median and cross product against numpy's, to the
+last bit; surface normals asked again (kept per point) against normals fitted afresh; the hand's
+turns in one batch against each pose on its own; the rays' first crossings against the plain
+formula ray by ray."""
 
 from __future__ import annotations
 
@@ -11,7 +14,15 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from zgrasp.services.planner.antipodal import outermost
+from zgrasp.services.planner.antipodal import (
+    NormalField,
+    contour_friction,
+    hand_turns,
+    least_friction_yaw,
+    outermost,
+    segment_hits,
+)
+from zgrasp.services.planner.arrays import column_median, cross3, median
 from zgrasp.services.planner.contour import boundary_band, concave_hull, turned_contour
 
 coordinates = st.lists(st.floats(-0.25, 0.25, allow_nan=False), min_size=1, max_size=60)
@@ -74,3 +85,81 @@ def test_boundary_band_is_scipys_erosion_and_neighbour_count(seed, shape, fill, 
     ours_band, ours_lonely = boundary_band(grid, band)
     np.testing.assert_array_equal(ours_band, grid & ~interior)
     np.testing.assert_array_equal(ours_lonely, lonely)
+
+
+finite = st.floats(-1e3, 1e3, allow_nan=False, allow_subnormal=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(values=st.lists(st.one_of(finite, st.just(np.nan)), min_size=0, max_size=40), rounded=st.booleans())
+def test_median_is_numpys_to_the_last_bit(values, rounded):
+    x = np.round(np.array(values, float), 1) if rounded else np.array(values, float)   # rounded: ties
+    expected = float(np.median(x)) if len(x) else np.nan
+    assert np.array_equal(median(x), expected, equal_nan=True)
+    if len(x):
+        columns = np.column_stack([x, x[::-1], -x])
+        np.testing.assert_array_equal(column_median(columns), np.median(columns, axis=0))
+
+
+@settings(max_examples=200, deadline=None)
+@given(a=st.lists(finite, min_size=3, max_size=3), b=st.lists(finite, min_size=3, max_size=3))
+def test_cross3_is_numpys_to_the_last_bit(a, b):
+    np.testing.assert_array_equal(cross3(np.array(a), np.array(b)), np.cross(a, b))
+
+
+def test_normals_asked_again_are_the_ones_fitted_afresh():
+    """Each query point's normal is its own: asked in any batch, order or repetition, and again
+    after the field has kept it, it is what a fresh field fits for that point alone."""
+    rng = np.random.default_rng(4)
+    angle, z = rng.uniform(0, 2 * np.pi, 2000), rng.uniform(0, 0.1, 2000)
+    voxels = np.column_stack([0.03 * np.cos(angle), 0.03 * np.sin(angle), z]) + rng.normal(0, 3e-4, (2000, 3))
+    queries = voxels[rng.choice(len(voxels), 60, replace=False)]
+    field = NormalField(voxels, 8)
+    first = field.normals_at(queries[:40])
+    again = field.normals_at(np.concatenate([queries[30:], queries[:10], queries[35:36]]))
+    for normals, points in ((first, queries[:40]), (again, np.concatenate([queries[30:], queries[:10], queries[35:36]]))):
+        for n, q in zip(normals, points):
+            np.testing.assert_array_equal(n, NormalField(voxels, 8).normals_at(q[None])[0])
+    radial = queries[:40, :2] / np.linalg.norm(queries[:40, :2], axis=1, keepdims=True)
+    assert np.median(np.abs(np.sum(first[:, :2] * radial, axis=1))) > 0.95   # a cylinder's normals point out
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), opening=st.floats(0.03, 0.085), yaw=st.floats(-np.pi, np.pi))
+def test_the_hands_turns_in_one_batch_are_each_pose_on_its_own(params, seed, opening, yaw):
+    rng = np.random.default_rng(seed)
+    corners = rng.uniform(0.01, 0.04, 7) * np.exp(1j * np.sort(rng.uniform(0, 2 * np.pi, 7)))
+    v = np.column_stack([corners.real, corners.imag])
+    segments = np.stack([v, np.roll(v, -1, axis=0)], axis=1)
+    centre, closing = rng.uniform(-0.005, 0.005, 2), np.array([np.cos(yaw), np.sin(yaw)])
+    turns = hand_turns(segments, centre, closing, opening, params)
+    assert turns.unturned_mu == contour_friction(segments, centre, closing, opening, params) or (
+        np.isinf(turns.unturned_mu) and np.isinf(contour_friction(segments, centre, closing, opening, params)))
+    for k in range(len(turns.mu)):
+        alone = contour_friction(segments, centre, turns.closings[k], float(turns.openings_m[k]), params)
+        assert turns.mu[k] == alone or (np.isinf(turns.mu[k]) and np.isinf(alone))
+    best_closing, best_opening, best_mu = least_friction_yaw(segments, centre, closing, opening, params)
+    assert best_mu == np.min(turns.mu) and best_opening == turns.openings_m[int(np.argmin(turns.mu))]
+    np.testing.assert_array_equal(best_closing, turns.closings[int(np.argmin(turns.mu))])
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), rays=st.integers(1, 12), edges=st.integers(0, 10))
+def test_first_crossings_are_the_plain_formula_ray_by_ray(seed, rays, edges):
+    rng = np.random.default_rng(seed)
+    origins, segments = rng.uniform(-0.05, 0.05, (rays, 2)), rng.uniform(-0.05, 0.05, (edges, 2, 2))
+    angle = rng.uniform(0, 2 * np.pi, rays)
+    directions = np.column_stack([np.cos(angle), np.sin(angle)])
+    dist, hit = segment_hits(origins, directions, segments)
+    for r, ((ox, oy), (dx, dy)) in enumerate(zip(origins.tolist(), directions.tolist())):
+        best, first = np.inf, -1
+        for e, ((ax, ay), (bx, by)) in enumerate(segments.tolist()):
+            ex, ey = bx - ax, by - ay
+            denom = dx * ey - dy * ex
+            if abs(denom) <= 1e-12:
+                continue
+            sx, sy = ax - ox, ay - oy
+            t, u = (sx * ey - sy * ex) * (1.0 / denom), (sx * dy - sy * dx) * (1.0 / denom)
+            if 0.0 <= u <= 1.0 and t >= 0.0 and t < best:
+                best, first = t, e
+        assert dist[r] == best and hit[r] == first
