@@ -18,8 +18,16 @@ import pytest
 
 from tests.zgrasp.up import Up, assert_recorded, children, kill_mid_episode
 from zgrasp.common.config import ConfigError
-from zgrasp.common.transport import ZENOH_CONFIG_ENV, RemoteError, insecure_listen_warning, open_session, session_config
-from zgrasp.stack import free_loopback_endpoint
+from zgrasp.common.service_runtime import RUNS_DIR_ENV
+from zgrasp.common.transport import (
+    ROUTER_ENV,
+    ZENOH_CONFIG_ENV,
+    RemoteError,
+    insecure_listen_warning,
+    open_session,
+    session_config,
+)
+from zgrasp.stack import Stack, free_loopback_endpoint
 
 
 def grasp_up(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
@@ -171,3 +179,17 @@ def test_restarts_back_off_and_give_up_after_max_restarts(tmp_path):
     assert "router died (killed by signal 9); restarting it in 0.2 s (restart 1 of at most 2)" in text, text
     assert "router died (killed by signal 9); restarting it in 0.4 s (restart 2 of at most 2)" in text, text
     assert "router died (killed by signal 9); gave up after 2 restarts in a row: stopping the stack" in text, text
+
+
+def test_services_start_with_one_blas_thread_unless_the_caller_sets_it(monkeypatch, tmp_path):
+    """A second OpenBLAS thread spins between a service's small matrix products (the planner used
+    2 s of CPU per second of planning with two): the stack's services get one, the caller's own
+    setting wins, and the stack's router, config and runs directory are set on top."""
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    stack = Stack(robot="env0", router="tcp/127.0.0.1:7999", runs_dir=tmp_path, extra_env={"ZGRASP_X": "1"})
+    env = stack.environment("planner")
+    assert env["OPENBLAS_NUM_THREADS"] == "1"
+    assert env[ROUTER_ENV] == "tcp/127.0.0.1:7999" and env[RUNS_DIR_ENV] == str(tmp_path.resolve())
+    assert env["ZGRASP_X"] == "1" and env["PATH"] == os.environ["PATH"]
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "4")
+    assert stack.environment("sim")["OPENBLAS_NUM_THREADS"] == "4"
