@@ -14,6 +14,7 @@ import subprocess
 import sys
 import threading
 import time
+from datetime import timedelta
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,12 @@ PARTS_DIR = "parts"
 # not starting with '.', so no name is '..', hidden, absolute or holds a separator.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,127}")
 MAX_SUBDIR_DEPTH = 4
+# Rerun 0.41 never drops a RecordingStream made from Python, only disconnects it: each closed one
+# keeps its batcher thread, which wakes every flush tick (the default 0.2 s: 0.18 ms of CPU a second
+# per closed stream, one per episode and service: 6.5% of a core by the end of a 60-episode bench,
+# a whole core after a thousand). With this tick a closed stream costs nothing; an open one's data
+# reach its file when 2 MiB gather (a cloud does at once) and when the part is closed (flushed).
+BATCHER_FLUSH_TICK_S = 3600.0
 
 
 class PathError(ValueError):
@@ -79,9 +86,16 @@ def open_recording(app_id: str, recording_id: str, path: str | Path) -> rr.Recor
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    rec = rr.RecordingStream(app_id, recording_id=recording_id)
+    rec = rr.RecordingStream(app_id, recording_id=recording_id, batcher_config=batcher_config())
     rec.set_sinks(rr.FileSink(str(path)))
     return rec
+
+
+def batcher_config() -> rr.ChunkBatcherConfig:
+    """Rerun's default batching, but flushed on a :data:`BATCHER_FLUSH_TICK_S` tick."""
+    config = rr.ChunkBatcherConfig.DEFAULT()
+    config.flush_tick = timedelta(seconds=BATCHER_FLUSH_TICK_S)
+    return config
 
 
 def close_recording(rec: rr.RecordingStream) -> None:
