@@ -1,7 +1,7 @@
 # One image for every zgrasp service (docker-compose.yml picks the command per service).
 FROM python:3.11-slim-bookworm
 ENV DEBIAN_FRONTEND=noninteractive PYTHONUNBUFFERED=1
-# one OpenBLAS thread per service (zgrasp/stack.py SERVICE_ENV_DEFAULTS: a second one only spins)
+# one OpenBLAS thread per service (zgrasp/cli.py PROCESS_ENV_DEFAULTS: a second one only spins)
 ENV OPENBLAS_NUM_THREADS=1
 # The router's port: `docker build --build-arg ZGRASP_ROUTER_PORT=7500 .` (or `-e ZGRASP_ROUTER=...` at run
 # time); docker-compose.yml passes every service its router explicitly.

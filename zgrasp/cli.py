@@ -7,6 +7,11 @@ import os
 import sys
 
 ENDPOINT_FLAGS = ("--router", "--listen")
+# Every grasp process's environment unless the user's own sets it (applied before a subcommand
+# imports numpy; zgrasp/stack.py gives its services the same): one OpenBLAS thread. zgrasp's
+# matrices are a few thousand rows by 3, where a second thread gains nothing and spins on a core
+# between products: the planner used 4.4 s of CPU for 2.2 s of planning with two, 2.1 s with one.
+PROCESS_ENV_DEFAULTS = {"OPENBLAS_NUM_THREADS": "1"}
 OFFLINE = ("plan", "doctor", "replay", "certs", "calibrate")  # no Zenoh session: no endpoint to check
 
 # subcommand -> (module with a ``main(argv) -> int``, one-line help)
@@ -69,6 +74,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"grasp (zgrasp) {package_version()}")
         return 0
     name, rest = argv[0], argv[1:]
+    for key, value in PROCESS_ENV_DEFAULTS.items():
+        os.environ.setdefault(key, value)
     if name not in SUBCOMMANDS:
         print(f"grasp: unknown command {name!r}\n{usage()}", file=sys.stderr)
         return 2

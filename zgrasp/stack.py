@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Self, TextIO
 
+from zgrasp.cli import PROCESS_ENV_DEFAULTS
 from zgrasp.common.keys import SERVICES, Keys
 from zgrasp.common.service_runtime import RUNS_DIR_ENV
 from zgrasp.common.transport import ROUTER_ENV, ZENOH_CONFIG_ENV, RemoteError, open_session, wait_alive
@@ -29,11 +30,6 @@ from zgrasp.services.sim.render_env import sim_startup_note
 START_ORDER = ("sim", "arm", "gripper", "camera", "planner", "executive")  # all started at once
 OPERATOR = "operator"  # the name the stack's own sessions (and grasp run) use in a per-name Zenoh config
 DEAD_OUTPUT_WAIT_S = 2.0  # how long a dead process's last output may take to arrive before it is reported
-# Every service's environment unless the caller's own sets it: one OpenBLAS thread. A service's
-# matrices are a few thousand rows by 3, where a second BLAS thread gains nothing and spins on a
-# core between calls: the planner used 2.0 s of CPU per 1 s planning with two, on a 2-core machine
-# that the bench's stacks keep busy (docker-compose.yml's image sets the same).
-SERVICE_ENV_DEFAULTS = {"OPENBLAS_NUM_THREADS": "1"}
 
 
 def free_loopback_endpoint() -> str:
@@ -92,9 +88,10 @@ class Stack:
             self._spawn(name)
 
     def environment(self, name: str) -> dict[str, str]:
-        """The environment process ``name`` starts with: :data:`SERVICE_ENV_DEFAULTS` under this
-        process's own, then the stack's router, config, runs directory and ``extra_env``."""
-        env = {**SERVICE_ENV_DEFAULTS, **os.environ, ROUTER_ENV: self.router, "PYTHONUNBUFFERED": "1", **self.extra_env}
+        """The environment process ``name`` starts with: ``grasp``'s own defaults
+        (:data:`zgrasp.cli.PROCESS_ENV_DEFAULTS`: one OpenBLAS thread) under this process's
+        environment, then the stack's router, config, runs directory and ``extra_env``."""
+        env = {**PROCESS_ENV_DEFAULTS, **os.environ, ROUTER_ENV: self.router, "PYTHONUNBUFFERED": "1", **self.extra_env}
         if self.zenoh_config:
             env[ZENOH_CONFIG_ENV] = self.config_for(name)
         if self.runs_dir:
