@@ -123,7 +123,7 @@ class Stack:
         started = time.monotonic()
         deadline = started + timeout_s
         for name in self.services:
-            self._progress(f"{name}: {startup_note(name, {**os.environ, **self.extra_env})}")
+            self._progress(f"{name}: {startup_note(name, self.environment(name))}")
         session = self._connect(deadline)
         try:
             missing = [keys.alive(s) for s in self.services]

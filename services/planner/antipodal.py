@@ -256,9 +256,3 @@ def hand_turns(segments: np.ndarray, centre: np.ndarray, closing: np.ndarray, op
     openings = np.minimum(opening_m / c, params.max_opening_m)
     openings[0] = opening_m
     return HandTurns(closings, openings, contour_frictions(segments, centre, closings, openings, params))
-
-
-def least_friction_yaw(segments: np.ndarray, centre: np.ndarray, closing: np.ndarray, opening_m: float,
-                       params: PlannerParams) -> tuple[np.ndarray, float, float]:
-    """(closing, opening, mu) of the :func:`hand_turns` turn that needs the least friction."""
-    return hand_turns(segments, centre, closing, opening_m, params).least()

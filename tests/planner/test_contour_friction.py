@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zgrasp.services.planner.antipodal import contour_friction, least_friction_yaw, pad_contacts_2d, segment_hits
+from zgrasp.services.planner.antipodal import contour_friction, hand_turns, pad_contacts_2d, segment_hits
 from zgrasp.services.planner.registry import get_planner
 
 from . import shapes as P
@@ -100,7 +100,7 @@ def test_turning_the_hand_squares_it_to_parallel_sides(params):
     off = params.contact_yaw_offsets_rad[-1]
     skew = np.array([np.cos(off), np.sin(off)])
     assert contour_friction(square, np.zeros(2), skew, 0.07, params) > 0.05
-    closing, opening, mu = least_friction_yaw(square, np.zeros(2), skew, 0.07, params)
+    closing, opening, mu = hand_turns(square, np.zeros(2), skew, 0.07, params).least()
     np.testing.assert_allclose(closing, X, atol=1e-9)
     assert mu == pytest.approx(0.0, abs=1e-9)
     assert opening == pytest.approx(min(0.07 / np.cos(off), params.max_opening_m))

@@ -18,7 +18,6 @@ from zgrasp.services.planner.antipodal import (
     NormalField,
     contour_friction,
     hand_turns,
-    least_friction_yaw,
     outermost,
     segment_hits,
 )
@@ -138,7 +137,7 @@ def test_the_hands_turns_in_one_batch_are_each_pose_on_its_own(params, seed, ope
     for k in range(len(turns.mu)):
         alone = contour_friction(segments, centre, turns.closings[k], float(turns.openings_m[k]), params)
         assert turns.mu[k] == alone or (np.isinf(turns.mu[k]) and np.isinf(alone))
-    best_closing, best_opening, best_mu = least_friction_yaw(segments, centre, closing, opening, params)
+    best_closing, best_opening, best_mu = hand_turns(segments, centre, closing, opening, params).least()
     assert best_mu == np.min(turns.mu) and best_opening == turns.openings_m[int(np.argmin(turns.mu))]
     np.testing.assert_array_equal(best_closing, turns.closings[int(np.argmin(turns.mu))])
 
