@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 RIGID_TOLERANCE = 1e-4
@@ -26,29 +28,37 @@ def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ T[:3, :3].T + T[:3, 3]
 
 
-LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
-IDENTITY_3 = np.eye(3)
+LAST_ROW = (0.0, 0.0, 0.0, 1.0)
 
 
-def _close(a: np.ndarray, b: np.ndarray) -> bool:
-    """``np.allclose(a, b, atol=RIGID_TOLERANCE)`` (same tolerances) without its overhead: every
-    pose of a plan's reply is checked."""
-    return bool((np.abs(a - b) <= RIGID_TOLERANCE + 1e-5 * np.abs(b)).all())
+def _near(a: float, b: float) -> bool:
+    """``np.isclose(a, b, atol=RIGID_TOLERANCE)`` (its default rtol) on two floats."""
+    return abs(a - b) <= RIGID_TOLERANCE + 1e-5 * abs(b)
+
+
+def _dot(u: tuple[float, float, float], v: tuple[float, float, float]) -> float:
+    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
 
 
 def rigid_transform_error(T: np.ndarray) -> str | None:
-    """Why ``T`` is not a rigid 4x4 transform, or None when it is."""
+    """Why ``T`` is not a rigid 4x4 transform, or None when it is.
+
+    On the 16 entries as Python floats: every pose of every message is checked, several times on
+    its way (a plan's reply has six), and numpy's per-call set-up costs four times more."""
     T = np.asarray(T)
     if T.shape != (4, 4):
         return f"pose must be 4x4, got shape {T.shape}"
-    if not np.all(np.isfinite(T)):
+    rows = T.tolist()
+    if not all(map(math.isfinite, rows[0] + rows[1] + rows[2] + rows[3])):
         return "pose has NaN or infinite entries"
-    if not _close(T[3], LAST_ROW):
-        return f"pose last row must be [0, 0, 0, 1], got {T[3].tolist()}"
-    R = T[:3, :3]
-    if not _close(R.T @ R, IDENTITY_3):
+    if not all(map(_near, rows[3], LAST_ROW)):
+        return f"pose last row must be [0, 0, 0, 1], got {rows[3]}"
+    x, y, z = ((rows[0][j], rows[1][j], rows[2][j]) for j in range(3))   # the rotation's columns
+    gram = (_dot(x, x), _dot(y, y), _dot(z, z), _dot(x, y), _dot(x, z), _dot(y, z))
+    if not all(map(_near, gram, (1.0, 1.0, 1.0, 0.0, 0.0, 0.0))):
         return "pose rotation is not orthonormal"
-    if np.linalg.det(R) < 0:
+    (a, b, c), (d, e, f), (g, h, i) = (row[:3] for row in rows[:3])
+    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0:
         return "pose rotation is a reflection (determinant -1)"
     return None
 

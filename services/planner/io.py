@@ -28,7 +28,9 @@ MAX_PLAUSIBLE_TRANSLATION_M = 50.0
 CLOUD_SUFFIXES = (".npz", ".ply", ".pcd")
 
 
-VALIDATION_STRIDE = 16
+# The unit and frame checks look at an evenly strided sample of about this many points: a received
+# cloud is cold in the cache, and touching every point costs more than the checks need.
+VALIDATION_SAMPLE_POINTS = 1024
 # A cloud file may hold what one message may carry: size checks run on headers, before any allocation.
 MAX_CLOUD_BYTES = MAX_PAYLOAD_BYTES
 MAX_HEADER_LINES = 64
@@ -60,7 +62,7 @@ def validate_points(points: object, source: str = "cloud") -> np.ndarray:
     if array.size == 0:
         raise CloudError(f"{source}: the cloud is empty")
     flat = array.reshape(-1, 3)
-    sample = flat[::VALIDATION_STRIDE]  # the unit and frame checks need a sample, not every point
+    sample = flat[::max(1, len(flat) // VALIDATION_SAMPLE_POINTS)]
     finite = finite_rows(sample)
     if not finite.any():
         sample = flat
