@@ -184,7 +184,8 @@ def plot_latency(out: Path, planners, by_planner) -> str:
     axes[1].set_xlabel("episode wall time (s)")
     for ax in axes:
         ax.set_ylabel("episodes")
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:   # a panel no planner has values for
+            ax.legend(fontsize=8)
     fig.suptitle("Latency distribution")
     fig.tight_layout()
     fig.savefig(out / "latency.png", dpi=110)
