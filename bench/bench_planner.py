@@ -28,7 +28,9 @@ import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one thread: steady timings on a shared 2-core machine
+from zgrasp.cli import apply_process_env_defaults  # imports no numpy: numpy comes after it
+
+apply_process_env_defaults()   # one OpenBLAS thread, as every grasp process: steady timings
 
 import numpy as np  # noqa: E402
 

@@ -29,7 +29,9 @@ import tempfile
 from io import BytesIO
 from pathlib import Path
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one thread, as bench_planner.py
+from zgrasp.cli import apply_process_env_defaults  # imports no numpy: numpy comes after it
+
+apply_process_env_defaults()   # one OpenBLAS thread, as every grasp process: steady timings
 
 import numpy as np  # noqa: E402
 

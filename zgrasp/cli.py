@@ -65,6 +65,13 @@ def bad_endpoint(argv: list[str]) -> str | None:
     return None
 
 
+def apply_process_env_defaults() -> None:
+    """Set each of :data:`PROCESS_ENV_DEFAULTS` that this process's environment does not (before
+    numpy is imported: a ``grasp`` subcommand, a bench script)."""
+    for key, value in PROCESS_ENV_DEFAULTS.items():
+        os.environ.setdefault(key, value)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):
@@ -74,8 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"grasp (zgrasp) {package_version()}")
         return 0
     name, rest = argv[0], argv[1:]
-    for key, value in PROCESS_ENV_DEFAULTS.items():
-        os.environ.setdefault(key, value)
+    apply_process_env_defaults()
     if name not in SUBCOMMANDS:
         print(f"grasp: unknown command {name!r}\n{usage()}", file=sys.stderr)
         return 2
