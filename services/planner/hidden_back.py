@@ -11,7 +11,11 @@ up to a depth, bounded by three facts:
   degrees shows 85 % of its depth); and, seen from above, within ``hidden_back_footprint_margin_m``
   of the footprint the observed points cover on the table (the convex hull of their vertical
   projection): a box turned on the table ends at its top's far edge, which a line across the
-  view through its farthest corner leaves as a wedge the pads cannot balance across;
+  view through its farthest corner leaves as a wedge the pads cannot balance across. Both
+  bounds also hold the observed points turned half a turn about the vertical through the
+  observed top's centre: a ball, a blob or a bottle seen from above bulges as far on its far
+  side, below the top the camera sees, as on its near side (without it the open hand came
+  down into that bulge);
 - the table's extent under the object: nothing of the object is below the table top.
 
 The points of this model join the observed ones in every approach's XOY contour (so the hand
@@ -45,6 +49,16 @@ def table_plane_axes(up: np.ndarray) -> np.ndarray:
     return np.column_stack([u, np.cross(up, u)])
 
 
+def turned_about_top(points_world: np.ndarray, up: np.ndarray, top_band_m: float) -> np.ndarray:
+    """``points_world`` turned half a turn about the vertical (``up``) through the observed top's
+    centre (the mean of the points within ``top_band_m`` of the highest): the far side as the near
+    side turned round, as on a box, a can, a ball or a bottle, whose plan is symmetric about its centre."""
+    height = points_world @ up
+    top = points_world[height >= height.max() - top_band_m].mean(axis=0)
+    across = (points_world - top) - ((points_world - top) @ up)[:, None] * up
+    return points_world - 2.0 * across
+
+
 def inside_footprint(points_world: np.ndarray, seen_world: np.ndarray, up: np.ndarray, margin_m: float) -> np.ndarray:
     """Mask: which of ``points_world`` lie, seen straight down the table normal ``up``, within
     ``margin_m`` of the convex hull of the observed points' vertical projection (the footprint the
@@ -67,7 +81,8 @@ def footprint_hull(points_2d: np.ndarray) -> ConvexHull | None:
 
 
 def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Plane, depth_m: float,
-                samples: int, margin_share: float, footprint_margin_m: float | None = None) -> np.ndarray:
+                samples: int, margin_share: float, footprint_margin_m: float | None = None,
+                turned_top_band_m: float | None = None) -> np.ndarray:
     """Points standing for the unseen back of the object behind ``points_world`` (world frame, m).
 
     Each observed point is pushed away from the sensor along its ray in ``samples`` steps up to
@@ -75,7 +90,9 @@ def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Pl
     are those farther from the sensor, across the table, than the object's farthest observed point
     by more than ``margin_share`` of the object's observed extent that way, or (with
     ``footprint_margin_m``) farther than that from the observed footprint (:func:`inside_footprint`)
-    (symmetry: the back is about where the front and the top say it ends).
+    (symmetry: the back is about where the front and the top say it ends). With
+    ``turned_top_band_m`` both bounds take the observed points and the same turned half a turn
+    about the top's centre (:func:`turned_about_top`).
     """
     if len(points_world) == 0 or samples == 0 or depth_m == 0:
         return np.zeros((0, 3))
@@ -84,10 +101,13 @@ def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Pl
     away = horizontal_view_direction(sensor_position, points_world.mean(axis=0), table.normal)
     if away is None:
         return shadow
-    seen = points_world @ away
-    margin = margin_share * float(np.ptp(seen))
+    bound = points_world
+    if turned_top_band_m is not None:
+        bound = np.concatenate([points_world, turned_about_top(points_world, table.normal, turned_top_band_m)])
+    seen = bound @ away
+    margin = margin_share * float(np.ptp(points_world @ away))
     if footprint_margin_m is not None:
-        shadow = shadow[inside_footprint(shadow, points_world, table.normal, footprint_margin_m)]
+        shadow = shadow[inside_footprint(shadow, bound, table.normal, footprint_margin_m)]
     return shadow[shadow @ away <= float(seen.max()) + margin]
 
 

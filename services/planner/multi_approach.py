@@ -180,7 +180,8 @@ class MultiApproachPlanner(_Planner):
         with self.clock("hidden_back"):
             sources = t.object_world[::max(1, len(t.object_world) // p.hidden_back_max_points)]
             self.back = hidden_back(sources, self.T[:3, 3], t.table_world, p.hidden_back_depth_m,
-                                    p.hidden_back_samples, p.hidden_back_margin_share, p.hidden_back_footprint_margin_m)
+                                    p.hidden_back_samples, p.hidden_back_margin_share, p.hidden_back_footprint_margin_m,
+                                    p.hidden_back_turned_top_band_m)
             self.com = centre_of_mass_estimate(t.object_world, self.back, t.table_world.normal)
             self.outline = np.concatenate([self.raw_object_world(), self.back])
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it

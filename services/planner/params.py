@@ -178,6 +178,13 @@ class PlannerParams(BaseModel):
                            "the view: a box turned on the table, whose top is seen, ends at the top's far edge, not "
                            "at a line through its farthest corner; None: the line alone (train split: 0.005-0.02 "
                            "alike, 0.01 best).")
+    hidden_back_turned_top_band_m: NonNegativeFloat | None = Field(
+        0.02, description="multi_approach hidden back (symmetry): the footprint and the line across the view also "
+                          "hold the observed points turned half a turn about the vertical through the observed top's "
+                          "centre, the mean of the points within this of the highest (m): a ball's or a blob's far "
+                          "side bulges as far as its near side; None: the observed points alone (planner-only on the "
+                          "train split, 800 objects: 712 -> 728 sound, the hand into the object 14 -> 7, friction "
+                          "58 -> 48; 0.01 719, 0.03 716).")
     hidden_back_samples: int = Field(5, ge=0, description="multi_approach hidden back: samples along each ray.")
     hidden_back_max_points: PositiveInt = Field(
         800, description="multi_approach hidden back: object voxels (evenly strided) whose rays are sampled.")

@@ -1,0 +1,78 @@
+"""The far side of a round object seen from above (issue 8, the hidden back).
+
+An egg seen from 50 degrees above, 0.7 m away, shows its top and its near side; its far side bulges below the
+top, out of sight. The modelled back used to end at the footprint of the observed points (and a
+line across the view just beyond them), well inside that bulge, so a grasp from above brought the
+far finger down into it. With the observed points turned half a turn about the vertical through
+the top's centre (``hidden_back_turned_top_band_m``) both bounds reach most of the way to the far
+side, and the hand opens around it. Ray-cast scenes, judged on the true mesh (``shapes``): of 24
+views (0.6 and 0.7 m away, 45-55 degrees up, four azimuths) the hand entered the egg in 3
+before, in none after; the tests take those 3.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from zgrasp.services.planner.hidden_back import hidden_back, horizontal_view_direction, turned_about_top
+from zgrasp.services.planner.multi_approach import MultiApproachPlanner
+
+from . import scenes as S
+from . import shapes as P
+from .conftest import TABLE_HEIGHT as TH
+from .conftest import render
+
+UP = np.array([0.0, 0.0, 1.0])
+EGG_RADIUS_M, EGG_HEIGHT_M = 0.035, 0.08
+
+
+def egg(radius_m: float = EGG_RADIUS_M, height_m: float = EGG_HEIGHT_M, skew: float = 0.8):
+    """A solid of revolution, pointed at the top and widest below its middle (``skew`` < 1)."""
+    t = np.linspace(0.0, 1.0, 40)
+    profile = np.column_stack([radius_m * np.sin(np.pi * t ** skew), height_m * t])
+    profile[[0, -1], 0] = 0.0
+    return S.revolved(profile)
+
+
+def egg_view(azimuth_deg: float):
+    scene = S.Scene([S.on_table(egg(), TH)], TH)
+    points, T = render(scene, S.orbit_pose((0, 0, TH + EGG_HEIGHT_M / 2), 0.7, 50, azimuth_deg), seed=1)
+    return scene, points, T
+
+
+def test_turning_about_the_top_is_a_half_turn_about_the_vertical_through_the_tops_centre():
+    points = np.array([[0.0, 0.0, 1.0], [0.2, 0.0, 1.0], [1.0, 0.5, 0.2], [0.4, -1.0, 0.0]])
+    turned = turned_about_top(points, UP, 0.05)          # the top: the first two, centred at (0.1, 0)
+    assert np.allclose(turned, [[0.2, 0.0, 1.0], [0.0, 0.0, 1.0], [-0.8, -0.5, 0.2], [-0.2, 1.0, 0.0]])
+
+
+@pytest.mark.parametrize("azimuth_deg", [0, 60])
+def test_the_back_of_an_egg_seen_from_above_reaches_toward_its_far_side(params, azimuth_deg):
+    scene, points, T = egg_view(azimuth_deg)
+    planner = MultiApproachPlanner(points, T, params, 0, 0)
+    planner.run()
+    seen, table = planner.trace.object_world, planner.trace.table_world
+    sources = seen[::max(1, len(seen) // params.hidden_back_max_points)]
+    away = horizontal_view_direction(T[:3, 3], seen.mean(axis=0), table.normal)
+    far_side = float(np.max(np.asarray(scene.objects[0].vertices) @ away))
+
+    def reach(turned_top_band_m):
+        back = hidden_back(sources, T[:3, 3], table, params.hidden_back_depth_m, params.hidden_back_samples,
+                           params.hidden_back_margin_share, params.hidden_back_footprint_margin_m, turned_top_band_m)
+        return float(np.max(back @ away))
+
+    assert reach(None) < far_side - 0.012                                   # a third of the egg missing
+    assert reach(params.hidden_back_turned_top_band_m) > far_side - 0.008
+
+
+@pytest.mark.parametrize("azimuth_deg", [0, 60, 90])
+def test_an_egg_seen_from_above_is_grasped_without_the_hand_entering_it(params, spec, azimuth_deg):
+    scene, points, T = egg_view(azimuth_deg)
+    before = P.plan(points, T, params.model_copy(update={"hidden_back_turned_top_band_m": None}))
+    assert before.kind == "grasp", before.reason
+    assert any("inside the true mesh" in why for why in P.grasp_problems(before.grasp, scene, spec, before, points))
+    result = P.plan(points, T, params)
+    assert result.kind == "grasp", result.reason
+    problems = P.grasp_problems(result.grasp, scene, spec, result, points)
+    assert not problems, problems
