@@ -51,7 +51,7 @@ def table_plane_axes(up: np.ndarray) -> np.ndarray:
 
 def turned_about_top(points_world: np.ndarray, up: np.ndarray, top_band_m: float) -> np.ndarray:
     """``points_world`` turned half a turn about the vertical (``up``) through the observed top's
-    centre (the mean of the points within ``top_band_m`` of the highest): the far side as the near
+    centre (the mean of the points within ``top_band_m``, m, of the highest): the far side as the near
     side turned round, as on a box, a can, a ball or a bottle, whose plan is symmetric about its centre."""
     height = points_world @ up
     top = points_world[height >= height.max() - top_band_m].mean(axis=0)
@@ -104,11 +104,10 @@ def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Pl
     bound = points_world
     if turned_top_band_m is not None:
         bound = np.concatenate([points_world, turned_about_top(points_world, table.normal, turned_top_band_m)])
-    seen = bound @ away
     margin = margin_share * float(np.ptp(points_world @ away))
     if footprint_margin_m is not None:
         shadow = shadow[inside_footprint(shadow, bound, table.normal, footprint_margin_m)]
-    return shadow[shadow @ away <= float(seen.max()) + margin]
+    return shadow[shadow @ away <= float((bound @ away).max()) + margin]
 
 
 def centre_of_mass_estimate(observed_world: np.ndarray, back_world: np.ndarray, up: np.ndarray) -> np.ndarray:
