@@ -10,7 +10,11 @@ part, and straight down tilted to either side across the view; last, straight do
 object's top ``approach_top_slab_m`` (``slab_m``: the part the hand meets first, a bottle's neck or
 a spray bottle's head, scanned on its own instead of inside the body's wider outline).
 Each Z comes with two in-plane Y axes (steps E-F scan along Y and close across it): the cloud's
-principal axis across Z, and the axis perpendicular to it. Pure numpy.
+principal axis across Z, and the axis perpendicular to it. The two straight-down approaches are
+scanned again, after all the others, with those axes turned about the table normal by each of
+``approach_down_turns_rad``: seen from above, a prism's whole cross-section is its top face, but
+step F's rectangles find two nearly parallel walls only when the scan runs across them, and a
+random polygon's best pair lies along neither principal axis. Pure numpy.
 """
 
 from __future__ import annotations
@@ -81,7 +85,9 @@ def approach_directions(view_dir: np.ndarray, up: np.ndarray, params: PlannerPar
 def approach_family(points_world: np.ndarray, paper_frame: ObjectFrame, sensor_position: np.ndarray,
                     up: np.ndarray, params: PlannerParams) -> Iterator[Approach]:
     """Every approach frame, the paper's own frame of eq. (1) first, then its 90-degree twin about
-    Z, then for each further direction the cloud's principal axis across it and its perpendicular.
+    Z, then for each further direction the cloud's principal axis across it and its perpendicular,
+    last the straight-down ones (whole object, then top slab) with those axes turned about Z by
+    each of ``approach_down_turns_rad``.
     Made one at a time (a generator): a plan that stops early pays for no principal axis it skips."""
     origin = paper_frame.origin
     view_dir = origin - sensor_position
@@ -91,16 +97,24 @@ def approach_family(points_world: np.ndarray, paper_frame: ObjectFrame, sensor_p
     yield Approach("line_of_sight_across", frame_from_axes(origin, paper_z, np.cross(paper_z, paper_y)), 0.0)
     for name, z in approach_directions(view_dir, up, params)[1:]:
         yield from twin_approaches(name, z, points_world, origin, view_dir)
+    down = -up / np.linalg.norm(up)
+    slabs = [("down", 0.0)]
     if params.approach_top_slab_m > 0:       # the part the hand meets first from above: a bottle's neck
-        yield from twin_approaches("down_top", -up / np.linalg.norm(up), points_world, origin, view_dir,
-                                   params.approach_top_slab_m)
+        slabs.append(("down_top", params.approach_top_slab_m))
+        yield from twin_approaches("down_top", down, points_world, origin, view_dir, params.approach_top_slab_m)
+    for name, slab_m in slabs:
+        for turn in params.approach_down_turns_rad:
+            yield from twin_approaches(f"{name}_turn{round(np.degrees(turn))}", down, points_world, origin, view_dir,
+                                       slab_m, turn)
 
 
 def twin_approaches(name: str, z: np.ndarray, points_world: np.ndarray, origin: np.ndarray, view_dir: np.ndarray,
-                    slab_m: float = 0.0) -> Iterator[Approach]:
-    """The approach along ``z`` (unit) with the cloud's principal axis across it as Y, then its
-    ``_across`` twin (Y turned 90 degrees about Z)."""
+                    slab_m: float = 0.0, turn_rad: float = 0.0) -> Iterator[Approach]:
+    """The approach along ``z`` (unit) with the cloud's principal axis across it, turned about Z by
+    ``turn_rad``, as Y, then its ``_across`` twin (Y turned 90 degrees about Z)."""
     y = axis_across_view(points_world, z)
+    if turn_rad:
+        y = np.cos(turn_rad) * y + np.sin(turn_rad) * np.cross(y, z)
     tilt = float(np.arccos(np.clip(z @ view_dir, -1.0, 1.0)))
     yield Approach(name, frame_from_axes(origin, z, y), tilt, slab_m)
     yield Approach(f"{name}_across", frame_from_axes(origin, z, np.cross(z, y)), tilt, slab_m)

@@ -188,7 +188,7 @@ class MultiApproachPlanner(_Planner):
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
             self.cut_by_border = self.object_at_image_border()
-        self._last_contour: tuple | None = None   # (approach, contour) of the last approach off the paper's frame
+        self._contours: list[tuple] = []   # (approach, contour) of each hull drawn afresh off the paper's frame
         self._seen_contours: dict[str, tuple] = {}   # approach name -> (approach, hull of the observed points alone)
         self._slippery: list[tuple[float, Grasp]] = []   # (mu needed, grasp) refused only for its friction
         self._tilted: list[Grasp] = []   # sound, but the closing axis out of the table plane: ranked last
@@ -287,15 +287,22 @@ class MultiApproachPlanner(_Planner):
         return found
 
     def contour(self, approach: Approach) -> Contour:
-        """Step D on ``approach``'s XOY; an approach off the paper's frame with the same Z as the one
-        before it (its ``_across`` twin, the XOY axes turned 90 degrees) reuses that one's hull, turned."""
-        p, last = self.params, self._last_contour
-        twin = None if last is None or approach.name == PAPER_APPROACH else turned_from_twin(*last, approach)
-        if twin is not None:
-            return twin
-        contour = concave_hull(self.outline_xoy(approach), p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
-        self._last_contour = None if approach.name == PAPER_APPROACH else (approach, contour)
+        """Step D on ``approach``'s XOY; an approach off the paper's frame with the same Z and slab as
+        one made already (its ``_across`` twin, the XOY axes turned 90 degrees, or a turn of a
+        straight-down approach) reuses that one's hull, turned."""
+        if approach.name == PAPER_APPROACH:
+            return self.drawn_contour(approach)
+        turned = (turned_from_twin(twin, contour, approach) for twin, contour in self._contours)
+        contour = next((c for c in turned if c is not None), None)
+        if contour is None:
+            contour = self.drawn_contour(approach)
+            self._contours.append((approach, contour))
         return contour
+
+    def drawn_contour(self, approach: Approach) -> Contour:
+        """Step D's concave hull drawn afresh on ``approach``'s XOY."""
+        p = self.params
+        return concave_hull(self.outline_xoy(approach), p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
 
     def seen_contour(self, approach: Approach, contour: Contour) -> Contour:
         """The concave hull of the observed points alone on ``approach``'s XOY (the paper's frame: its

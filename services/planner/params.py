@@ -7,6 +7,7 @@ Load with :func:`zgrasp.common.config.load_params` (TOML file, then ``--set name
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -150,6 +151,13 @@ class PlannerParams(BaseModel):
     approach_top_slab_m: NonNegativeFloat = Field(
         0.04, description="multi_approach: last, straight down over only the object's top this deep (m; 0: none), "
                           "so a bottle's neck is scanned on its own instead of inside the body's outline.")
+    approach_down_turns_rad: tuple[float, ...] = Field(
+        (math.pi / 6, math.pi / 3), description="multi_approach: last, both straight-down approaches again with their "
+        "in-plane axes turned about the table normal by each of these (rad; with the across twins the hand closes "
+        "every 30 degrees): a random polygon's two most nearly parallel walls lie along neither principal axis "
+        "(planner-only on the train split, 800 objects: 728 -> 737 sound, extrusions 86 -> 92 of 114, and 264 -> "
+        "267 on 300 more; with each turn's hull drawn afresh: two turns 741, one of 45 degrees 736, three of 22.5 "
+        "737, four of 18 738; the line of sight turned too: 740).")
     approach_side_tilt_rad: NonNegativeFloat = Field(
         0.0, description="multi_approach: straight down also tilted by this to either side across the view "
                          "(0: none).")

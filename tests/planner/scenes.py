@@ -86,6 +86,25 @@ def revolved(profile) -> trimesh.Trimesh:
     return trimesh.creation.revolve(np.asarray(profile, float), sections=96)
 
 
+def prism(polygon_xy, height: float) -> trimesh.Trimesh:
+    """A convex polygon (counter-clockwise, m) extruded straight up by ``height`` (m)."""
+    poly = np.asarray(polygon_xy, float)
+    n = len(poly)
+    vertices = np.vstack([np.column_stack([poly, np.zeros(n)]), np.column_stack([poly, np.full(n, height)])])
+    walls = [f for i in range(n) for f in ((i, (i + 1) % n, n + (i + 1) % n), (i, n + (i + 1) % n, n + i))]
+    caps = [f for i in range(1, n - 1) for f in ((0, i + 1, i), (n, n + i, n + i + 1))]
+    mesh = trimesh.Trimesh(vertices, np.array(walls + caps), process=True)
+    mesh.fix_normals()
+    return mesh
+
+
+def rhombus(side: float, angle_rad: float) -> np.ndarray:
+    """The corners (counter-clockwise, centred, m) of a rhombus of ``side`` with an ``angle_rad`` corner."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    corners = side * np.array([[0.0, 0.0], [1.0, 0.0], [1.0 + c, s], [c, s]])
+    return corners - corners.mean(axis=0)
+
+
 def cup(radius=0.036, height=0.09, wall=0.004, handle=True) -> trimesh.Trimesh:
     """An Ikea-style mug: open hollow cylinder with a ring handle on +x."""
     r, h, w = radius, height, wall

@@ -94,12 +94,13 @@ def test_cup_with_handle_behind_is_grasped_on_its_body(params, spec):
     assert_grasp_collision_free(result, scene, spec, points)
 
 
-@pytest.mark.parametrize("yaw_deg", [0, pytest.param(30, marks=pytest.mark.xfail(
-    strict=True, reason="open: no sound grasp of the body from the first view or the ranked next view")), 180])
+@pytest.mark.parametrize("yaw_deg", [0, 30, 180])
 def test_cup_with_handle_beside_never_grasps_the_handle(params, spec, yaw_deg):
     """The default planner grasps the mug's body within two views (the first ranked next view when
     it asks for one), never its handle: the TCP is over the body (the handle ring is 37-80 mm from
-    the axis, on the +x side turned by the yaw), and the hand is clear of the true mesh."""
+    the axis, on the +x side turned by the yaw), and the hand is clear of the true mesh. At 30
+    degrees the second view's grasp comes down over the body's top with the hand turned 30 degrees
+    from the principal axis (``approach_down_turns_rad``); before those turns it had none."""
     from . import shapes as P
 
     cup = S.on_table(S.ikea_cup(), TH, yaw_rad=np.radians(yaw_deg))

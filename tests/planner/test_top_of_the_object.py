@@ -25,10 +25,10 @@ def evaluator() -> Evaluator:
     return Evaluator()
 
 
-def first_view_verdict(evaluator: Evaluator, name: str, pose: int, slab_m: float) -> tuple[str, str]:
+def first_view_verdict(evaluator: Evaluator, name: str, pose: int, slab_m: float, **overrides) -> tuple[str, str]:
     """(the best grasp's approach or the plan's kind, its verdict on the true mesh)."""
     points, T, _, truth = first_view(evaluator, name, pose)
-    params = evaluator.planner_params.model_copy(update={"approach_top_slab_m": slab_m})
+    params = evaluator.planner_params.model_copy(update={"approach_top_slab_m": slab_m, **overrides})
     result = plan_multi_approach(points, T, params, 0, 0)
     if result.kind != "grasp":
         return result.kind, ""
@@ -44,4 +44,6 @@ def test_the_first_view_grasps_the_top_of_a_bottle_soundly(evaluator, name, pose
 
 @pytest.mark.parametrize(("name", "pose"), FIRST_VIEWS)
 def test_over_the_whole_object_the_same_first_view_gives_no_sound_grasp(evaluator, name, pose):
-    assert first_view_verdict(evaluator, name, pose, 0.0)[1] != "sound"
+    """Without the top slab (and without the straight-down approaches' turned axes, which came
+    later and now find a spray bottle's head at pose 1 over the whole object too)."""
+    assert first_view_verdict(evaluator, name, pose, 0.0, approach_down_turns_rad=())[1] != "sound"
