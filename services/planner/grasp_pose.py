@@ -44,6 +44,21 @@ def grasp_geometry(curve: SearchCurve, i: int, zone: Zone, params: PlannerParams
     return GraspGeometry(np.array([0.5 * (x_l + x_r), y_c]), closing, (x_r - x_l) * np.cos(theta), span, opening)
 
 
+def opened_toward_far_side(geometry: GraspGeometry, closing_along_view: float, max_opening_m: float,
+                           share: float) -> GraspGeometry | None:
+    """``geometry`` with only its far pad opened wider: the pad on the side away from the camera
+    moves out by ``share`` of the slack (``max_opening_m`` less the opening, m) times
+    ``|closing_along_view|`` (the closing direction's part along the view across the table, signed
+    toward the far side when positive), and the centre by half that, so the near pad stays where
+    it was. The far side is the modelled, unseen one: a blob seen from low ends well beyond the back
+    the model gives it, and the far finger came down into it. None when nothing moves."""
+    extra = share * (max_opening_m - geometry.opening_m) * abs(closing_along_view)
+    if extra <= 0.0:
+        return None
+    centre = geometry.centre_xy + np.sign(closing_along_view) * 0.5 * extra * geometry.closing_xy
+    return GraspGeometry(centre, geometry.closing_xy, geometry.width_m, geometry.max_span_m, geometry.opening_m + extra)
+
+
 def tcp_rotation(frame: ObjectFrame, closing_xy: np.ndarray) -> np.ndarray:
     """World rotation of the TCP: z = object Z (approach), y = closing direction, x = y x z."""
     z = frame.rotation[:, 2]

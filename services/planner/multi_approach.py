@@ -20,6 +20,9 @@ they turn toward the camera, and alone they would refuse most grasps of a bottle
 the pads closed onto the concave hull of the observed points alone on the approach's XOY
 (:func:`zgrasp.services.planner.antipodal.contour_friction`: the corner a pad rests on, which step
 F's fitted side lines average away).
+Off the paper's frame the pad on the far side from the camera then takes the opening's slack
+(``far_pad_slack_share``, :func:`zgrasp.services.planner.grasp_pose.opened_toward_far_side`): the far
+side is the modelled one, and from a low view it ends beyond the model.
 A sound grasp whose closing axis leaves the table plane by more than ``max_level_closing_tilt_rad``
 is tilted: flat pads squeezing a wall a few degrees off its normal rest on it at opposite ends. Tilted
 grasps are ranked after every level one and do not count toward ``enough_sound_grasps``, so the scan
@@ -57,8 +60,8 @@ from zgrasp.services.planner.collision import (
 from zgrasp.services.planner.contour import Contour, concave_hull, turned_contour
 from zgrasp.services.planner.field_of_view import beyond_border_spans, border_spans, pinhole, pixels_at_border
 from zgrasp.services.planner.frames import to_world
-from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates
-from zgrasp.services.planner.hidden_back import centre_of_mass_estimate, hidden_back
+from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates, opened_toward_far_side
+from zgrasp.services.planner.hidden_back import centre_of_mass_estimate, hidden_back, horizontal_view_direction
 from zgrasp.services.planner.params import PlannerParams
 from zgrasp.services.planner.pipeline import (
     Candidate,
@@ -183,6 +186,7 @@ class MultiApproachPlanner(_Planner):
                                     p.hidden_back_samples, p.hidden_back_margin_share, p.hidden_back_footprint_margin_m,
                                     p.hidden_back_turned_top_band_m)
             self.com = centre_of_mass_estimate(t.object_world, self.back, t.table_world.normal)
+            self.away = horizontal_view_direction(self.T[:3, 3], t.object_world.mean(axis=0), t.table_world.normal)
             self.outline = np.concatenate([self.raw_object_world(), self.back])
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
@@ -382,6 +386,7 @@ class MultiApproachPlanner(_Planner):
             if turned is not None:
                 found, mu, how = turned
             closing = found.T_world_tcp[:3, 1]
+        found = self.far_pad_opened(approach, (curve, zone, i), found, xoz)
         if self.fingers_beyond_view(found):
             return reject("view: an open finger beyond the image's border, where the object runs on unseen",
                           found.depth_z_m)
@@ -435,6 +440,20 @@ class MultiApproachPlanner(_Planner):
             mu, how = grasp_friction(self.normals, *sides, grasp.T_world_tcp[:3, 1], delta, p)
             mu *= p.friction_normals_weight
         return (mu_seen, "the pads' contacts on the contour of the seen points") if mu_seen > mu else (mu, how)
+
+    def far_pad_opened(self, approach: Approach, rectangle: tuple, grasp: Grasp, xoz: XozBalance) -> Grasp:
+        """``grasp`` with its far pad opened wider (:func:`zgrasp.services.planner.grasp_pose.opened_toward_far_side`),
+        collision-checked again; ``grasp`` itself in the paper's frame, looking straight down, with
+        no slack, or when the wider hand collides. ``rectangle``: (curve, zone, index) of step F."""
+        p, g = self.params, grasp.geometry
+        if approach.name == PAPER_APPROACH or self.away is None:
+            return grasp
+        along = float((approach.frame.rotation[:, :2] @ g.closing_xy) @ self.away)
+        wider = opened_toward_far_side(g, along, p.max_opening_m, p.far_pad_slack_share)
+        if wider is None:
+            return grasp
+        found = self.collision_free(approach, rectangle, xoz, wider)
+        return grasp if isinstance(found, str) else found
 
     def turned_for_friction(self, approach: Approach, rectangle: tuple, grasp: Grasp, xoz: XozBalance,
                             delta: float, mu: float, turns: HandTurns) -> tuple[Grasp, float, str] | None:

@@ -34,6 +34,12 @@ class PlannerParams(BaseModel):
         None, description="Paper's w_hand (step F): rectangle length along Y. None: the gripper's pad width.")
     finger_clearance_m: NonNegativeFloat = Field(
         0.006, description="Opening beyond the object width on each side: opening = width + 2 x this, capped at the range.")
+    far_pad_slack_share: float = Field(
+        1.0, ge=0.0, le=1.0, description="multi_approach, off the paper's frame: the pad on the far side from the "
+        "camera opens by this share of the opening's slack (max opening less the grasp's) times how much the closing "
+        "runs along the view, the near pad staying put (0: both at finger_clearance_m). Planner-only on 300 train "
+        "shapes seen from 40 degrees up: 250 -> 261 sound, the hand into the object 18 -> 5 (and 247 -> 256 on 300 "
+        "more); from the survey view 737 -> 738 of 800; in physics 182 -> 181 of 200, from 40 degrees 178 -> 179.")
     min_finger_clearance_m: NonNegativeFloat = Field(
         0.002, description="Step E: a scan line is graspable when its width <= range - 2 x this (the pads must pass the edges).")
 

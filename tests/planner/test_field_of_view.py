@@ -73,7 +73,10 @@ def test_a_point_beyond_the_border_counts_only_next_to_where_the_object_meets_it
 def test_a_box_running_out_of_the_image_is_not_grasped_by_its_unseen_part(evaluator):
     points, T, _, truth = first_view(evaluator, "oatmeal_box", 11)
     plan = evaluator.planners["multi_approach"]
-    before = plan(points, T, evaluator.planner_params.model_copy(update={"view_border_min_pixels": 0}), 0, 0)
+    # before: neither the border check nor the far pad's slack (which came later and gets past this box's
+    # unseen part too)
+    before = plan(points, T, evaluator.planner_params.model_copy(update={"view_border_min_pixels": 0,
+                                                                         "far_pad_slack_share": 0.0}), 0, 0)
     assert before.kind == "grasp", before.reason
     assert "hits the object" in _judge(evaluator, before.ranked_grasps[0], truth).verdict
     result = plan(points, T, evaluator.planner_params, 0, 0)
