@@ -77,6 +77,18 @@ def grasp_problems(grasp, scene: S.Scene, spec, result, points) -> list[str]:
     return problems
 
 
+def assert_the_hand_no_longer_enters(scene: S.Scene, spec, points, T, params, before_params) -> None:
+    """Under ``before_params`` the plan's grasp puts the open hand into the true mesh; under
+    ``params`` its grasp is sound (:func:`grasp_problems`)."""
+    before = plan(points, T, before_params)
+    assert before.kind == "grasp", before.reason
+    assert any("inside the true mesh" in why for why in grasp_problems(before.grasp, scene, spec, before, points))
+    result = plan(points, T, params)
+    assert result.kind == "grasp", result.reason
+    problems = grasp_problems(result.grasp, scene, spec, result, points)
+    assert not problems, problems
+
+
 def ranked_in_order(approaches: list[str], scores: list[float]) -> bool:
     """The ranked list's order: by score, highest first, whichever approach found each grasp."""
     return len(approaches) == len(scores) and list(scores) == sorted(scores, reverse=True)

@@ -58,10 +58,5 @@ def test_a_flattened_ball_seen_from_low_is_grasped_without_the_far_finger_in_it(
     scene = S.Scene([S.on_table(ellipsoid(semi_axes_m), TH, yaw_rad=yaw_rad)], TH)
     view = S.orbit_pose((0, 0, TH + semi_axes_m[2]), 0.55, elevation_deg, azimuth_deg)
     points, T = render(scene, view, seed=1)
-    before = P.plan(points, T, params.model_copy(update={"far_pad_slack_share": 0.0}))
-    assert before.kind == "grasp", before.reason
-    assert any("inside the true mesh" in why for why in P.grasp_problems(before.grasp, scene, spec, before, points))
-    result = P.plan(points, T, params)
-    assert result.kind == "grasp", result.reason
-    problems = P.grasp_problems(result.grasp, scene, spec, result, points)
-    assert not problems, problems
+    P.assert_the_hand_no_longer_enters(scene, spec, points, T, params,
+                                       params.model_copy(update={"far_pad_slack_share": 0.0}))

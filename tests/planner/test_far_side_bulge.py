@@ -70,11 +70,5 @@ def test_the_back_of_an_egg_seen_from_above_reaches_toward_its_far_side(params, 
 def test_an_egg_seen_from_above_is_grasped_without_the_hand_entering_it(params, spec, azimuth_deg):
     scene, points, T = egg_view(azimuth_deg)
     # before: neither the turned bound nor the far pad's slack (which came later and clears the bulge too)
-    before = P.plan(points, T, params.model_copy(update={"hidden_back_turned_top_band_m": None,
-                                                         "far_pad_slack_share": 0.0}))
-    assert before.kind == "grasp", before.reason
-    assert any("inside the true mesh" in why for why in P.grasp_problems(before.grasp, scene, spec, before, points))
-    result = P.plan(points, T, params)
-    assert result.kind == "grasp", result.reason
-    problems = P.grasp_problems(result.grasp, scene, spec, result, points)
-    assert not problems, problems
+    P.assert_the_hand_no_longer_enters(scene, spec, points, T, params, params.model_copy(
+        update={"hidden_back_turned_top_band_m": None, "far_pad_slack_share": 0.0}))
