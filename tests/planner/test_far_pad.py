@@ -1,11 +1,10 @@
 """The far pad opened wider (issue 8, the hidden back).
 
-Seen from 30-40 degrees up, a flattened ball's far side ends well beyond the back the model gives it
-(its top's centre, about which the observed points are turned, sits on the camera's side of the
-true centre), so a grasp closing along the view brought the far finger down into it. With the
-opening's slack given to the far pad (``far_pad_slack_share``), the near pad where it was, the hand
-opens around it. Ray-cast ellipsoids judged on the true mesh (``shapes``): of 32 views (four
-ellipsoids of 56-80 mm, two yaws, 30 and 40 degrees up, two azimuths, 0.55 m away) the hand entered
+Seen from 30-40 degrees up, a flattened ball's far side ends beyond the back the model gives it, so
+a grasp closing along the view brought the far finger down into it. With the opening's slack given
+to the far pad (``far_pad_slack_share``), the near pad where it was, the hand opens around it.
+Ray-cast ellipsoids judged on the true mesh (``shapes``): of 32 views (four ellipsoids 56-82 mm
+across, two yaws, 30 and 40 degrees up, two azimuths, 0.55 m away) the hand entered
 the object in 6 before, in none after; the tests take three of those 6.
 """
 
