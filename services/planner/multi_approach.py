@@ -159,6 +159,13 @@ def turned_from_twin(approach: Approach, contour: Contour, into: Approach) -> Co
     return turned_contour(contour, other.rotation[:, :2].T @ frame.rotation[:, :2])   # old xy -> new xy
 
 
+def turned_from_any_twin(drawn, into: Approach) -> Contour | None:
+    """The first of ``drawn`` ((approach, contour) pairs, in the order made) that has a twin of
+    ``into`` (:func:`turned_from_twin`), its contour turned into ``into``'s XOY; None if none has."""
+    turned = (turned_from_twin(approach, contour, into) for approach, contour in drawn)
+    return next((c for c in turned if c is not None), None)
+
+
 def top_grasps(sound: list[Grasp], params: PlannerParams, count: int) -> list[Grasp]:
     """The ``count`` best distinct sound grasps, in :func:`ranking_key` order (ties: the order found)."""
     kept: list[Grasp] = []
@@ -296,8 +303,7 @@ class MultiApproachPlanner(_Planner):
         straight-down approach) reuses that one's hull, turned."""
         if approach.name == PAPER_APPROACH:
             return self.drawn_contour(approach)
-        turned = (turned_from_twin(twin, contour, approach) for twin, contour in self._contours)
-        contour = next((c for c in turned if c is not None), None)
+        contour = turned_from_any_twin(self._contours, approach)
         if contour is None:
             contour = self.drawn_contour(approach)
             self._contours.append((approach, contour))
@@ -326,8 +332,7 @@ class MultiApproachPlanner(_Planner):
 
     def twin_seen_contour(self, approach: Approach) -> Contour | None:
         """The seen hull of an approach with the same Z, made already, turned into ``approach``'s XOY."""
-        turned = (turned_from_twin(twin, contour, approach) for twin, contour in self._seen_contours.values())
-        return next((c for c in turned if c is not None), None)
+        return turned_from_any_twin(self._seen_contours.values(), approach)
 
     def sorted_obstacles(self, approach: Approach) -> SortedObstacles:
         """What the hand must not touch in ``approach`` (the paper's own set in its frame), sorted by
