@@ -211,7 +211,9 @@ class PlannerParams(BaseModel):
     view_border_pad_px: NonNegativeFloat = Field(
         20.0, description="multi_approach field of view: beyond a side of the image, a finger this many pixels "
                           "along the side from where the object meets it counts as next to it.")
-    normal_neighbours: int = Field(8, ge=4, description="Antipodality: voxels in each surface-normal fit (PCA).")
+    normal_neighbours: int = Field(
+        16, ge=4, description="Antipodality: voxels in each surface-normal fit (PCA); 16 voxels of 3 mm are a patch "
+                              "of about 1 cm, with 8 the normals of a curved wall were noisier.")
     contact_outer_share: float = Field(
         0.3, gt=0, le=1, description="Antipodality: the outermost share of a side's boundary points is its contact.")
     paper_frame_max_friction_mu: PositiveFloat = Field(

@@ -87,7 +87,8 @@ def test_a_slab_on_its_edge_is_closed_level(evaluator):
     points, T = evaluator.cloud([*evaluator.table_meshes(), world], evaluator.survey_pose(), seed, 0)
     truth = TrueObject.from_mesh(spec.visual_mesh(), T_object, 5000, seed=1)
     plan = evaluator.planners["multi_approach"]
-    no_preference = {"score_closing_tilt_cost": 0.0, "max_level_closing_tilt_rad": ANY_TILT}
+    # with 16-voxel normals (the default) the level grasp also ranks first without the preference: 8 as before
+    no_preference = {"score_closing_tilt_cost": 0.0, "max_level_closing_tilt_rad": ANY_TILT, "normal_neighbours": 8}
     untilted = plan(points, T, evaluator.planner_params.model_copy(update=no_preference), 0, 0)
     tilted = untilted.ranked_grasps[0].T_world_tcp[:3, 1] @ UP
     assert abs(tilted) > np.sin(np.radians(5.0))
@@ -121,7 +122,7 @@ def plan_with(ev: Evaluator, points, T, **update):
 def test_a_standing_slab_is_grasped_level_and_soundly(evaluator, name):
     points, T, truth = first_view(evaluator, name)
     limit = evaluator.planner_params.max_level_closing_tilt_rad
-    before = plan_with(evaluator, points, T, max_level_closing_tilt_rad=ANY_TILT)
+    before = plan_with(evaluator, points, T, max_level_closing_tilt_rad=ANY_TILT, normal_neighbours=8)   # 16: level anyway
     assert before.kind == "grasp" and closing_tilt_rad(before.ranked_grasps[0]) > limit
     assert _judge(evaluator, before.ranked_grasps[0], truth).mu_needed > 0.6
 

@@ -78,7 +78,8 @@ def test_the_back_of_a_turned_box_ends_near_its_tops_far_edge(evaluator):
 def test_a_tall_object_is_grasped_from_the_first_view(evaluator, name, pose, without):
     points, T, _, truth = first_view(evaluator, name, pose)
     plan = evaluator.planners["multi_approach"]
-    others_off = {"approach_top_slab_m": 0.0}    # the top's own approach grasps these too (test_top_of_the_object.py)
+    # the top's own approach grasps these too (test_top_of_the_object.py), and so do 16-voxel normals (water bottle 4)
+    others_off = {"approach_top_slab_m": 0.0, "normal_neighbours": 8}
     before = plan(points, T, evaluator.planner_params.model_copy(update={**others_off, **without}), 0, 0)
     assert before.kind == "next_view", before.reason
     result = plan(points, T, evaluator.planner_params, 0, 0)

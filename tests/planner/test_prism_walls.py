@@ -34,7 +34,8 @@ def test_a_rhombus_prism_is_grasped_across_two_walls_from_the_first_view(params,
     prism = S.prism(S.rhombus(side_m, np.radians(corner_deg)), HEIGHT_M)
     scene = S.Scene([S.on_table(prism, TH, yaw_rad=yaw_rad)], TH)
     points, T = render(scene, S.orbit_pose((0, 0, TH + HEIGHT_M / 2), 0.6, elevation_deg, azimuth_deg), seed=1)
-    before = P.plan(points, T, params.model_copy(update={"approach_down_turns_rad": ()}))
+    # 8-voxel normals as before: with 16 the top slab alone finds a grasp on the third prism
+    before = P.plan(points, T, params.model_copy(update={"approach_down_turns_rad": (), "normal_neighbours": 8}))
     assert before.kind == "next_view", before.reason
     result = P.plan(points, T, params)
     assert result.kind == "grasp", result.reason

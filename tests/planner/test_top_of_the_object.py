@@ -44,6 +44,7 @@ def test_the_first_view_grasps_the_top_of_a_bottle_soundly(evaluator, name, pose
 
 @pytest.mark.parametrize(("name", "pose"), FIRST_VIEWS)
 def test_over_the_whole_object_the_same_first_view_gives_no_sound_grasp(evaluator, name, pose):
-    """Without the top slab (and without the straight-down approaches' turned axes, which came
-    later and now find a spray bottle's head at pose 1 over the whole object too)."""
-    assert first_view_verdict(evaluator, name, pose, 0.0, approach_down_turns_rad=())[1] != "sound"
+    """Without the top slab (and without what came later: the straight-down approaches' turned axes,
+    which find a spray bottle's head at pose 1 over the whole object too, and 16-voxel normals, with
+    which the beer bottle at pose 5 is grasped soundly by its body)."""
+    assert first_view_verdict(evaluator, name, pose, 0.0, approach_down_turns_rad=(), normal_neighbours=8)[1] != "sound"
