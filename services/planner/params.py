@@ -213,7 +213,8 @@ class PlannerParams(BaseModel):
                           "along the side from where the object meets it counts as next to it.")
     normal_neighbours: int = Field(
         16, ge=4, description="Antipodality: voxels in each surface-normal fit (PCA); 16 voxels of 3 mm are a patch "
-                              "of about 1 cm, with 8 the normals of a curved wall were noisier.")
+                              "of about 1 cm. A ray-cast ball's normals come out about 7 degrees off at the median "
+                              "with 16, 13 with 8 (tests/planner/test_surface_normals.py).")
     contact_outer_share: float = Field(
         0.3, gt=0, le=1, description="Antipodality: the outermost share of a side's boundary points is its contact.")
     paper_frame_max_friction_mu: PositiveFloat = Field(
