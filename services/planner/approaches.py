@@ -95,24 +95,28 @@ def approach_family(points_world: np.ndarray, paper_frame: ObjectFrame, sensor_p
     paper_y, paper_z = paper_frame.rotation[:, 1], paper_frame.rotation[:, 2]
     yield Approach(PAPER_APPROACH, paper_frame, 0.0)
     yield Approach("line_of_sight_across", frame_from_axes(origin, paper_z, np.cross(paper_z, paper_y)), 0.0)
+    down_y = None   # the cloud's principal axis across straight down: every straight-down approach's Y
     for name, z in approach_directions(view_dir, up, params)[1:]:
-        yield from twin_approaches(name, z, points_world, origin, view_dir)
+        y = axis_across_view(points_world, z)
+        down_y = y if name == "down" else down_y
+        yield from twin_approaches(name, z, y, origin, view_dir)
     down = -up / np.linalg.norm(up)
+    down_y = axis_across_view(points_world, down) if down_y is None else down_y   # "down" dropped: a view from above
     slabs = [("down", 0.0)]
     if params.approach_top_slab_m > 0:       # the part the hand meets first from above: a bottle's neck
         slabs.append(("down_top", params.approach_top_slab_m))
-        yield from twin_approaches("down_top", down, points_world, origin, view_dir, params.approach_top_slab_m)
+        yield from twin_approaches("down_top", down, down_y, origin, view_dir, params.approach_top_slab_m)
     for name, slab_m in slabs:
         for turn in params.approach_down_turns_rad:
-            yield from twin_approaches(f"{name}_turn{round(np.degrees(turn))}", down, points_world, origin, view_dir,
+            yield from twin_approaches(f"{name}_turn{round(np.degrees(turn))}", down, down_y, origin, view_dir,
                                        slab_m, turn)
 
 
-def twin_approaches(name: str, z: np.ndarray, points_world: np.ndarray, origin: np.ndarray, view_dir: np.ndarray,
+def twin_approaches(name: str, z: np.ndarray, y: np.ndarray, origin: np.ndarray, view_dir: np.ndarray,
                     slab_m: float = 0.0, turn_rad: float = 0.0) -> Iterator[Approach]:
-    """The approach along ``z`` (unit) with the cloud's principal axis across it, turned about Z by
-    ``turn_rad``, as Y, then its ``_across`` twin (Y turned 90 degrees about Z)."""
-    y = axis_across_view(points_world, z)
+    """The approach along ``z`` (unit) with ``y`` (the cloud's principal axis across it,
+    :func:`zgrasp.services.planner.frames.axis_across_view`) turned about Z by ``turn_rad`` as Y,
+    then its ``_across`` twin (Y turned 90 degrees about Z)."""
     if turn_rad:
         y = np.cos(turn_rad) * y + np.sin(turn_rad) * np.cross(y, z)
     tilt = float(np.arccos(np.clip(z @ view_dir, -1.0, 1.0)))
