@@ -48,7 +48,12 @@ def rigid_transform_error(T: np.ndarray) -> str | None:
     T = np.asarray(T)
     if T.shape != (4, 4):
         return f"pose must be 4x4, got shape {T.shape}"
-    rows = T.tolist()
+    return rigid_rows_error(T.tolist())
+
+
+def rigid_rows_error(rows: list[list[float]]) -> str | None:
+    """:func:`rigid_transform_error` of a pose already given as 4 rows of 4 Python floats (a
+    message's field as it arrives: no array made and unmade)."""
     if not all(map(math.isfinite, rows[0] + rows[1] + rows[2] + rows[3])):
         return "pose has NaN or infinite entries"
     if not all(map(_near, rows[3], LAST_ROW)):

@@ -28,6 +28,7 @@ log = logging.getLogger("zgrasp.shm")
 SHM_POOL_BYTES = 32 * 1024 * 1024    # one process's pool: several 640x480 clouds (3.7 MB each); Docker's /dev/shm is 64 MB
 SHM_MIN_PAYLOAD_BYTES = 64 * 1024     # below this a socket write is as cheap as a shared buffer
 
+_GC_THEN_DEFRAGMENT = zshm.GarbageCollect(zshm.Defragment())
 _lock = threading.Lock()
 _provider: zshm.ShmProvider | None = None
 _unavailable = False
@@ -56,7 +57,7 @@ def shared_payload(payload: bytes) -> zenoh.ZBytes | bytes:
     try:
         # Not blocking: with the pool full (receivers still holding buffers) collect freed
         # buffers and defragment once, then fall back to bytes.
-        buffer = pool.alloc(zshm.MemoryLayout(len(payload)), zshm.GarbageCollect(zshm.Defragment()))
+        buffer = pool.alloc(zshm.MemoryLayout(len(payload)), _GC_THEN_DEFRAGMENT)
     except zenoh.ZError:
         return payload
     buffer[0:len(payload)] = payload

@@ -20,6 +20,7 @@ from typing import Callable, TypeVar
 
 import zenoh
 from pydantic import ValidationError
+from pydantic_core import from_json
 
 from zgrasp.common.config import ConfigError
 from zgrasp.common.messages.codec import (
@@ -425,7 +426,8 @@ def serve(
             query.reply_err(encode_error(reply))
         else:
             payload, reply_attachment = encode(reply)
-            query.reply(query.key_expr, shared_payload(payload), attachment=reply_attachment)  # depth frames
+            query.reply(query.key_expr, shared_payload(payload), attachment=reply_attachment,  # depth frames
+                        express=True)
 
     def _handle(request: Message, parameters: dict[str, str]) -> Message:
         try:
@@ -459,7 +461,7 @@ def request(
     started = time.monotonic()
     replies = session.get(
         selector, payload=shared_payload(payload), attachment=attachment, timeout=timeout_s,
-        congestion_control=zenoh.CongestionControl.BLOCK,
+        congestion_control=zenoh.CongestionControl.BLOCK, express=True,
     )
     for reply in replies:
         if reply.ok is not None:
@@ -479,7 +481,7 @@ def _reply_error(query: zenoh.Query, code: str, message: str) -> None:
 def _credential(attachment: bytes | None) -> Credential:
     """The lease credential of a message already decoded (so its header is known to be sound)."""
     try:
-        return read_credential(json.loads(attachment)) if attachment else NO_CREDENTIAL
+        return read_credential(from_json(attachment)) if attachment else NO_CREDENTIAL
     except (ValueError, RecursionError):
         return NO_CREDENTIAL
 

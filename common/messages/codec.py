@@ -9,6 +9,7 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+from pydantic_core import from_json
 
 from zgrasp.common.limits import MAX_PAYLOAD_BYTES
 
@@ -17,6 +18,9 @@ MAX_ARRAY_DIMS = 8
 ALLOWED_DTYPES = ("float32", "float64", "uint8", "uint16", "int32", "int64", "bool")
 
 M = TypeVar("M", bound="Message")
+# NaN and infinities as json.dumps writes them (NaN, Infinity), not pydantic's default null: every
+# header float reads back as it was sent. Nested models of the messages set it too.
+JSON_INF_NAN = "constants"
 
 
 class MessageError(ValueError):
@@ -47,7 +51,7 @@ class ArrayRule:
 class Message(BaseModel):
     """Base of every message: a schema name and version, JSON fields, and declared array fields."""
 
-    model_config = ConfigDict(arbitrary_types_allowed=True, extra="forbid")
+    model_config = ConfigDict(arbitrary_types_allowed=True, extra="forbid", ser_json_inf_nan=JSON_INF_NAN)
 
     SCHEMA: ClassVar[str] = "zgrasp/Message"
     VERSION: ClassVar[int] = 1
@@ -64,6 +68,11 @@ class Message(BaseModel):
 
     def header_fields(self) -> dict[str, Any]:
         return self.model_dump(mode="json", exclude=set(self.ARRAYS))
+
+    def header_json(self) -> str:
+        """:meth:`header_fields` as JSON, written by pydantic's own serializer (several times faster
+        than ``json.dumps`` of the dict on a plan's poses and scores)."""
+        return self.model_dump_json(exclude=set(self.ARRAYS))
 
 
 class ErrorReply(Message):
@@ -84,10 +93,11 @@ def encode(msg: Message, lease: dict[str, Any] | None = None) -> tuple[bytes, by
         specs.append({"name": name, "dtype": str(a.dtype.name), "shape": list(a.shape), "offset": offset, "nbytes": a.nbytes})
         chunks.append(a.tobytes())
         offset += a.nbytes
-    header = {"schema": msg.SCHEMA, "version": msg.VERSION, "fields": msg.header_fields(), "arrays": specs}
+    header = {"schema": msg.SCHEMA, "version": msg.VERSION, "arrays": specs}
     if lease:
         header["lease"] = lease
-    return b"".join(chunks), json.dumps(header, separators=(",", ":")).encode()
+    text = json.dumps(header, separators=(",", ":"))[:-1] + ',"fields":' + msg.header_json() + "}"
+    return b"".join(chunks), text.encode()
 
 
 def decode(payload: bytes | None, attachment: bytes | None, model: type[M]) -> M:
@@ -158,11 +168,11 @@ def _load_header(attachment: bytes | None, expected: str) -> dict[str, Any]:
     if len(attachment) > MAX_ATTACHMENT_BYTES:
         raise MessageError(f"header of {len(attachment)} bytes is over the cap of {MAX_ATTACHMENT_BYTES}")
     try:
-        header = json.loads(attachment)
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        header = from_json(attachment)   # pydantic's parser: a third of json.loads' time on a plan's header
+    except ValueError as e:
+        if "recursion limit" in str(e):
+            raise MessageError("header is nested too deeply") from None
         raise MessageError(f"header is not JSON: {e}") from None
-    except RecursionError:
-        raise MessageError("header is nested too deeply") from None
     if not isinstance(header, dict):
         raise MessageError("header must be a JSON object")
     return header

@@ -7,11 +7,12 @@ from typing import Annotated
 import numpy as np
 from pydantic import AfterValidator, Field
 
-from zgrasp.common.geometry import rigid_transform_error
+from zgrasp.common.geometry import rigid_rows_error, rigid_transform_error
 
 
 def _rigid(value: list[list[float]]) -> list[list[float]]:
-    error = rigid_transform_error(np.asarray(value, dtype=float))
+    four_by_four = len(value) == 4 and all(len(row) == 4 for row in value)
+    error = rigid_rows_error(value) if four_by_four else rigid_transform_error(np.asarray(value, dtype=float))
     if error:
         raise ValueError(error)
     return value

@@ -6,7 +6,7 @@ from typing import ClassVar, Union
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from zgrasp.common.messages.codec import Message
+from zgrasp.common.messages.codec import JSON_INF_NAN, Message
 from zgrasp.common.messages.fields import Pose, Seq
 
 
@@ -15,7 +15,7 @@ class RankedGrasp(BaseModel):
     (0, 1] and the score's cost parts (``xoy_delta``, ``xoz_diff``, ``friction``, ``table_clearance``,
     ``com_offset``, ``approach_tilt``), and the approach frame that found it."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", ser_json_inf_nan=JSON_INF_NAN)
     T_world_tcp: Pose
     width: float
     opening: float
@@ -29,7 +29,7 @@ class RankedGrasp(BaseModel):
 class ViewCandidate(BaseModel):
     """One ranked candidate next sensor pose, its rotation magnitude (rad), distance to Oc (m) and why."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", ser_json_inf_nan=JSON_INF_NAN)
     T_world_sensor: Pose
     beta: float
     distance: float = 0.0

@@ -7,7 +7,7 @@ from typing import ClassVar
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
 
-from zgrasp.common.messages.codec import ArrayRule, Message
+from zgrasp.common.messages.codec import JSON_INF_NAN, ArrayRule, Message
 from zgrasp.common.messages.fields import Pose, Seq, Stamp
 
 
@@ -19,7 +19,7 @@ class CameraIntrinsics(BaseModel):
     ("plumb_bob": k1 k2 t1 t2 k3); the cloud's points are already undistorted.
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, ser_json_inf_nan=JSON_INF_NAN)
 
     width_px: PositiveInt
     height_px: PositiveInt

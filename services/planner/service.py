@@ -12,6 +12,7 @@ import threading
 import zlib
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from zgrasp.common.messages import GraspPlan, Message, NextView, NoGrasp, PointC
 from zgrasp.common.messages.planning import RankedGrasp, ViewCandidate
 from zgrasp.common.service_runtime import ServiceRuntime, run_service
 from zgrasp.common.transport import SERVE_BACKLOG, SERVE_WORKERS, RemoteError, serve, subscribe
-from zgrasp.services.planner.io import CloudError, validate_points, validate_pose
+from zgrasp.services.planner.io import CloudError, validate_points, validate_pose_units
 from zgrasp.services.planner.params import PlannerParams
 from zgrasp.services.planner.pipeline import PlanResult
 from zgrasp.services.planner.registry import PLANNERS, NoAlternative
@@ -29,22 +30,44 @@ KEPT_CLOUDS = max(4, SERVE_WORKERS + SERVE_BACKLOG)  # every query in flight fin
 CLOUD_WAIT_S = 10.0
 
 
+@dataclass(frozen=True)
+class CheckedCloud:
+    """A cloud with its points and sensor pose validated (``io.py``), or the one line why not."""
+
+    cloud: PointCloud
+    points: np.ndarray | None = None
+    T_world_sensor: np.ndarray | None = None
+    error: str = ""
+
+
+def check_cloud(cloud: PointCloud) -> CheckedCloud:
+    """Validate a cloud's points and pose once, as it arrives (the plan's query need not wait for it)."""
+    try:
+        points = validate_points(cloud.points, f"cloud {cloud.seq}")
+        # the message's Pose field has checked it is rigid; only its units are left to check
+        T = validate_pose_units(np.asarray(cloud.T_world_sensor), f"cloud {cloud.seq} T_world_sensor")
+    except CloudError as e:
+        return CheckedCloud(cloud, error=str(e))
+    return CheckedCloud(cloud, points, T)
+
+
 class CloudBuffer:
-    """The last few clouds published by the camera, by ``seq``."""
+    """The last few clouds published by the camera, by ``seq``, each checked as it arrived."""
 
     def __init__(self, rt: ServiceRuntime):
         self._cond = threading.Condition()
-        self._clouds: OrderedDict[int, PointCloud] = OrderedDict()
+        self._clouds: OrderedDict[int, CheckedCloud] = OrderedDict()
         self._sub = subscribe(rt.session, rt.keys.camera_cloud, PointCloud, self._store)
 
     def _store(self, cloud: PointCloud) -> None:
+        checked = check_cloud(cloud)   # here, while the query for it is still on its way
         with self._cond:
-            self._clouds[cloud.seq] = cloud
+            self._clouds[cloud.seq] = checked
             while len(self._clouds) > KEPT_CLOUDS:
                 self._clouds.popitem(last=False)
             self._cond.notify_all()
 
-    def get(self, seq: int, timeout_s: float) -> PointCloud:
+    def get(self, seq: int, timeout_s: float) -> CheckedCloud:
         def ready() -> bool:
             return bool(self._clouds) if seq == 0 else seq in self._clouds
 
@@ -89,13 +112,14 @@ class PlannerService:
         self._queryable = serve(rt.session, rt.keys.planner_plan, PointCloud, self.plan, "planner", with_parameters=True)
 
     def plan(self, req: PointCloud, query: dict[str, str]) -> Message:
-        cloud = self.clouds.get(req.seq, CLOUD_WAIT_S) if req.is_empty else req
+        checked = self.clouds.get(req.seq, CLOUD_WAIT_S) if req.is_empty else check_cloud(req)
+        cloud, points, T = checked.cloud, checked.points, checked.T_world_sensor
+        if checked.error:
+            raise RemoteError("bad_cloud", checked.error)
         try:
-            points = validate_points(cloud.points, f"cloud {cloud.seq}")
-            T = validate_pose(np.asarray(cloud.T_world_sensor), f"cloud {cloud.seq} T_world_sensor")
             view_index, max_views = int(query.get("view_index", 0)), int(query.get("max_views", self.params.max_views))
             alternative = int(query.get("alternative", 0))
-        except (CloudError, ValueError) as e:
+        except ValueError as e:
             raise RemoteError("bad_cloud", str(e)) from e
         planner = query.get("planner", self.params.planner)
         if planner not in PLANNERS:

@@ -97,3 +97,22 @@ def test_other_messages_round_trip():
     assert decode(*encode(df), DepthFrame).depth.shape == (3, 4)
     er = EpisodeResult(episode_id="e", object="box", seed=1, success=False, failure_reason="x")
     assert decode(*encode(er), EpisodeResult) == er
+
+
+def test_header_floats_read_back_as_sent_nan_and_infinities_included():
+    """The header is written by pydantic's serializer: it must read back exactly as ``json.dumps``
+    of the fields would, NaN and infinities as themselves (not null, which would not validate)."""
+    from zgrasp.common.messages.planning import RankedGrasp
+
+    T = np.eye(4)
+    T[:3, 3] = [0.1, -0.25, 1e-7]
+    parts = {"xoy_delta": 0.1 + 0.2, "friction": float("inf"), "com_offset": float("nan"), "tiny": 5e-324}
+    ranked = RankedGrasp(T_world_tcp=T.tolist(), width=0.05, opening=0.06, xoy_angle=-0.0, xoz_diff=1e-5,
+                         score=0.5, score_parts=parts)
+    msg = GraspPlan(T_world_tcp=T.tolist(), width=0.05, opening=0.06, xoy_angle=0.01, xoz_diff=0.001,
+                    timing_ms={"total": float("nan"), "acquire": 3.0}, grasps=[ranked])
+    payload, attachment = encode(msg)
+    assert repr(json.loads(attachment)["fields"]) == repr(json.loads(json.dumps(msg.header_fields())))
+    back = decode(payload, attachment, GraspPlan)
+    assert repr(back.header_fields()) == repr(msg.header_fields())
+    assert back.grasps[0].score_parts["friction"] == float("inf") and np.isnan(back.timing_ms["total"])
