@@ -29,15 +29,12 @@ def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 LAST_ROW = (0.0, 0.0, 0.0, 1.0)
+LAST_ROW_LIST = list(LAST_ROW)
 
 
 def _near(a: float, b: float) -> bool:
     """``np.isclose(a, b, atol=RIGID_TOLERANCE)`` (its default rtol) on two floats."""
     return abs(a - b) <= RIGID_TOLERANCE + 1e-5 * abs(b)
-
-
-def _dot(u: tuple[float, float, float], v: tuple[float, float, float]) -> float:
-    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
 
 
 def rigid_transform_error(T: np.ndarray) -> str | None:
@@ -53,16 +50,21 @@ def rigid_transform_error(T: np.ndarray) -> str | None:
 
 def rigid_rows_error(rows: list[list[float]]) -> str | None:
     """:func:`rigid_transform_error` of a pose already given as 4 rows of 4 Python floats (a
-    message's field as it arrives: no array made and unmade)."""
-    if not all(map(math.isfinite, rows[0] + rows[1] + rows[2] + rows[3])):
+    message's field as it arrives: no array made and unmade). Each closeness test is
+    :func:`_near`'s, written out: this runs on every pose of every message."""
+    r0, r1, r2, r3 = rows
+    if not all(map(math.isfinite, r0 + r1 + r2 + r3)):
         return "pose has NaN or infinite entries"
-    if not all(map(_near, rows[3], LAST_ROW)):
-        return f"pose last row must be [0, 0, 0, 1], got {rows[3]}"
-    x, y, z = ((rows[0][j], rows[1][j], rows[2][j]) for j in range(3))   # the rotation's columns
-    gram = (_dot(x, x), _dot(y, y), _dot(z, z), _dot(x, y), _dot(x, z), _dot(y, z))
-    if not all(map(_near, gram, (1.0, 1.0, 1.0, 0.0, 0.0, 0.0))):
+    if r3 != LAST_ROW_LIST and not all(map(_near, r3, LAST_ROW)):
+        return f"pose last row must be [0, 0, 0, 1], got {r3}"
+    a, b, c = r0[0], r0[1], r0[2]
+    d, e, f = r1[0], r1[1], r1[2]
+    g, h, i = r2[0], r2[1], r2[2]
+    unit, zero = RIGID_TOLERANCE + 1e-5, RIGID_TOLERANCE   # _near(x, 1.0) and _near(x, 0.0)
+    if (abs(a * a + d * d + g * g - 1.0) > unit or abs(b * b + e * e + h * h - 1.0) > unit
+            or abs(c * c + f * f + i * i - 1.0) > unit or abs(a * b + d * e + g * h) > zero
+            or abs(a * c + d * f + g * i) > zero or abs(b * c + e * f + h * i) > zero):
         return "pose rotation is not orthonormal"
-    (a, b, c), (d, e, f), (g, h, i) = (row[:3] for row in rows[:3])
     if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0:
         return "pose rotation is a reflection (determinant -1)"
     return None

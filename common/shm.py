@@ -47,7 +47,7 @@ def provider() -> zshm.ShmProvider | None:
         return _provider
 
 
-def shared_payload(payload: bytes) -> zenoh.ZBytes | bytes:
+def shared_payload(payload: bytes | bytearray) -> zenoh.ZBytes | bytes | bytearray:
     """``payload`` in a shared-memory buffer when it is bulky and the pool has room, else unchanged."""
     if len(payload) < SHM_MIN_PAYLOAD_BYTES:
         return payload

@@ -4,7 +4,16 @@ On the wire a message is a Zenoh payload holding the arrays' little-endian bytes
 and an attachment holding the JSON header (schema name, version, fields, array layout).
 """
 
-from zgrasp.common.messages.codec import ArrayRule, ErrorReply, Message, MessageError, decode, decode_error, encode
+from zgrasp.common.messages.codec import (
+    ArrayRule,
+    ErrorReply,
+    Message,
+    MessageError,
+    decode,
+    decode_error,
+    encode,
+    wire_array,
+)
 from zgrasp.common.messages.episode import EpisodeEvent, EpisodeRequest, EpisodeResult
 from zgrasp.common.messages.motion import (
     ExecutionResult,
@@ -28,5 +37,5 @@ __all__ = [
     "GripperState", "GroundTruth", "GroundTruthRequest", "JointState", "JointTrajectory", "Message",
     "MessageError", "MoveRequest", "MoveResult", "NextView", "NoGrasp", "PlanReply", "PointCloud", "RankedGrasp",
     "SceneInfo", "SceneReset", "StateRequest", "Verdict", "VerdictRequest", "ViewCandidate", "decode", "decode_error", "encode",
-    "plan_reply_types",
+    "plan_reply_types", "wire_array",
 ]

@@ -83,7 +83,7 @@ class ErrorReply(Message):
     message: str
 
 
-def encode(msg: Message, lease: dict[str, Any] | None = None) -> tuple[bytes, bytes]:
+def encode(msg: Message, lease: dict[str, Any] | None = None) -> tuple[bytes | bytearray, bytes]:
     """``(payload, attachment)`` for a message: arrays' bytes back to back, and the JSON header
     (with the sender's episode-lease credential, ``common/messages/lease.py``, when it has one)."""
     chunks, specs, offset = [], [], 0
@@ -91,13 +91,33 @@ def encode(msg: Message, lease: dict[str, Any] | None = None) -> tuple[bytes, by
         a = np.ascontiguousarray(getattr(msg, name))
         a = a.astype(a.dtype.newbyteorder("<"), copy=False)
         specs.append({"name": name, "dtype": str(a.dtype.name), "shape": list(a.shape), "offset": offset, "nbytes": a.nbytes})
-        chunks.append(a.tobytes())
+        chunks.append(_payload_bytes(a))
         offset += a.nbytes
     header = {"schema": msg.SCHEMA, "version": msg.VERSION, "arrays": specs}
     if lease:
         header["lease"] = lease
     text = json.dumps(header, separators=(",", ":"))[:-1] + ',"fields":' + msg.header_json() + "}"
-    return b"".join(chunks), text.encode()
+    return chunks[0] if len(chunks) == 1 else b"".join(chunks), text.encode()
+
+
+def wire_array(shape: tuple[int, ...], dtype: str | np.dtype) -> np.ndarray:
+    """A new zeroed little-endian array whose memory is a ``bytearray`` of its size: :func:`encode`
+    sends that memory as the payload itself instead of copying the array into ``bytes`` first (a
+    640x480 cloud: 3.7 MB less to copy per publication). Fill it in place (``out=``)."""
+    dt = np.dtype(dtype).newbyteorder("<")
+    return np.frombuffer(bytearray(math.prod(shape) * dt.itemsize), dtype=dt).reshape(shape)
+
+
+def _payload_bytes(a: np.ndarray) -> bytes | bytearray:
+    """``a``'s bytes: the ``bytearray`` of a :func:`wire_array` itself, else a copy."""
+    owner = a.base
+    while isinstance(owner, np.ndarray):
+        owner = owner.base
+    if isinstance(owner, memoryview):
+        owner = owner.obj
+    if isinstance(owner, bytearray) and len(owner) == a.nbytes and a.flags.c_contiguous:
+        return owner
+    return a.tobytes()
 
 
 def decode(payload: bytes | None, attachment: bytes | None, model: type[M]) -> M:

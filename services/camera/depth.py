@@ -16,6 +16,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from zgrasp.common.messages.codec import wire_array
 from zgrasp.common.messages.sensing import CameraIntrinsics
 
 HoleFilling = Literal["none", "fill_from_left", "farthest_from_around", "nearest_from_around"]
@@ -30,7 +31,8 @@ def depth_to_points(depth: np.ndarray, fx: float, fy: float, cx: float, cy: floa
     u = (np.arange(w, dtype=np.float32) - np.float32(cx)) / np.float32(fx)
     v = (np.arange(h, dtype=np.float32) - np.float32(cy)) / np.float32(fy)
     z = depth.astype(np.float32, copy=False)
-    return np.stack([z * u[None, :], z * v[:, None], z], axis=-1)
+    # written straight into a wire array: the cloud is published without another copy of its points
+    return np.stack([z * u[None, :], z * v[:, None], z], axis=-1, out=wire_array((h, w, 3), np.float32))
 
 
 def raw_to_metres(raw: np.ndarray, depth_scale_m: float, min_range_m: float = 0.0,

@@ -116,3 +116,21 @@ def test_header_floats_read_back_as_sent_nan_and_infinities_included():
     back = decode(payload, attachment, GraspPlan)
     assert repr(back.header_fields()) == repr(msg.header_fields())
     assert back.grasps[0].score_parts["friction"] == float("inf") and np.isnan(back.timing_ms["total"])
+
+
+def test_a_wire_array_is_sent_as_its_own_memory_and_anything_else_is_copied():
+    """A cloud the camera deprojects into a wire array goes out without a copy of its points;
+    a view of part of one, or a plain array, is copied as before. Both read back the same."""
+    from zgrasp.common.messages import wire_array
+    from zgrasp.services.camera.depth import depth_to_points
+
+    depth = np.random.default_rng(1).uniform(0.3, 1.2, size=(6, 8)).astype(np.float32)
+    points = depth_to_points(depth, 50.0, 50.0, 4.0, 3.0)
+    payload, attachment = encode(PointCloud(points=points))
+    assert isinstance(payload, bytearray) and np.shares_memory(np.frombuffer(payload, np.float32), points)
+    assert decode(bytes(payload), attachment, PointCloud).points.tobytes() == points.tobytes()
+    part = points[1:3]
+    payload, attachment = encode(PointCloud(points=part))
+    assert isinstance(payload, bytes) and decode(payload, attachment, PointCloud).points.tobytes() == part.tobytes()
+    fresh = wire_array((4, 3), "float32")
+    assert fresh.dtype == np.float32 and not fresh.any() and isinstance(encode(PointCloud(points=fresh))[0], bytearray)
