@@ -19,7 +19,7 @@ import zenoh
 
 from tests.common.inbox import wait_matching
 from zgrasp.common.keys import Keys
-from zgrasp.common.messages import GraspPlan, NextView, NoGrasp, PointCloud, encode
+from zgrasp.common.messages import GraspPlan, NextView, NoGrasp, PointCloud, encode, wire_array
 from zgrasp.common.shm import is_shared
 from zgrasp.common.transport import open_session, publisher, request
 from zgrasp.services.planner.sample import sample_cloud
@@ -76,10 +76,19 @@ def _session(router: str, config: str | None = None) -> zenoh.Session:
     return open_session(router, config_file=config)
 
 
-def test_shared_memory_and_network_paths_give_byte_identical_clouds_and_identical_plans(planners, no_shm_config):
+@pytest.mark.parametrize("as_the_camera_makes_it", [False, True], ids=["plain array", "wire array"])
+def test_shared_memory_and_network_paths_give_byte_identical_clouds_and_identical_plans(planners, no_shm_config,
+                                                                                    as_the_camera_makes_it):
+    """Both for a plain array (copied into bytes when encoded) and for a wire array (the camera's
+    clouds: sent from its own memory)."""
     router, shm_robot, net_robot = planners
     points, T = sample_cloud(seed=0)
-    cloud = PointCloud(points=points, T_world_sensor=T.tolist(), stamp=1.0, seq=7)
+    if as_the_camera_makes_it:
+        wire = wire_array(points.shape, points.dtype)
+        wire[...] = points
+        points = wire
+    seq = 8 if as_the_camera_makes_it else 7
+    cloud = PointCloud(points=points, T_world_sensor=T.tolist(), stamp=1.0, seq=seq)
     sent_bytes = points.tobytes()
     camera, local, remote = _session(router), _session(router), _session(router, no_shm_config)
     try:
@@ -90,7 +99,7 @@ def test_shared_memory_and_network_paths_give_byte_identical_clouds_and_identica
             publish = publisher(camera, key, bulky=True)
             assert wait_matching(publish.publisher, READY_S), f"no subscriber matched {key}"
             publish(cloud)
-            replies[robot] = request(camera, Keys(robot).planner_plan, PointCloud(points=np.zeros((0, 3), np.float32), seq=7),
+            replies[robot] = request(camera, Keys(robot).planner_plan, PointCloud(points=np.zeros((0, 3), np.float32), seq=seq),
                                      (GraspPlan, NextView, NoGrasp), timeout_s=PLAN_TIMEOUT_S)
         for robot in (shm_robot, net_robot):
             (on_host,), (off_host,) = seen[robot][0].wait(1, READY_S), seen[robot][1].wait(1, READY_S)
