@@ -19,7 +19,7 @@ import numpy as np
 
 from zgrasp.common.geometry import rigid_transform_error
 from zgrasp.common.limits import MAX_PAYLOAD_BYTES
-from zgrasp.services.planner.arrays import finite_rows
+from zgrasp.services.planner.arrays import finite_rows, median
 
 # Kinect/Xtion-class sensors measure below ~10 m: a larger median depth means the cloud is in mm.
 MAX_PLAUSIBLE_DEPTH_M = 20.0
@@ -52,14 +52,6 @@ class CloudInput:
     source: str
 
 
-def middle_value(values: np.ndarray) -> float:
-    """``np.median`` of a non-empty 1-D array: the mean of its middle two once sorted (a quarter of
-    ``np.median``'s time on a thousand values: it runs on every received cloud)."""
-    ordered = np.sort(values)
-    n = len(ordered)
-    return (float(ordered[(n - 1) // 2]) + float(ordered[n // 2])) / 2
-
-
 def validate_points(points: object, source: str = "cloud") -> np.ndarray:
     """``points`` as float32 (H, W, 3) or (N, 3) metres with at least one finite point in front."""
     array = np.asarray(points)
@@ -80,9 +72,9 @@ def validate_points(points: object, source: str = "cloud") -> np.ndarray:
     depth = sample[finite, 2]
     if not (depth > 0).any():
         raise CloudError(f"{source}: no point has z > 0; points must be in the sensor optical frame (z forward)")
-    median = middle_value(np.abs(depth))
-    if median > MAX_PLAUSIBLE_DEPTH_M:
-        raise CloudError(f"{source}: median depth is {median:.0f}, which looks like millimetres; points must be in metres")
+    median_depth = median(np.abs(depth))   # arrays.median: half np.median's time here
+    if median_depth > MAX_PLAUSIBLE_DEPTH_M:
+        raise CloudError(f"{source}: median depth is {median_depth:.0f}, which looks like millimetres; points must be in metres")
     return array.astype(np.float32, copy=False)
 
 
