@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from zgrasp.common.messages.codec import wire_array
 from zgrasp.services.sim.params import SimParams
 
 
@@ -86,7 +87,8 @@ def apply_noise(z_true: np.ndarray, params: SimParams, rng: np.random.Generator)
     """A sensor reading of the true depth ``z_true`` (NaN = no surface) as float32 metres."""
     p = params
     fx, fy, cx, cy = intrinsics(p)
-    z = np.array(z_true, dtype=np.float32)
+    z = wire_array(np.shape(z_true), np.float32)   # the frame is sent from this memory (codec.wire_array)
+    z[...] = z_true
     valid = np.isfinite(z)
     if p.depth_noise:
         z_clean = z.copy()
@@ -96,7 +98,7 @@ def apply_noise(z_true: np.ndarray, params: SimParams, rng: np.random.Generator)
         if p.depth_disparity_step_px > 0:
             k = np.float32(fx * p.depth_baseline_m / p.depth_disparity_step_px)  # disparity in steps = k / z
             with np.errstate(invalid="ignore", divide="ignore"):
-                z = k / np.round(k / z)
+                np.divide(k, np.round(k / z), out=z)
         # one uniform draw per pixel against the combined chance of no return
         lo, hi = np.deg2rad(p.dropout_grazing_start_deg), np.deg2rad(p.dropout_grazing_full_deg)
         th = np.nan_to_num(theta, nan=0.0)

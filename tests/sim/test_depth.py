@@ -159,6 +159,19 @@ def test_noise_model_units():
     assert np.all(np.isnan(near))
 
 
+def test_a_noisy_frame_is_a_wire_array_sent_from_its_own_memory():
+    """The sim's depth frames go to the camera from the frame's own memory (``codec.wire_array``),
+    the disparity rounding included (done in place)."""
+    from zgrasp.common.messages import DepthFrame, encode
+
+    p = SimParams()
+    assert p.depth_noise and p.depth_disparity_step_px > 0
+    z = np.random.default_rng(3).uniform(0.3, 1.5, size=(12, 16))
+    depth = depthlib.apply_noise(z, p, np.random.default_rng(0))
+    payload, _ = encode(DepthFrame(depth=depth, fx=50, fy=50, cx=8, cy=6, stamp=0, seq=1))
+    assert isinstance(payload, bytearray) and np.shares_memory(np.frombuffer(payload, np.float32), depth)
+
+
 def test_linearize_inverts_the_projection():
     n, f = 0.02, 4.0
     z = np.array([0.35, 1.0, 3.0])
