@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from zgrasp.common.keys import Keys
-from zgrasp.common.messages import EpisodeEvent, FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud, wire_array
+from zgrasp.common.messages import EpisodeEvent, FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud, wire_copy
 from zgrasp.common.transport import (
     ZENOH_CONFIG_ENV,
     open_router,
@@ -186,8 +186,7 @@ def main() -> int:
             for p in paths:
                 p.wait_ready()
             sampled, T = sample_cloud(seed=0)
-            points = wire_array(sampled.shape, sampled.dtype)   # as the camera publishes it (services/camera/depth.py)
-            points[...] = sampled
+            points = wire_copy(sampled)   # as the camera publishes it (services/camera/depth.py)
             order = np.random.default_rng(0)
             for seq in range(1, ROUNDS + 1):
                 for i in order.permutation(len(paths)):

@@ -13,6 +13,7 @@ from zgrasp.common.messages.codec import (
     decode_error,
     encode,
     wire_array,
+    wire_copy,
 )
 from zgrasp.common.messages.episode import EpisodeEvent, EpisodeRequest, EpisodeResult
 from zgrasp.common.messages.motion import (
@@ -37,5 +38,5 @@ __all__ = [
     "GripperState", "GroundTruth", "GroundTruthRequest", "JointState", "JointTrajectory", "Message",
     "MessageError", "MoveRequest", "MoveResult", "NextView", "NoGrasp", "PlanReply", "PointCloud", "RankedGrasp",
     "SceneInfo", "SceneReset", "StateRequest", "Verdict", "VerdictRequest", "ViewCandidate", "decode", "decode_error", "encode",
-    "plan_reply_types", "wire_array",
+    "plan_reply_types", "wire_array", "wire_copy",
 ]

@@ -108,6 +108,13 @@ def wire_array(shape: tuple[int, ...], dtype: str | np.dtype) -> np.ndarray:
     return np.frombuffer(bytearray(math.prod(shape) * dt.itemsize), dtype=dt).reshape(shape)
 
 
+def wire_copy(values: np.ndarray, dtype: str | np.dtype | None = None) -> np.ndarray:
+    """``values`` copied into a new :func:`wire_array` (cast to ``dtype`` when given)."""
+    out = wire_array(np.shape(values), values.dtype if dtype is None else dtype)
+    out[...] = values
+    return out
+
+
 def _payload_bytes(a: np.ndarray) -> bytes | bytearray:
     """``a``'s bytes: the ``bytearray`` of a :func:`wire_array` itself, else a copy."""
     owner = a.base

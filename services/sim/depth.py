@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from zgrasp.common.messages.codec import wire_array
+from zgrasp.common.messages.codec import wire_copy
 from zgrasp.services.sim.params import SimParams
 
 
@@ -87,8 +87,7 @@ def apply_noise(z_true: np.ndarray, params: SimParams, rng: np.random.Generator)
     """A sensor reading of the true depth ``z_true`` (NaN = no surface) as float32 metres."""
     p = params
     fx, fy, cx, cy = intrinsics(p)
-    z = wire_array(np.shape(z_true), np.float32)   # the frame is sent from this memory (codec.wire_array)
-    z[...] = z_true
+    z = wire_copy(np.asarray(z_true), np.float32)   # the frame is sent from this memory (codec.wire_array)
     valid = np.isfinite(z)
     if p.depth_noise:
         z_clean = z.copy()

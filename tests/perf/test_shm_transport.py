@@ -19,7 +19,7 @@ import zenoh
 
 from tests.common.inbox import wait_matching
 from zgrasp.common.keys import Keys
-from zgrasp.common.messages import GraspPlan, NextView, NoGrasp, PointCloud, encode, wire_array
+from zgrasp.common.messages import GraspPlan, NextView, NoGrasp, PointCloud, encode, wire_copy
 from zgrasp.common.shm import is_shared
 from zgrasp.common.transport import open_session, publisher, request
 from zgrasp.services.planner.sample import sample_cloud
@@ -84,9 +84,7 @@ def test_shared_memory_and_network_paths_give_byte_identical_clouds_and_identica
     router, shm_robot, net_robot = planners
     points, T = sample_cloud(seed=0)
     if as_the_camera_makes_it:
-        wire = wire_array(points.shape, points.dtype)
-        wire[...] = points
-        points = wire
+        points = wire_copy(points)
     seq = 8 if as_the_camera_makes_it else 7
     cloud = PointCloud(points=points, T_world_sensor=T.tolist(), stamp=1.0, seq=seq)
     sent_bytes = points.tobytes()

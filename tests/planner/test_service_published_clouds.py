@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 
+from tests.common.inbox import wait_matching
 from zgrasp.common.keys import Keys
 from zgrasp.common.messages import GraspPlan, NextView, NoGrasp, PointCloud
 from zgrasp.common.transport import RemoteError, open_session, publisher, request
@@ -39,10 +40,7 @@ def test_a_bad_published_cloud_gets_bad_cloud_and_the_next_good_one_is_planned()
         session = open_session(stack.router)
         try:
             publish = publisher(session, keys.camera_cloud, bulky=True)
-            deadline = time.monotonic() + MATCH_TIMEOUT_S
-            while not publish.publisher.matching_status.matching:
-                assert time.monotonic() < deadline, "the planner never subscribed to the camera's clouds"
-                time.sleep(0.05)
+            assert wait_matching(publish.publisher, MATCH_TIMEOUT_S), "the planner never subscribed to the camera's clouds"
             _publish(publish, points * 1000.0, T, seq=5)   # millimetres
             with pytest.raises(RemoteError) as bad:
                 _plan_by_seq(session, keys, 5)
