@@ -83,6 +83,15 @@ def box_corners(boxes: np.ndarray) -> np.ndarray:
     return np.stack([boxes[:, pick[:, 0], 0], boxes[:, pick[:, 1], 1], boxes[:, pick[:, 2], 2]], axis=-1)
 
 
+def box_grid(box: np.ndarray, spacing_m: float) -> np.ndarray:
+    """(N, 3) points of a grid over the axis-aligned ``box`` ((2, 3) min and max corner), corners
+    included, at most ``spacing_m`` (m) apart along each axis."""
+    lo, hi = box
+    counts = np.maximum(2, np.ceil((hi - lo) / spacing_m).astype(int) + 1)
+    axes = [np.linspace(lo[k], hi[k], counts[k]) for k in range(3)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
 def points_inside_boxes(points: np.ndarray, boxes: np.ndarray, margin_m: float) -> np.ndarray:
     """Mask of ``(N, 3)`` points inside any box grown by ``margin_m`` (same frame as the boxes)."""
     inside = np.zeros(len(points), bool)

@@ -1,4 +1,4 @@
-"""What the image's border cuts off (for the ``multi_approach`` planner).
+"""What the sensor's field of view cuts off: the image's border and the near range (for the ``multi_approach`` planner).
 
 The camera sees only its field of view. A tall or long object near the edge of the view runs out
 of the image: its cloud ends at the image's border, though the object goes on beyond it (a cereal
@@ -8,12 +8,20 @@ object, so a hand sized to what is left closes its far finger onto the part the 
 Beyond the border is unseen, like the space behind the object. When the object's pixels touch the
 border, a grasp with an open finger beyond the border, next to where the object meets it
 (projected into the image), may close on the unseen part and is refused; the other grasps of the
-same view stand. Pure numpy, organised clouds only (an unorganised cloud has no image).
+same view stand (organised clouds only: an unorganised cloud has no image).
+
+A depth sensor also returns nothing nearer than its minimum range (step A's distance filter cuts
+there too). Seen from close, a tall object's top is nearer than that: its cloud ends at the range,
+a rim of points at that depth, and the object goes on toward the camera unseen. When the object
+has such a rim, a grasp with any part of the open hand nearer than the range, seen from the camera
+within a pad of the rim's rays (where the object may go on), is refused the same way; this works
+on unorganised clouds too. Pure numpy (scipy's KD-tree for the rays).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 
 def pinhole(points: np.ndarray, max_fit_points: int = 2000) -> np.ndarray:
@@ -76,3 +84,48 @@ def beyond_border_spans(camera: np.ndarray, shape: tuple[int, int], spans: np.nd
     beyond = ((row < -0.5, col), (row > height - 0.5, col), (col < -0.5, row), (col > width - 0.5, row))
     return any(bool(np.any(out & (along >= lo - pad_px) & (along <= hi + pad_px)))
                for (out, along), (lo, hi) in zip(beyond, spans))
+
+
+def near_range_rim(points_sensor: np.ndarray, min_range_m: float, band_m: float) -> np.ndarray:
+    """The object's points (``(N, 3)``, optical frame, m) within ``band_m`` beyond the nearest depth
+    (optical z) the sensor returns: where the object may go on nearer, unseen."""
+    return points_sensor[points_sensor[:, 2] <= min_range_m + band_m]
+
+
+def facing_up_share(normals: np.ndarray, up: np.ndarray, min_cos: float) -> float:
+    """Share of the unit ``normals`` ((N, 3), unsigned) within acos(``min_cos``) of ``up`` either
+    way: a rim on a top face (the face goes on level beyond the range) rather than on a wall (the
+    object goes on up toward the camera)."""
+    return float(np.mean(np.abs(normals @ up) >= min_cos)) if len(normals) else 0.0
+
+
+def rays(points_sensor: np.ndarray) -> np.ndarray:
+    """(N, 2) ray of each of ``points_sensor`` ((N, 3), optical frame, z > 0): (x / z, y / z)."""
+    return points_sensor[:, :2] / points_sensor[:, 2:3]
+
+
+def near_the_rim(rim_rays: cKDTree, min_range_m: float, band_m: float, pad_m: float,
+                 points_sensor: np.ndarray) -> np.ndarray:
+    """Mask of ``points_sensor`` ((N, 3), optical frame, m) nearer than ``min_range_m`` + ``band_m``
+    (or at or behind the camera) on a ray within ``pad_m`` (measured at the minimum range) of a ray
+    of the :func:`near_range_rim` (``rim_rays``: a KD-tree of their :func:`rays`)."""
+    z = points_sensor[:, 2]
+    near = z < min_range_m + band_m
+    ahead = near & (z > 0)
+    if ahead.any():
+        distance, _ = rim_rays.query(rays(points_sensor[ahead]), distance_upper_bound=pad_m / min_range_m)
+        near[ahead] = np.isfinite(distance)
+    return near
+
+
+def seen_past(camera: np.ndarray, depth: np.ndarray, points_sensor: np.ndarray) -> np.ndarray:
+    """Mask of ``points_sensor`` ((N, 3), optical frame, m) in free space the sensor saw: in front of
+    the camera, projecting (:func:`project`, the :func:`pinhole` ``camera``) into the image whose
+    ``depth`` ((H, W), m, NaN = no return) has a return farther than the point there."""
+    out = np.zeros(len(points_sensor), bool)
+    ahead = np.flatnonzero(points_sensor[:, 2] > 0)
+    pixel = np.rint(project(camera, points_sensor[ahead])).astype(np.int64)
+    inside = (pixel[:, 0] >= 0) & (pixel[:, 0] < depth.shape[0]) & (pixel[:, 1] >= 0) & (pixel[:, 1] < depth.shape[1])
+    ahead, pixel = ahead[inside], pixel[inside]
+    out[ahead] = depth[pixel[:, 0], pixel[:, 1]] > points_sensor[ahead, 2]   # NaN compares False: unseen
+    return out

@@ -27,6 +27,9 @@ A sound grasp whose closing axis leaves the table plane by more than ``max_level
 is tilted: flat pads squeezing a wall a few degrees off its normal rest on it at opposite ends. Tilted
 grasps are ranked after every level one and do not count toward ``enough_sound_grasps``, so the scan
 goes on looking for level ones; they are answered when no level grasp is found.
+A grasp whose open hand reaches where the view cut the object off (beyond the image's border, or
+nearer than the sensor's minimum range: :mod:`zgrasp.services.planner.field_of_view`) is refused,
+and the first next view then looks again from farther back.
 Approaches stop once ``enough_sound_grasps`` are found. Only when no approach gives a sound grasp
 does the plan ask for another view, with ranked candidate views (:mod:`zgrasp.services.planner.views`);
 on the last view the grasps refused only for their friction are returned instead, least first.
@@ -36,6 +39,7 @@ Pure numpy: no I/O.
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from zgrasp.common.geometry import invert_transform, transform_points
 from zgrasp.services.planner.antipodal import (
@@ -51,6 +55,7 @@ from zgrasp.services.planner.arrays import median
 from zgrasp.services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
 from zgrasp.services.planner.collision import (
     box_corners,
+    box_grid,
     gripper_boxes,
     hand_reach_m,
     near_points,
@@ -58,7 +63,17 @@ from zgrasp.services.planner.collision import (
     points_between_pads,
 )
 from zgrasp.services.planner.contour import Contour, concave_hull, turned_contour
-from zgrasp.services.planner.field_of_view import beyond_border_spans, border_spans, pinhole, pixels_at_border
+from zgrasp.services.planner.field_of_view import (
+    beyond_border_spans,
+    border_spans,
+    facing_up_share,
+    near_range_rim,
+    near_the_rim,
+    pinhole,
+    pixels_at_border,
+    rays,
+    seen_past,
+)
 from zgrasp.services.planner.frames import to_world
 from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates, opened_toward_far_side
 from zgrasp.services.planner.hidden_back import centre_of_mass_estimate, hidden_back, horizontal_view_direction
@@ -199,6 +214,7 @@ class MultiApproachPlanner(_Planner):
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
             self.cut_by_border = self.object_at_image_border()
+            self.cut_by_near_range = self.object_at_near_range()
         self._contours: list[tuple] = []   # (approach, contour) of each hull drawn afresh off the paper's frame
         self._seen_contours: dict[str, tuple] = {}   # approach name -> (approach, hull of the observed points alone)
         self._slippery: list[tuple[float, Grasp]] = []   # (mu needed, grasp) refused only for its friction
@@ -239,6 +255,14 @@ class MultiApproachPlanner(_Planner):
             return None
         return pinhole(self.points), shape, border_spans(index, shape, p.view_border_margin_px)
 
+    def recentre_back_off_m(self) -> float:
+        """How much farther back (m) the first next view looks again from the same side: the object
+        runs on beyond the image's border (``view_recentre_back_off_m``) or nearer than the sensor's
+        range (``near_range_back_off_m``), the larger of the two when both; 0 when neither."""
+        p = self.params
+        return max(p.view_recentre_back_off_m if self.cut_by_border is not None else 0.0,
+                   p.near_range_back_off_m if self.cut_by_near_range is not None else 0.0)
+
     def fingers_beyond_view(self, grasp: Grasp) -> bool:
         """Whether the object runs out of the image and an open finger of ``grasp`` lies beyond the
         image's border next to it, where the camera could not see what the finger would close on."""
@@ -248,6 +272,44 @@ class MultiApproachPlanner(_Planner):
         fingers = box_corners(gripper_boxes(self.params.gripper, grasp.opening_m)[:2]).reshape(-1, 3)
         fingers_sensor = transform_points(invert_transform(self.T) @ grasp.T_world_tcp, fingers)
         return beyond_border_spans(camera, shape, spans, self.params.view_border_pad_px, fingers_sensor)
+
+    def object_at_near_range(self) -> tuple[cKDTree, np.ndarray | None] | None:
+        """(a KD-tree of the rays of the object's rim at the sensor's minimum range
+        (:func:`zgrasp.services.planner.field_of_view.near_range_rim`), the pinhole of an organised
+        cloud or None) when the rim has ``near_range_min_points`` or more: the object may go on
+        nearer, unseen; None otherwise."""
+        p = self.params
+        if p.near_range_min_points <= 0:
+            return None
+        index = self.trace.acquisition.object_point_index
+        rim = near_range_rim(self.points.reshape(-1, 3)[index].astype(float), p.sensor_min_range_m,
+                             p.near_range_band_m)
+        if len(rim) < p.near_range_min_points:
+            return None
+        rim_world = to_world(rim[::max(1, len(rim) // p.near_range_max_normals)], self.T)
+        up = self.trace.table_world.normal
+        if facing_up_share(self.normals.normals_at(rim_world), up, p.near_range_top_face_min_cos) \
+                >= p.near_range_top_face_share:
+            return None
+        camera = self.cut_by_border[0] if self.cut_by_border is not None else None
+        if camera is None and self.points.ndim == 3:
+            camera = pinhole(self.points)
+        return cKDTree(rays(rim)), camera
+
+    def hand_nearer_than_range(self, grasp: Grasp) -> bool:
+        """Whether the object runs nearer than the sensor's minimum range and a part of the open hand
+        of ``grasp`` lies nearer than the range next to the rim, where the object may go on unseen
+        (in an organised cloud, not where the sensor saw past it)."""
+        if self.cut_by_near_range is None:
+            return False
+        p, (rim_rays, camera) = self.params, self.cut_by_near_range
+        boxes = gripper_boxes(p.gripper, grasp.opening_m)
+        hand = np.concatenate([box_grid(box, p.near_range_pad_m) for box in boxes])
+        hand_sensor = transform_points(invert_transform(self.T) @ grasp.T_world_tcp, hand)
+        unseen = near_the_rim(rim_rays, p.sensor_min_range_m, p.near_range_band_m, p.near_range_pad_m, hand_sensor)
+        if camera is not None and unseen.any():
+            unseen &= ~seen_past(camera, self.points[..., 2], hand_sensor)
+        return bool(unseen.any())
 
     def obstacles_with_back(self) -> np.ndarray:
         """What the hand must not touch (world): the observed voxels near the object, the unseen
@@ -395,6 +457,9 @@ class MultiApproachPlanner(_Planner):
         if self.fingers_beyond_view(found):
             return reject("view: an open finger beyond the image's border, where the object runs on unseen",
                           found.depth_z_m)
+        if self.hand_nearer_than_range(found):
+            return reject("view: the open hand nearer than the sensor's minimum range next to where the object "
+                          "reaches it, where the object may run on unseen", found.depth_z_m)
         limit = p.paper_frame_max_friction_mu if approach.name == PAPER_APPROACH else p.max_friction_mu
         com = horizontal_offset(self.com, found.T_world_tcp[:3, 3], closing, self.trace.table_world.normal)
         found.approach = approach.name
@@ -526,7 +591,7 @@ class MultiApproachPlanner(_Planner):
             return self.result("no_grasp", f"{why} (view {t.view_index + 1} of {p.max_views})", failed=step)
         with self.clock("next_view"):
             views = ranked_next_views(t.object_points, t.frame, self.T, t.table_world, p, why,
-                                      self.cut_by_border is not None and p.view_recentre_back_off_m > 0)
+                                      self.recentre_back_off_m())
         if not views:
             return self.result("no_grasp", f"H: no next view above the table (after {why})", failed="H")
         t.next_view = views[0]

@@ -211,6 +211,26 @@ class PlannerParams(BaseModel):
     view_border_pad_px: NonNegativeFloat = Field(
         20.0, description="multi_approach field of view: beyond a side of the image, a finger this many pixels "
                           "along the side from where the object meets it counts as next to it.")
+    near_range_band_m: NonNegativeFloat = Field(
+        0.01, description="multi_approach field of view: object points this near the sensor's minimum range "
+                          "(sensor_min_range_m) form its rim, where the object may go on nearer, unseen.")
+    near_range_min_points: int = Field(
+        10, ge=0, description="multi_approach field of view: with this many object points on the near range's rim a "
+                              "grasp with the open hand nearer than the range next to the rim is refused (0: never).")
+    near_range_pad_m: PositiveFloat = Field(
+        0.03, description="multi_approach field of view: a hand part nearer than the minimum range counts as next to "
+                          "the rim within this (m, across the rays, at the range).")
+    near_range_top_face_share: PositiveFloat = Field(
+        0.5, description="multi_approach field of view: a rim whose surface normals face up (near_range_top_face_min_cos) "
+                         "this often lies on a top face, which goes on level beyond the range: no grasp is refused for "
+                         "it (above 1: never so).")
+    near_range_top_face_min_cos: float = Field(
+        0.9, ge=0.0, le=1.0, description="multi_approach field of view: a rim normal within acos(this) of up faces up.")
+    near_range_max_normals: PositiveInt = Field(
+        200, description="multi_approach field of view: rim points (evenly strided) whose surface normals are fitted.")
+    near_range_back_off_m: NonNegativeFloat = Field(
+        0.2, description="Next views (multi_approach): when the object ran nearer than the sensor's minimum range, the "
+                         "first candidate looks at Oc from the same side this much farther away (0: none).")
     normal_neighbours: int = Field(
         16, ge=4, description="Antipodality: voxels in each surface-normal fit (PCA); 16 voxels of 3 mm are a patch "
                               "of about 1 cm. A ray-cast ball's normals come out about 7 degrees off at the median "

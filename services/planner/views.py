@@ -1,8 +1,9 @@
 """Ranked candidate next views (``multi_approach``): the paper's step H views first, then an orbit.
 
-The executive tries them in order until the arm reaches one. When the object ran out of the image
-(:mod:`zgrasp.services.planner.field_of_view`), first the same side again, farther back and centred
-on Oc (:func:`recentred_view`). Then the views of the paper's step H
+The executive tries them in order until the arm reaches one. When the object ran out of the view
+(:mod:`zgrasp.services.planner.field_of_view`: beyond the image's border or nearer than the
+sensor's minimum range), first the same side again, farther back and centred on Oc
+(:func:`recentred_view`). Then the views of the paper's step H
 (:func:`zgrasp.services.planner.next_view.plan_next_view`: the rotation toward the main plane's
 direction, the other way round, then nearer), then sensor poses on an orbit about the table
 normal through Oc: each rotation of ``view_rotations_rad`` from the current azimuth, at each
@@ -67,23 +68,24 @@ def orbit_views(frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane, pa
     return [view for _, view in sorted(ranked, key=lambda kv: kv[0])]
 
 
-def recentred_view(frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane, params: PlannerParams,
+def recentred_view(frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane, back_off_m: float,
                    why: str) -> NextView:
-    """The sensor moved back ``view_recentre_back_off_m`` (m) along its line to Oc and turned to look
-    at Oc: the view for an object that ran out of the image, the whole of it in the next image."""
+    """The sensor moved back ``back_off_m`` (m) along its line to Oc and turned to look at Oc: the
+    view for an object that ran out of the view (the image's border or the sensor's minimum range),
+    the whole of it in the next image."""
     origin = frame.origin
     away = np.asarray(T_world_sensor)[:3, 3] - origin
-    distance = float(np.linalg.norm(away)) + params.view_recentre_back_off_m
+    distance = float(np.linalg.norm(away)) + back_off_m
     T = look_at(origin + distance * away / np.linalg.norm(away), origin, table.normal)
-    reason = f"{why}; the object runs out of the image: the same side again, centred, {distance:.2f} m from Oc"
+    reason = f"{why}; the object runs out of the view: the same side again, centred, {distance:.2f} m from Oc"
     return NextView(T, 0.0, 0.0, "recentred", None, distance, reason)
 
 
 def ranked_next_views(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane,
-                      params: PlannerParams, why: str, cut_by_border: bool = False) -> list[NextView]:
+                      params: PlannerParams, why: str, back_off_m: float = 0.0) -> list[NextView]:
     """Candidate next sensor poses, best first, at most ``view_max_candidates``; first the
-    :func:`recentred_view` when the object ran out of the image (``cut_by_border``)."""
-    views = [recentred_view(frame, T_world_sensor, table, params, why)] if cut_by_border else []
+    :func:`recentred_view` ``back_off_m`` farther back when that is above 0 (the object ran out of the view)."""
+    views = [recentred_view(frame, T_world_sensor, table, back_off_m, why)] if back_off_m > 0 else []
     views += paper_views(points_object, frame, T_world_sensor, table, params, why)
     views += orbit_views(frame, T_world_sensor, table, params, why)
     return views[:params.view_max_candidates]

@@ -1,18 +1,21 @@
-"""The planner-only evaluator: its judge on hand-made grasps with known answers, and repeatable runs."""
+"""The planner-only evaluator: its judge on hand-made grasps with known answers, repeatable runs, and
+its seeded random cameras."""
 
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
 
+from zgrasp.bench.cameras import RandomCameraParams, delivered, random_camera
 from zgrasp.bench.grasp_check import VERDICTS, TrueObject, score_grasp
-from zgrasp.bench.offline import run, summarize
+from zgrasp.bench.offline import Evaluator, run, summarize
 from zgrasp.common.gripper import load_gripper_spec
 from zgrasp.services.planner.registry import DEFAULT_PLANNER
 
@@ -124,3 +127,60 @@ def test_command_line_writes_report_and_summary(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "zgrasp.bench.offline", "--planner", "nonsense"], cwd=REPO,
                          capture_output=True, text=True, timeout=120, check=False)
     assert bad.returncode == 2 and bad.stderr.strip().startswith("grasp bench --offline: unknown planner(s) nonsense")
+
+
+def test_a_random_camera_is_drawn_from_its_seed_within_its_ranges():
+    params = RandomCameraParams()
+    base = np.array([0.5, 0.0, 0.0])
+    target = base + [0.0, 0.0, params.target_height_m]
+    cameras = [random_camera(params, base, seed) for seed in range(40)]
+    again = random_camera(params, base, 7)
+    assert np.array_equal(again.T_world_sensor, cameras[7].T_world_sensor) and again.width_px == cameras[7].width_px
+    for c in cameras:
+        eye, forward = c.T_world_sensor[:3, 3], c.T_world_sensor[:3, 2]
+        offset = eye - target
+        distance = float(np.linalg.norm(offset))
+        assert params.distance_m[0] - 1e-9 <= distance <= params.distance_m[1] + 1e-9
+        elevation = np.degrees(np.arcsin(offset[2] / distance))
+        assert params.elevation_deg[0] - 1e-6 <= elevation <= params.elevation_deg[1] + 1e-6
+        np.testing.assert_allclose(forward, -offset / distance, atol=1e-9)      # looking at the target
+        assert (c.width_px, c.height_px, c.hfov_deg) in [tuple(s) for s in params.sensors_px_deg]
+    assert len({(c.width_px, c.unorganised) for c in cameras}) > 4            # the draws differ
+
+
+def test_an_unorganised_delivery_is_the_valid_points_shuffled():
+    points = np.arange(2 * 3 * 3, dtype=np.float32).reshape(2, 3, 3)
+    points[0, 1] = np.nan
+    assert delivered(points, False, 0) is points
+    flat = delivered(points, True, 3)
+    assert flat.shape == (5, 3)
+    valid = points.reshape(-1, 3)[np.isfinite(points.reshape(-1, 3)).all(axis=1)]
+    assert sorted(map(tuple, flat)) == sorted(map(tuple, valid)) and not np.array_equal(flat, valid)
+
+
+def test_random_cameras_run_repeatably_and_say_which_camera_each_episode_had():
+    objects = ["proc-train-0003", "cylinder"]
+    one = run(objects, [DEFAULT_PLANNER], poses=2, bench_seed=4, max_views=2, workers=1, cameras="random")
+    assert _without_timing(one) == _without_timing(
+        run(objects, [DEFAULT_PLANNER], poses=2, bench_seed=4, max_views=2, workers=1, cameras="random"))
+    sensors = [tuple(s[:2]) for s in RandomCameraParams().sensors_px_deg]
+    assert all((r["camera"]["width_px"], r["camera"]["height_px"]) in sensors for r in one)
+    assert len({tuple(r["camera"]["eye_m"]) for r in one}) == len(one)
+    survey = run(objects, [DEFAULT_PLANNER], poses=2, bench_seed=4, max_views=2, workers=1)
+    assert all("camera" not in r for r in survey)
+    with pytest.raises(ValueError, match="cameras must be one of survey, random"):
+        Evaluator(cameras="ceiling")
+
+
+def test_the_evaluator_renders_with_the_random_cameras_sensor_and_delivery():
+    ev = Evaluator(cameras="random")
+    seed = next(s for s in range(100) if random_camera(ev.random_cameras, np.zeros(3), s).unorganised)
+    _, T_object, world = ev.place("cylinder", seed)
+    scene = [*ev.table_meshes(), world]
+    camera = random_camera(ev.random_cameras, T_object[:3, 3], seed)
+    points, _ = ev.cloud(scene, camera.T_world_sensor, seed, 0, camera)
+    assert points.ndim == 2 and np.isfinite(points).all() and len(points) > 1000
+    organised = replace(camera, unorganised=False)
+    image, _ = ev.cloud(scene, camera.T_world_sensor, seed, 0, organised)
+    assert image.shape == (camera.height_px, camera.width_px, 3)
+    assert len(points) == int(np.isfinite(image).all(axis=2).sum())

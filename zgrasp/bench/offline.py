@@ -13,7 +13,10 @@ true mesh (``zgrasp.bench.grasp_check``: the open hand above the table and clear
 the approach and at the grasp, two-contact force closure with mu <= ``mu_max``). A next view is
 ray-cast from the pose the planner asks for (reachability is not checked here) and planned again
 with ``view_index`` 1. An episode succeeds when the first grasp it gets, within ``max_views``
-views, is sound. The same object x pose gives every planner the same clouds.
+views, is sound. The same object x pose gives every planner the same clouds. With ``--cameras
+random`` each episode's camera is drawn from its seed instead (``zgrasp.bench.cameras``: another
+sensor, another pose about the object, 0.35-0.9 m away and 25-85 degrees up, clouds organised or
+not): the planner away from the one view it was tuned from.
 
 Output: ``<runs-dir>/offline-<id>/`` with ``episodes.jsonl`` (one line per planner x object x pose),
 ``summary.json`` and ``report.md`` (success, first-view success, how often some grasp of the ranked
@@ -36,6 +39,7 @@ import numpy as np
 import trimesh
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
 
+from zgrasp.bench.cameras import CAMERAS, Camera, RandomCameraParams, delivered, random_camera
 from zgrasp.bench.episodes import (
     atomic_write,
     episode_seed,
@@ -64,7 +68,8 @@ class OfflineParams(BaseModel):
 class Evaluator:
     """Everything one worker needs, loaded once: the services' parameters and the planners."""
 
-    def __init__(self, overrides: list[str] | None = None, planner_overrides: list[str] | None = None):
+    def __init__(self, overrides: list[str] | None = None, planner_overrides: list[str] | None = None,
+                 cameras: str = "survey"):
         from zgrasp.common.gripper import load_gripper_spec
         from zgrasp.services.executive.params import ExecutiveParams
         from zgrasp.services.planner.params import load_planner_params
@@ -77,6 +82,10 @@ class Evaluator:
         self.planner_params = load_planner_params(overrides=list(planner_overrides or []))
         self.gripper = load_gripper_spec()
         self.planners = PLANNERS
+        if cameras not in CAMERAS:
+            raise ValueError(f"cameras must be one of {', '.join(CAMERAS)}, not {cameras!r}")
+        self.cameras = cameras
+        self.random_cameras = RandomCameraParams()
 
     def survey_pose(self) -> np.ndarray:
         from zgrasp.common.geometry import look_at
@@ -104,11 +113,26 @@ class Evaluator:
         world.apply_transform(T)
         return spec, T, world
 
-    def cloud(self, scene: list[trimesh.Trimesh], T_world_sensor: np.ndarray, seed: int, view: int):
+    def camera(self, T_object: np.ndarray, seed: int) -> Camera | None:
+        """The episode's random camera (``zgrasp.bench.cameras``), or None for the survey view."""
+        return random_camera(self.random_cameras, T_object[:3, 3], seed) if self.cameras == "random" else None
+
+    def first_pose(self, camera: Camera | None) -> np.ndarray:
+        return self.survey_pose() if camera is None else camera.T_world_sensor
+
+    def cloud(self, scene: list[trimesh.Trimesh], T_world_sensor: np.ndarray, seed: int, view: int,
+              camera: Camera | None = None):
+        """The view's ray-cast cloud with the sim camera's noise: the sim's sensor, or ``camera``'s
+        (its intrinsics, and its clouds delivered as it delivers them)."""
         from zgrasp.bench.raycast import render_sim_like
 
         noise_seed = zlib.crc32(f"offline:{seed}:{view}".encode())
-        return render_sim_like(scene, T_world_sensor, self.sim, noise_seed)
+        if camera is None:
+            return render_sim_like(scene, T_world_sensor, self.sim, noise_seed)
+        sensor = self.sim.model_copy(update={"camera_width_px": camera.width_px, "camera_height_px": camera.height_px,
+                                             "camera_hfov_deg": camera.hfov_deg})
+        points, T = render_sim_like(scene, T_world_sensor, sensor, noise_seed)
+        return delivered(points, camera.unorganised, noise_seed), T
 
 
 def evaluate_pose(ev: Evaluator, name: str, pose_index: int, seed: int, planners: list[str], max_views: int) -> list[dict]:
@@ -116,18 +140,24 @@ def evaluate_pose(ev: Evaluator, name: str, pose_index: int, seed: int, planners
     spec, T_obj, world_mesh = ev.place(name, seed)
     truth = TrueObject.from_mesh(spec.visual_mesh(), T_obj, ev.params.surface_samples, seed=seed & 0xFFFF)
     scene = [*ev.table_meshes(), world_mesh]
-    first = ev.cloud(scene, ev.survey_pose(), seed, 0)
+    camera = ev.camera(T_obj, seed)
+    first = ev.cloud(scene, ev.first_pose(camera), seed, 0, camera)
+    shoot = lambda T, view: ev.cloud(scene, T, seed, view, camera)  # noqa: E731
     params = ev.planner_params.model_copy(update={"max_views": max_views})
     records = []
     for planner in planners:
         rec = {"planner": planner, "object": name, "category": spec.category, "pose_index": pose_index, "seed": seed}
-        rec.update(_episode(ev, ev.planners[planner], params, first, scene, truth, seed, max_views))
+        if camera is not None:
+            rec["camera"] = {"eye_m": camera.T_world_sensor[:3, 3].round(4).tolist(), "width_px": camera.width_px,
+                             "height_px": camera.height_px, "hfov_deg": camera.hfov_deg, "unorganised": camera.unorganised}
+        rec.update(_episode(ev, ev.planners[planner], params, first, shoot, truth, max_views))
         records.append(rec)
     return records
 
 
-def _episode(ev: Evaluator, plan_fn, params, first_cloud, scene, truth: TrueObject, seed: int, max_views: int) -> dict:
-    """Plan from the first view and, when asked, from the next; judge the first grasp."""
+def _episode(ev: Evaluator, plan_fn, params, first_cloud, shoot, truth: TrueObject, max_views: int) -> dict:
+    """Plan from the first view and, when asked, from the next (``shoot(T_world_sensor, view)``: its
+    cloud); judge the first grasp."""
     points, T_sensor = first_cloud
     views, plan_ms = [], []
     for view in range(max_views):
@@ -144,7 +174,7 @@ def _episode(ev: Evaluator, plan_fn, params, first_cloud, scene, truth: TrueObje
         if result.kind != "next_view" or view + 1 >= max_views:
             break
         T_sensor = np.asarray(result.next_view.T_world_sensor, float)
-        points, T_sensor = ev.cloud(scene, T_sensor, seed, view + 1)
+        points, T_sensor = shoot(T_sensor, view + 1)
     last = views[-1]
     if last["kind"] == "next_view":
         return _record("asked for a view beyond the limit", last["reason"], views, plan_ms)
@@ -171,9 +201,9 @@ def _record(verdict: str, detail: str, views: list[dict], plan_ms: list[float], 
 _WORKER: Evaluator | None = None
 
 
-def _init_worker(overrides: list[str], planner_overrides: list[str]) -> None:
+def _init_worker(overrides: list[str], planner_overrides: list[str], cameras: str) -> None:
     global _WORKER
-    _WORKER = Evaluator(overrides, planner_overrides)
+    _WORKER = Evaluator(overrides, planner_overrides, cameras)
 
 
 def _run_task(task: tuple) -> list[dict]:
@@ -187,17 +217,18 @@ def _run_task(task: tuple) -> list[dict]:
 
 
 def run(objects: list[str], planners: list[str], poses: int, bench_seed: int, max_views: int, workers: int,
-        overrides: list[str] | None = None, on_record=None, planner_overrides: list[str] | None = None) -> list[dict]:
+        overrides: list[str] | None = None, on_record=None, planner_overrides: list[str] | None = None,
+        cameras: str = "survey") -> list[dict]:
     """All planners x objects x poses; records in task order (pose-major), whatever the workers."""
     tasks = [(o, i, episode_seed(bench_seed, o, i), planners, max_views) for i in range(poses) for o in objects]
     records: list[dict] = []
     workers = max(1, min(workers, MAX_WORKERS, len(tasks)))
     if workers == 1:
-        _init_worker(overrides or [], planner_overrides or [])
+        _init_worker(overrides or [], planner_overrides or [], cameras)
         results = map(_run_task, tasks)
         return _collect(results, records, on_record)
     ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(workers, initializer=_init_worker, initargs=(overrides or [], planner_overrides or [])) as pool:
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(overrides or [], planner_overrides or [], cameras)) as pool:
         return _collect(pool.imap(_run_task, tasks), records, on_record)
 
 
@@ -252,8 +283,10 @@ def report_markdown(summary: dict, meta: dict) -> str:
 
 
 def describe_run(meta: dict) -> str:
+    where = ("a seeded random camera per episode (zgrasp/bench/cameras.py: sensor, orbit pose, organised or not)"
+             if meta.get("cameras") == "random" else "the executive's survey view")
     return (f"{meta['objects']} objects x {meta['poses']} pose(s), seed {meta['seed']}, max {meta['max_views']} views; "
-            f"ray-cast clouds with the sim camera's noise from the executive's survey view, grasps judged on the true "
+            f"ray-cast clouds with the sim camera's noise from {where}, grasps judged on the true "
             f"mesh (hand above the table, clear of the object on the approach and at the grasp, force closure "
             f"mu <= {meta['mu_max']:g}). Next views are not checked for reachability.")
 
@@ -307,6 +340,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--poses", type=int, default=1, help="seeded poses per object (default 1)")
     ap.add_argument("--seed", type=int, default=0, help="bench seed: pose seeds derive from it and the object")
     ap.add_argument("--max-views", type=int, default=2)
+    ap.add_argument("--cameras", choices=CAMERAS, default="survey",
+                    help="survey: the executive's survey view (default); random: a seeded random camera per episode "
+                         "(sensor, pose about the object, organised or unorganised clouds)")
     ap.add_argument("--workers", type=int, default=MAX_WORKERS, help=f"worker processes (at most {MAX_WORKERS})")
     ap.add_argument("--id", default=None, help="output directory name offline-<id> (default: a timestamp)")
     ap.add_argument("--runs-dir", default="runs")
@@ -357,11 +393,11 @@ def write_outputs(out: Path, run_id: str, command: str, args, objects: list[str]
     t0 = time.time()
     with log:
         records = run(objects, planners, args.poses, args.seed, args.max_views, args.workers, args.overrides, on_record,
-                      args.planner_overrides)
+                      args.planner_overrides, args.cameras)
     summary = summarize(records)
     meta = {"id": run_id, "command": command, "objects": len(objects), "poses": args.poses, "seed": args.seed,
             "max_views": args.max_views, "mu_max": OfflineParams(**dict(parse_override(o) for o in args.overrides)).mu_max,
-            "wall_s": round(time.time() - t0, 1), "workers": min(args.workers, MAX_WORKERS)}
+            "wall_s": round(time.time() - t0, 1), "workers": min(args.workers, MAX_WORKERS), "cameras": args.cameras}
     atomic_write(out / "summary.json", json.dumps({"meta": meta, "planners": summary}, indent=1))
     atomic_write(out / "report.md", report_markdown(summary, meta))
     for p, s in summary.items():

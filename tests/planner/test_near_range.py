@@ -1,0 +1,128 @@
+"""The object runs nearer than the sensor's minimum range: a wrist camera close to a bottle sees
+nothing nearer than 0.35 m, so the bottle's cloud ends in a rim at that depth and its top is unseen.
+Sized to what is left, the planner's first grasp puts the hand into the unseen top; refusing the
+grasps with a part of the open hand nearer than the range next to the rim, it asks to see the object
+again from farther back, where the whole bottle is seen and its grasp is sound on the true mesh.
+
+A rim on a top face (its surface normals up) is not refused for: the face goes on level beyond the
+range, as a tall box's top does from the survey view, and its first grasp there is sound.
+
+The pure parts run on made points: the rim is the points within the band of the range; a point
+counts as where the object may go on only when it is nearer than the range on a ray next to the
+rim's, and not where the sensor saw farther along its ray; a rim's normals face up or not.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from tests.planner.scenes import pixel_rays
+from tests.planner.test_first_view_tall_objects import first_view
+from zgrasp.bench.grasp_check import TrueObject
+from zgrasp.bench.offline import Evaluator, _judge
+from zgrasp.bench.raycast import orbit_pose
+from zgrasp.services.planner.acquire import acquire
+from zgrasp.services.planner.collision import box_grid
+from zgrasp.services.planner.field_of_view import (
+    facing_up_share,
+    near_range_rim,
+    near_the_rim,
+    pinhole,
+    rays,
+    seen_past,
+)
+
+RANGE, BAND, PAD = 0.35, 0.01, 0.03
+CLOSE_M, ELEVATION_DEG, AZIMUTH_DEG = 0.37, 65.0, 30.0     # the camera's distance to a point 5 cm up the bottle
+
+
+@pytest.fixture(scope="module")
+def evaluator() -> Evaluator:
+    return Evaluator()
+
+
+def test_the_rim_is_the_points_within_the_band_beyond_the_range():
+    points = np.array([[0.0, 0.0, 0.351], [0.01, 0.0, 0.359], [0.0, 0.02, 0.361], [0.0, 0.0, 0.5]])
+    assert near_range_rim(points, RANGE, BAND).tolist() == points[:2].tolist()
+
+
+def test_a_point_counts_only_nearer_than_the_range_and_next_to_the_rims_rays():
+    rim = np.array([[0.0, 0.0, 0.352], [0.02, 0.0, 0.355]])
+    points = np.array([
+        [0.0, 0.0, 0.30],        # on the rim's ray, nearer than the range
+        [0.011, 0.0, 0.25],      # on a ray within the pad of the rim's
+        [0.0, 0.0, 0.40],        # beyond the range: the sensor sees there
+        [0.2, 0.0, 0.30],        # nearer, but on a ray far from the rim's
+        [0.0, 0.0, -0.05],       # behind the camera
+    ])
+    assert near_the_rim(cKDTree(rays(rim)), RANGE, BAND, PAD, points).tolist() == [True, True, False, False, True]
+
+
+def test_only_where_the_sensor_saw_farther_is_free():
+    cloud = pixel_rays(64, 48, 60.0) * 0.5                   # a wall 0.5 m away ...
+    cloud[:, :20] = np.nan                                   # ... with no return on the left
+    camera = pinhole(cloud)
+    rays_at = pixel_rays(64, 48, 60.0)
+    points = np.array([rays_at[24, 40] * 0.3, rays_at[24, 40] * 0.6, rays_at[24, 5] * 0.3, [0.0, 0.0, -0.1]])
+    assert seen_past(camera, cloud[..., 2], points).tolist() == [True, False, False, False]
+
+
+def test_a_rim_facing_up_lies_on_a_top_face():
+    up = np.array([0.0, 0.0, 1.0])
+    normals = np.array([[0.0, 0.0, -1.0], [0.1, 0.0, 0.995], [1.0, 0.0, 0.0], [0.0, 0.6, 0.8]])
+    assert facing_up_share(normals, up, 0.9) == 0.5
+    assert facing_up_share(np.zeros((0, 3)), up, 0.9) == 0.0
+
+
+def test_a_box_grid_spans_the_box_at_most_the_spacing_apart():
+    box = np.array([[0.0, -0.01, 0.0], [0.02, 0.01, 0.07]])
+    grid = box_grid(box, 0.03)
+    assert grid.min(axis=0).tolist() == box[0].tolist() and grid.max(axis=0).tolist() == box[1].tolist()
+    for k in range(3):
+        steps = np.diff(np.unique(grid[:, k]))
+        assert len(steps) >= 1 and steps.max() <= 0.03 + 1e-12
+
+
+def close_view(evaluator: Evaluator, name: str, seed: int):
+    spec, T_object, world = evaluator.place(name, seed)
+    scene = [*evaluator.table_meshes(), world]
+    eye = orbit_pose(T_object[:3, 3] + [0.0, 0.0, 0.05], CLOSE_M, ELEVATION_DEG, AZIMUTH_DEG)
+    points, T = evaluator.cloud(scene, eye, seed, 0)
+    return points, T, scene, TrueObject.from_mesh(spec.visual_mesh(), T_object, 5000, seed=1)
+
+
+def nearest_object_depth(points: np.ndarray, T: np.ndarray, params) -> float:
+    return float(points.reshape(-1, 3)[acquire(points, T, params).object_point_index, 2].min())
+
+
+def test_a_bottle_seen_from_close_is_not_grasped_by_its_unseen_top(evaluator):
+    seed = 1000
+    points, T, scene, truth = close_view(evaluator, "beer_bottle", seed)
+    params, plan = evaluator.planner_params, evaluator.planners["multi_approach"]
+    assert nearest_object_depth(points, T, params) < params.sensor_min_range_m + params.near_range_band_m
+    before = plan(points, T, params.model_copy(update={"near_range_min_points": 0}), 0, 0)
+    assert before.kind == "grasp", before.reason
+    assert "hits the object" in _judge(evaluator, before.ranked_grasps[0], truth).verdict
+    result = plan(points, T, params, 0, 0)
+    assert any("nearer than the sensor's minimum range" in c.outcome for c in result.trace.candidates)
+    assert result.kind == "next_view" and result.next_view.rule == "recentred", result.reason
+    points, T = evaluator.cloud(scene, result.next_view.T_world_sensor, seed, 1)
+    assert nearest_object_depth(points, T, params) > params.sensor_min_range_m + params.near_range_band_m
+    second = plan(points, T, params, 1, 0)
+    assert second.kind == "grasp", second.reason
+    verdict = _judge(evaluator, second.ranked_grasps[0], truth)
+    assert verdict.sound, verdict.detail
+
+
+def test_a_box_whose_top_face_the_range_cuts_is_grasped_from_the_first_view(evaluator):
+    points, T, _, truth = first_view(evaluator, "oatmeal_box", 0)      # the survey view: 28 cm tall, its top at 0.35 m
+    params, plan = evaluator.planner_params, evaluator.planners["multi_approach"]
+    assert nearest_object_depth(points, T, params) < params.sensor_min_range_m + params.near_range_band_m
+    walls_only = plan(points, T, params.model_copy(update={"near_range_top_face_share": 2.0}), 0, 0)
+    assert walls_only.kind == "next_view", walls_only.reason          # the rim taken for a wall's: refused
+    result = plan(points, T, params, 0, 0)
+    assert result.kind == "grasp", result.reason
+    verdict = _judge(evaluator, result.ranked_grasps[0], truth)
+    assert verdict.sound, verdict.detail
