@@ -39,9 +39,7 @@ Pure numpy: no I/O.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
-from zgrasp.common.geometry import invert_transform, transform_points
 from zgrasp.services.planner.antipodal import (
     HandTurns,
     NormalField,
@@ -54,26 +52,12 @@ from zgrasp.services.planner.approaches import PAPER_APPROACH, Approach, approac
 from zgrasp.services.planner.arrays import median
 from zgrasp.services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
 from zgrasp.services.planner.collision import (
-    box_corners,
-    box_grid,
-    gripper_boxes,
     hand_reach_m,
     near_points,
     occlusion_shadow,
     points_between_pads,
 )
 from zgrasp.services.planner.contour import Contour, concave_hull, turned_contour
-from zgrasp.services.planner.field_of_view import (
-    beyond_border_spans,
-    border_spans,
-    facing_up_share,
-    near_range_rim,
-    near_the_rim,
-    pinhole,
-    pixels_at_border,
-    rays,
-    seen_past,
-)
 from zgrasp.services.planner.frames import to_world
 from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates, opened_toward_far_side
 from zgrasp.services.planner.hidden_back import centre_of_mass_estimate, hidden_back, horizontal_view_direction
@@ -87,6 +71,7 @@ from zgrasp.services.planner.pipeline import (
     collision_free_grasp,
     y_sorted,
 )
+from zgrasp.services.planner.view_cuts import view_cuts
 from zgrasp.services.planner.views import ranked_next_views
 from zgrasp.services.planner.zone import graspable_zone
 
@@ -213,8 +198,8 @@ class MultiApproachPlanner(_Planner):
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
-            self.cut_by_border = self.object_at_image_border()
-            self.cut_by_near_range = self.object_at_near_range()
+            self.cuts = view_cuts(self.points, t.acquisition.object_point_index, self.T, self.normals.normals_at,
+                                  t.table_world.normal, p)
         self._contours: list[tuple] = []   # (approach, contour) of each hull drawn afresh off the paper's frame
         self._seen_contours: dict[str, tuple] = {}   # approach name -> (approach, hull of the observed points alone)
         self._slippery: list[tuple[float, Grasp]] = []   # (mu needed, grasp) refused only for its friction
@@ -240,76 +225,6 @@ class MultiApproachPlanner(_Planner):
         index = self.trace.acquisition.object_point_index
         index = index[::max(1, len(index) // self.params.approach_hull_max_points)]
         return to_world(self.points.reshape(-1, 3)[index].astype(float), self.T)
-
-    def object_at_image_border(self) -> tuple[np.ndarray, tuple[int, int], np.ndarray] | None:
-        """(pinhole, image shape, the object's spans along the sides) when the object's pixels touch
-        the image's border (``view_border_min_pixels`` within ``view_border_margin_px``): the object
-        may run on beyond it (:mod:`zgrasp.services.planner.field_of_view`); None otherwise, or for
-        an unorganised cloud."""
-        p = self.params
-        if self.points.ndim != 3 or p.view_border_min_pixels <= 0:
-            return None
-        shape = self.points.shape[:2]
-        index = self.trace.acquisition.object_point_index
-        if pixels_at_border(index, shape, p.view_border_margin_px) < p.view_border_min_pixels:
-            return None
-        return pinhole(self.points), shape, border_spans(index, shape, p.view_border_margin_px)
-
-    def recentre_back_off_m(self) -> float:
-        """How much farther back (m) the first next view looks again from the same side: the object
-        runs on beyond the image's border (``view_recentre_back_off_m``) or nearer than the sensor's
-        range (``near_range_back_off_m``), the larger of the two when both; 0 when neither."""
-        p = self.params
-        return max(p.view_recentre_back_off_m if self.cut_by_border is not None else 0.0,
-                   p.near_range_back_off_m if self.cut_by_near_range is not None else 0.0)
-
-    def fingers_beyond_view(self, grasp: Grasp) -> bool:
-        """Whether the object runs out of the image and an open finger of ``grasp`` lies beyond the
-        image's border next to it, where the camera could not see what the finger would close on."""
-        if self.cut_by_border is None:
-            return False
-        camera, shape, spans = self.cut_by_border
-        fingers = box_corners(gripper_boxes(self.params.gripper, grasp.opening_m)[:2]).reshape(-1, 3)
-        fingers_sensor = transform_points(invert_transform(self.T) @ grasp.T_world_tcp, fingers)
-        return beyond_border_spans(camera, shape, spans, self.params.view_border_pad_px, fingers_sensor)
-
-    def object_at_near_range(self) -> tuple[cKDTree, np.ndarray | None] | None:
-        """(a KD-tree of the rays of the object's rim at the sensor's minimum range
-        (:func:`zgrasp.services.planner.field_of_view.near_range_rim`), the pinhole of an organised
-        cloud or None) when the rim has ``near_range_min_points`` or more: the object may go on
-        nearer, unseen; None otherwise."""
-        p = self.params
-        if p.near_range_min_points <= 0:
-            return None
-        index = self.trace.acquisition.object_point_index
-        rim = near_range_rim(self.points.reshape(-1, 3)[index].astype(float), p.sensor_min_range_m,
-                             p.near_range_band_m)
-        if len(rim) < p.near_range_min_points:
-            return None
-        rim_world = to_world(rim[::max(1, len(rim) // p.near_range_max_normals)], self.T)
-        up = self.trace.table_world.normal
-        if facing_up_share(self.normals.normals_at(rim_world), up, p.near_range_top_face_min_cos) \
-                >= p.near_range_top_face_share:
-            return None
-        camera = self.cut_by_border[0] if self.cut_by_border is not None else None
-        if camera is None and self.points.ndim == 3:
-            camera = pinhole(self.points)
-        return cKDTree(rays(rim)), camera
-
-    def hand_nearer_than_range(self, grasp: Grasp) -> bool:
-        """Whether the object runs nearer than the sensor's minimum range and a part of the open hand
-        of ``grasp`` lies nearer than the range next to the rim, where the object may go on unseen
-        (in an organised cloud, not where the sensor saw past it)."""
-        if self.cut_by_near_range is None:
-            return False
-        p, (rim_rays, camera) = self.params, self.cut_by_near_range
-        boxes = gripper_boxes(p.gripper, grasp.opening_m)
-        hand = np.concatenate([box_grid(box, p.near_range_pad_m) for box in boxes])
-        hand_sensor = transform_points(invert_transform(self.T) @ grasp.T_world_tcp, hand)
-        unseen = near_the_rim(rim_rays, p.sensor_min_range_m, p.near_range_band_m, p.near_range_pad_m, hand_sensor)
-        if camera is not None and unseen.any():
-            unseen &= ~seen_past(camera, self.points[..., 2], hand_sensor)
-        return bool(unseen.any())
 
     def obstacles_with_back(self) -> np.ndarray:
         """What the hand must not touch (world): the observed voxels near the object, the unseen
@@ -454,10 +369,10 @@ class MultiApproachPlanner(_Planner):
                 found, mu, how = turned
             closing = found.T_world_tcp[:3, 1]
         found = self.far_pad_opened(approach, (curve, zone, i), found, xoz)
-        if self.fingers_beyond_view(found):
+        if self.cuts.fingers_beyond_border(found.T_world_tcp, found.opening_m, p):
             return reject("view: an open finger beyond the image's border, where the object runs on unseen",
                           found.depth_z_m)
-        if self.hand_nearer_than_range(found):
+        if self.cuts.hand_nearer_than_range(found.T_world_tcp, found.opening_m, p):
             return reject("view: the open hand nearer than the sensor's minimum range next to where the object "
                           "reaches it, where the object may run on unseen", found.depth_z_m)
         limit = p.paper_frame_max_friction_mu if approach.name == PAPER_APPROACH else p.max_friction_mu
@@ -591,7 +506,7 @@ class MultiApproachPlanner(_Planner):
             return self.result("no_grasp", f"{why} (view {t.view_index + 1} of {p.max_views})", failed=step)
         with self.clock("next_view"):
             views = ranked_next_views(t.object_points, t.frame, self.T, t.table_world, p, why,
-                                      self.recentre_back_off_m())
+                                      self.cuts.recentre_back_off_m(p))
         if not views:
             return self.result("no_grasp", f"H: no next view above the table (after {why})", failed="H")
         t.next_view = views[0]
