@@ -15,12 +15,16 @@ there too). Seen from close, a tall object's top is nearer than that: its cloud 
 a rim of points at that depth, and the object goes on toward the camera unseen. When the object
 has such a rim, a grasp with any part of the open hand nearer than the range, seen from the camera
 within a pad of the rim's rays (where the object may go on), is refused the same way; this works
-on unorganised clouds too. Pure numpy (scipy's KD-tree for the rays).
+on unorganised clouds too. From closer still the whole object is nearer than the range: step A
+finds the table and nothing on it, but where the table should be seen a hole of pixels returns
+nothing (:func:`largest_unseen_table_hole`). Pure numpy (scipy's KD-tree for the rays, its image
+labelling for the hole).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import label
 from scipy.spatial import cKDTree
 
 
@@ -129,3 +133,34 @@ def seen_past(camera: np.ndarray, depth: np.ndarray, points_sensor: np.ndarray) 
     ahead, pixel = ahead[inside], pixel[inside]
     out[ahead] = depth[pixel[:, 0], pixel[:, 1]] > points_sensor[ahead, 2]   # NaN compares False: unseen
     return out
+
+
+def image_rays(camera: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """(H, W, 3) ray of every pixel of an image of ``shape`` in the :func:`pinhole` ``camera``, with z = 1."""
+    rows, cols = np.mgrid[0:shape[0], 0:shape[1]]
+    return np.stack([camera[0, 0] * cols + camera[0, 1], camera[1, 0] * rows + camera[1, 1], np.ones(shape)], axis=-1)
+
+
+def largest_unseen_table_hole(points: np.ndarray, camera: np.ndarray, table_normal: np.ndarray, table_offset: float,
+                              min_range_m: float, max_range_m: float, min_incidence_cos: float) -> tuple[int, int]:
+    """(pixels of the largest hole, pixels expected on the table) of the organised cloud ``points``
+    ((H, W, 3), sensor frame, NaN = no return). A pixel is expected on the table when its ray meets
+    the table plane (n . p + offset = 0, sensor frame) at a depth within the sensor's range, no more
+    than acos(``min_incidence_cos``) off the table's normal (at grazing angles a sensor returns
+    nothing off a bare table); a hole is a 4-connected set of those that return nothing and do not
+    touch the image's border (the table's own edge, beyond which nothing returns, runs out of the
+    image). Dropouts are scattered pixels; a hole of many is something nearer than the range,
+    between the camera and the table."""
+    rays_ = image_rays(camera, points.shape[:2])
+    norms = np.linalg.norm(rays_, axis=-1)
+    along = rays_ @ np.asarray(table_normal, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = np.where(along < 0, -table_offset / along, np.nan)
+    expected = (depth >= min_range_m) & (depth <= max_range_m) & (-along >= min_incidence_cos * norms)
+    holes, count = label(expected & ~(points[..., 2] > 0))
+    if not count:
+        return 0, int(expected.sum())
+    sizes = np.bincount(holes.ravel())
+    sizes[0] = 0
+    sizes[np.unique(np.concatenate([holes[0], holes[-1], holes[:, 0], holes[:, -1]]))] = 0
+    return int(sizes.max()), int(expected.sum())

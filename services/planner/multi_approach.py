@@ -58,6 +58,7 @@ from zgrasp.services.planner.collision import (
     points_between_pads,
 )
 from zgrasp.services.planner.contour import Contour, concave_hull, turned_contour
+from zgrasp.services.planner.field_of_view import largest_unseen_table_hole, pinhole
 from zgrasp.services.planner.frames import to_world
 from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates, opened_toward_far_side
 from zgrasp.services.planner.hidden_back import centre_of_mass_estimate, hidden_back, horizontal_view_direction
@@ -72,7 +73,7 @@ from zgrasp.services.planner.pipeline import (
     y_sorted,
 )
 from zgrasp.services.planner.view_cuts import view_cuts
-from zgrasp.services.planner.views import ranked_next_views
+from zgrasp.services.planner.views import backed_off_view, ranked_next_views
 from zgrasp.services.planner.zone import graspable_zone
 
 
@@ -185,7 +186,7 @@ class MultiApproachPlanner(_Planner):
     def run(self) -> PlanResult:
         failed = self.segment()
         if failed is not None:
-            return failed
+            return self.nothing_within_range(failed)
         p, t = self.params, self.trace
         with self.clock("hidden_back"):
             sources = t.object_world[::max(1, len(t.object_world) // p.hidden_back_max_points)]
@@ -486,6 +487,30 @@ class MultiApproachPlanner(_Planner):
         result = self.grasp_result(kept, 0)
         least = min(mu for mu, _ in self._slippery)
         result.reason = f"last view, no sound grasp: the least friction needed is mu {least:.2f}; {result.reason}"
+        return result
+
+    def nothing_within_range(self, failed: PlanResult) -> PlanResult:
+        """Step A found the table and no object on it (``failed``): when a hole where the table should
+        be seen returns nothing (:func:`zgrasp.services.planner.field_of_view.largest_unseen_table_hole`:
+        something nearer than the sensor's minimum range), the same view ``near_range_back_off_m``
+        farther back, or on the last view no grasp saying so; ``failed`` itself otherwise."""
+        p, acq = self.params, self.trace.acquisition
+        if (acq.table_sensor is None or acq.object_label >= 0 or self.points.ndim != 3
+                or p.near_range_hole_min_share <= 0 or p.near_range_back_off_m <= 0):
+            return failed
+        hole, expected = largest_unseen_table_hole(self.points, pinhole(self.points), acq.table_sensor.normal,
+                                                   acq.table_sensor.offset, p.sensor_min_range_m, p.sensor_max_range_m,
+                                                   p.near_range_hole_min_incidence_cos)
+        if hole < p.near_range_hole_min_share * expected:
+            return failed
+        why = (f"{failed.reason}, but {hole} pixels where the table should be seen return nothing: something is "
+               f"nearer than the sensor's minimum range ({p.sensor_min_range_m:.2f} m)")
+        if self.trace.view_index + 1 >= p.max_views:
+            return self.result("no_grasp", f"{why} (view {self.trace.view_index + 1} of {p.max_views})", failed="A")
+        view = backed_off_view(self.T, acq.table_sensor, p.near_range_back_off_m, why)
+        self.trace.next_view = view
+        result = self.result("next_view", view.reason, view=view, failed="A")
+        result.next_views = [view]
         return result
 
     def no_sound_grasp(self, n_sound: int) -> PlanResult:

@@ -228,6 +228,13 @@ class PlannerParams(BaseModel):
         0.9, ge=0.0, le=1.0, description="multi_approach field of view: a rim normal within acos(this) of up faces up.")
     near_range_max_normals: PositiveInt = Field(
         200, description="multi_approach field of view: rim points (evenly strided) whose surface normals are fitted.")
+    near_range_hole_min_share: NonNegativeFloat = Field(
+        0.01, description="multi_approach field of view: with no object found, a hole of this share of the pixels "
+                          "expected on the table returning nothing is something nearer than the minimum range, and "
+                          "the plan asks for the same view near_range_back_off_m farther back (0: never).")
+    near_range_hole_min_incidence_cos: float = Field(
+        0.3, ge=0.0, le=1.0, description="multi_approach field of view: the table counts as expected in a pixel whose "
+                                         "ray meets it within acos(this) of its normal (more grazing returns drop out).")
     near_range_back_off_m: NonNegativeFloat = Field(
         0.2, description="Next views (multi_approach): when the object ran nearer than the sensor's minimum range, the "
                          "first candidate looks at Oc from the same side this much farther away (0: none).")

@@ -81,6 +81,18 @@ def recentred_view(frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane,
     return NextView(T, 0.0, 0.0, "recentred", None, distance, reason)
 
 
+def backed_off_view(T_world_sensor: np.ndarray, table_sensor: Plane, back_off_m: float, why: str) -> NextView:
+    """The sensor moved ``back_off_m`` (m) back along its optical axis, turned no way: the view for a
+    scene whose object is wholly nearer than the sensor's minimum range (no object to look at).
+    Its distance is to where the optical axis meets the table (``table_sensor``, sensor frame)."""
+    T = np.array(T_world_sensor, float)
+    T[:3, 3] -= back_off_m * T[:3, 2]
+    along = float(table_sensor.normal[2])
+    distance = (-table_sensor.offset / along if along < 0 else 0.0) + back_off_m
+    reason = f"{why}; the same view {back_off_m:.2f} m farther back along the optical axis"
+    return NextView(T, 0.0, 0.0, "backed_off", None, distance, reason)
+
+
 def ranked_next_views(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane,
                       params: PlannerParams, why: str, back_off_m: float = 0.0) -> list[NextView]:
     """Candidate next sensor poses, best first, at most ``view_max_candidates``; first the

@@ -9,7 +9,12 @@ range, as a tall box's top does from the survey view, and its first grasp there 
 
 The pure parts run on made points: the rim is the points within the band of the range; a point
 counts as where the object may go on only when it is nearer than the range on a ray next to the
-rim's, and not where the sensor saw farther along its ray; a rim's normals face up or not.
+rim's, and not where the sensor saw farther along its ray; a rim's normals face up or not; a hole
+where the table should be seen counts inside the image only.
+
+From closer still, a jar is wholly nearer than the range: step A finds the table and nothing on it.
+A hole of pixels returning nothing where the table should be seen says something is there; the plan
+asks for the same view from farther back instead of giving up, and there the jar is grasped.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from zgrasp.services.planner.acquire import acquire
 from zgrasp.services.planner.collision import box_grid
 from zgrasp.services.planner.field_of_view import (
     facing_up_share,
+    largest_unseen_table_hole,
     near_range_rim,
     near_the_rim,
     pinhole,
@@ -125,4 +131,41 @@ def test_a_box_whose_top_face_the_range_cuts_is_grasped_from_the_first_view(eval
     result = plan(points, T, params, 0, 0)
     assert result.kind == "grasp", result.reason
     verdict = _judge(evaluator, result.ranked_grasps[0], truth)
+    assert verdict.sound, verdict.detail
+
+
+def test_a_hole_where_the_table_should_be_seen_counts_only_inside_the_image():
+    shape, depth = (48, 64), 0.6
+    cloud = pixel_rays(shape[1], shape[0], 60.0) * depth       # a table face-on, 0.6 m away
+    cloud[20:30, 25:40] = np.nan                                # something nearer than the range: 150 pixels
+    cloud[0:10, 0:20] = np.nan                                  # the table's edge, out of the image: not a hole
+    cloud[40, 50] = cloud[5, 60] = np.nan                       # dropouts
+    camera = pinhole(cloud)
+    normal, offset = np.array([0.0, 0.0, -1.0]), depth          # n . p + offset = 0 at z = 0.6
+    hole, expected = largest_unseen_table_hole(cloud, camera, normal, offset, RANGE, 2.0, 0.3)
+    assert (hole, expected) == (150, 48 * 64)
+    assert largest_unseen_table_hole(cloud, camera, normal, offset, RANGE, 0.5, 0.3) == (0, 0)   # beyond range
+
+
+def test_a_jar_wholly_nearer_than_the_range_is_looked_at_again_from_farther_back(evaluator):
+    seed = 6
+    spec, T_object, world = evaluator.place("mayo_jar", seed)
+    scene = [*evaluator.table_meshes(), world]
+    truth = TrueObject.from_mesh(spec.visual_mesh(), T_object, 5000, seed=1)
+    eye = orbit_pose(T_object[:3, 3] + [0.0, 0.0, 0.05], 0.33, 85.0, AZIMUTH_DEG)   # the jar's top 0.3 m away
+    points, T = evaluator.cloud(scene, eye, seed, 0)
+    params, plan = evaluator.planner_params, evaluator.planners["multi_approach"]
+    before = plan(points, T, params.model_copy(update={"near_range_hole_min_share": 0.0}), 0, 0)
+    assert before.kind == "no_grasp" and before.reason.startswith("A: no object"), before.reason
+    result = plan(points, T, params, 0, 0)
+    assert result.kind == "next_view" and result.next_view.rule == "backed_off", result.reason
+    assert "nearer than the sensor's minimum range" in result.reason
+    np.testing.assert_allclose(result.next_view.T_world_sensor[:3, 3] - T[:3, 3],
+                               -params.near_range_back_off_m * T[:3, 2], atol=1e-12)
+    last = plan(points, T, params, 1, 0)
+    assert last.kind == "no_grasp" and "nearer than the sensor's minimum range" in last.reason
+    points, T = evaluator.cloud(scene, result.next_view.T_world_sensor, seed, 1)
+    second = plan(points, T, params, 1, 0)
+    assert second.kind == "grasp", second.reason
+    verdict = _judge(evaluator, second.ranked_grasps[0], truth)
     assert verdict.sound, verdict.detail
