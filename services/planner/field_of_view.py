@@ -142,25 +142,26 @@ def image_rays(camera: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 
 
 def largest_unseen_table_hole(points: np.ndarray, camera: np.ndarray, table_normal: np.ndarray, table_offset: float,
-                              min_range_m: float, max_range_m: float, min_incidence_cos: float) -> tuple[int, int]:
+                              min_range_m: float, max_range_m: float, min_incidence_cos: float, band_m: float
+                              ) -> tuple[int, int]:
     """(pixels of the largest hole, pixels expected on the table) of the organised cloud ``points``
     ((H, W, 3), sensor frame, NaN = no return). A pixel is expected on the table when its ray meets
     the table plane (n . p + offset = 0, sensor frame) at a depth within the sensor's range, no more
     than acos(``min_incidence_cos``) off the table's normal (at grazing angles a sensor returns
-    nothing off a bare table); a hole is a 4-connected set of those that return nothing and do not
-    touch the image's border (the table's own edge, beyond which nothing returns, runs out of the
-    image). Dropouts are scattered pixels; a hole of many is something nearer than the range,
-    between the camera and the table."""
+    nothing off a bare table) and no farther than the farthest return on the table (within ``band_m``
+    of the plane: beyond the table's far edge nothing returns); a hole is a 4-connected set of those
+    that return nothing. Dropouts are scattered pixels; a hole of many is something nearer than the
+    range, between the camera and the table."""
     rays_ = image_rays(camera, points.shape[:2])
     norms = np.linalg.norm(rays_, axis=-1)
     along = rays_ @ np.asarray(table_normal, float)
     with np.errstate(divide="ignore", invalid="ignore"):
         depth = np.where(along < 0, -table_offset / along, np.nan)
-    expected = (depth >= min_range_m) & (depth <= max_range_m) & (-along >= min_incidence_cos * norms)
+        on_table = np.abs(points @ np.asarray(table_normal, points.dtype) + table_offset) <= band_m
+    seen = points[..., 2][on_table]
+    farthest = float(seen.max()) if len(seen) else -np.inf
+    expected = ((depth >= min_range_m) & (depth <= min(max_range_m, farthest))
+                & (-along >= min_incidence_cos * norms))
     holes, count = label(expected & ~(points[..., 2] > 0))
-    if not count:
-        return 0, int(expected.sum())
-    sizes = np.bincount(holes.ravel())
-    sizes[0] = 0
-    sizes[np.unique(np.concatenate([holes[0], holes[-1], holes[:, 0], holes[:, -1]]))] = 0
-    return int(sizes.max()), int(expected.sum())
+    largest = int(np.bincount(holes.ravel())[1:].max()) if count else 0
+    return largest, int(expected.sum())

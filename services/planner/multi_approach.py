@@ -500,7 +500,7 @@ class MultiApproachPlanner(_Planner):
             return failed
         hole, expected = largest_unseen_table_hole(self.points, pinhole(self.points), acq.table_sensor.normal,
                                                    acq.table_sensor.offset, p.sensor_min_range_m, p.sensor_max_range_m,
-                                                   p.near_range_hole_min_incidence_cos)
+                                                   p.near_range_hole_min_incidence_cos, p.table_inlier_threshold_m)
         if hole < p.near_range_hole_min_share * expected:
             return failed
         why = (f"{failed.reason}, but {hole} pixels where the table should be seen return nothing: something is "

@@ -233,7 +233,7 @@ class PlannerParams(BaseModel):
                           "expected on the table returning nothing is something nearer than the minimum range, and "
                           "the plan asks for the same view near_range_back_off_m farther back (0: never).")
     near_range_hole_min_incidence_cos: float = Field(
-        0.3, ge=0.0, le=1.0, description="multi_approach field of view: the table counts as expected in a pixel whose "
+        0.5, ge=0.0, le=1.0, description="multi_approach field of view: the table counts as expected in a pixel whose "
                                          "ray meets it within acos(this) of its normal (more grazing returns drop out).")
     near_range_back_off_m: NonNegativeFloat = Field(
         0.2, description="Next views (multi_approach): when the object ran nearer than the sensor's minimum range, the "

@@ -10,7 +10,7 @@ range, as a tall box's top does from the survey view, and its first grasp there 
 The pure parts run on made points: the rim is the points within the band of the range; a point
 counts as where the object may go on only when it is nearer than the range on a ray next to the
 rim's, and not where the sensor saw farther along its ray; a rim's normals face up or not; a hole
-where the table should be seen counts inside the image only.
+counts only where the table should be seen (within range, off grazing angles, not beyond its far edge).
 
 From closer still, a jar is wholly nearer than the range: step A finds the table and nothing on it.
 A hole of pixels returning nothing where the table should be seen says something is there; the plan
@@ -134,17 +134,22 @@ def test_a_box_whose_top_face_the_range_cuts_is_grasped_from_the_first_view(eval
     assert verdict.sound, verdict.detail
 
 
-def test_a_hole_where_the_table_should_be_seen_counts_only_inside_the_image():
-    shape, depth = (48, 64), 0.6
-    cloud = pixel_rays(shape[1], shape[0], 60.0) * depth       # a table face-on, 0.6 m away
+def test_a_hole_counts_only_where_the_table_should_be_seen():
+    shape = (48, 64)
+    rays_at = pixel_rays(shape[1], shape[0], 60.0)
+    normal = np.array([0.0, -0.5, -1.0]) / np.linalg.norm([0.0, -0.5, -1.0])   # a table tilted away up the image
+    offset = 0.6 * -normal[2]                                   # 0.6 m away along the optical axis
+    depth = -offset / (rays_at @ normal)                        # where each ray meets it
+    cloud = rays_at * depth[..., None]
     cloud[20:30, 25:40] = np.nan                                # something nearer than the range: 150 pixels
-    cloud[0:10, 0:20] = np.nan                                  # the table's edge, out of the image: not a hole
-    cloud[40, 50] = cloud[5, 60] = np.nan                       # dropouts
+    cloud[0:6] = np.nan                                         # beyond the table's far edge: nothing returns
+    cloud[40, 50] = cloud[35, 10] = np.nan                      # dropouts
     camera = pinhole(cloud)
-    normal, offset = np.array([0.0, 0.0, -1.0]), depth          # n . p + offset = 0 at z = 0.6
-    hole, expected = largest_unseen_table_hole(cloud, camera, normal, offset, RANGE, 2.0, 0.3)
-    assert (hole, expected) == (150, 48 * 64)
-    assert largest_unseen_table_hole(cloud, camera, normal, offset, RANGE, 0.5, 0.3) == (0, 0)   # beyond range
+    hole, expected = largest_unseen_table_hole(cloud, camera, normal, offset, RANGE, 2.0, 0.3, BAND)
+    assert hole == 150 and 41 * 64 <= expected <= 42 * 64      # the top rows beyond the farthest return: not expected
+    assert largest_unseen_table_hole(cloud, camera, normal, offset, RANGE, 0.4, 0.3, BAND)[1] == 0   # beyond range
+    grazing = largest_unseen_table_hole(cloud, camera, normal, offset, RANGE, 2.0, 0.99, BAND)
+    assert grazing[1] < expected and grazing[0] < hole          # only rays near the table's normal count
 
 
 def test_a_jar_wholly_nearer_than_the_range_is_looked_at_again_from_farther_back(evaluator):
