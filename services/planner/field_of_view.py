@@ -24,7 +24,6 @@ labelling for the hole).
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import label
 from scipy.spatial import cKDTree
 
 
@@ -162,6 +161,8 @@ def largest_unseen_table_hole(points: np.ndarray, camera: np.ndarray, table_norm
     farthest = float(seen.max()) if len(seen) else -np.inf
     expected = ((depth >= min_range_m) & (depth <= min(max_range_m, farthest))
                 & (-along >= min_incidence_cos * norms))
+    from scipy.ndimage import label  # here, not at the top: importing it costs `grasp plan` start-up, and few plans get here
+
     holes, count = label(expected & ~(points[..., 2] > 0))
     largest = int(np.bincount(holes.ravel())[1:].max()) if count else 0
     return largest, int(expected.sum())
