@@ -237,7 +237,8 @@ class PlannerParams(BaseModel):
                                          "ray meets it within acos(this) of its normal (more grazing returns drop out).")
     near_range_back_off_m: NonNegativeFloat = Field(
         0.2, description="Next views (multi_approach): when the object ran nearer than the sensor's minimum range, the "
-                         "first candidate looks at Oc from the same side this much farther away (0: none).")
+                         "first candidate looks at Oc from the same side this much farther away; when it is wholly "
+                         "nearer (a no-return hole, near_range_hole_*), the same view this much farther back (0: none).")
     normal_neighbours: int = Field(
         16, ge=4, description="Antipodality: voxels in each surface-normal fit (PCA); 16 voxels of 3 mm are a patch "
                               "of about 1 cm. A ray-cast ball's normals come out about 7 degrees off at the median "
