@@ -105,7 +105,8 @@ def above_table(points: np.ndarray, valid: np.ndarray, table: Plane, params: Pla
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Flat indices and coordinates of the points above the table by more than the margin
     (the larger of ``object_min_height_m`` and 3 sigma(z) of depth noise) and below the ceiling."""
-    height = table.signed_distance(points)
+    with np.errstate(invalid="ignore"):    # an inf return (no return, as some drivers send it) gives NaN; not valid
+        height = table.signed_distance(points)
     candidate = valid & (height > params.object_min_height_m) & (height < params.object_max_height_m)
     index = np.flatnonzero(candidate)
     above = points[index]

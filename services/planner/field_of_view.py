@@ -33,7 +33,7 @@ def pinhole(points: np.ndarray, max_fit_points: int = 2000) -> np.ndarray:
     (a = 1 / fx, b = -cx / fx; c = 1 / fy, d = -cy / fy)."""
     width = points.shape[1]
     flat = points.reshape(-1, 3)
-    valid = np.flatnonzero(flat[:, 2] > 0)   # NaN compares False: no return
+    valid = np.flatnonzero((flat[:, 2] > 0) & np.isfinite(flat).all(axis=1))   # NaN, inf: no return
     valid = valid[::max(1, len(valid) // max_fit_points)]
     rows, cols = np.divmod(valid, width)
     ones = np.ones(len(valid))
@@ -130,7 +130,8 @@ def seen_past(camera: np.ndarray, depth: np.ndarray, points_sensor: np.ndarray) 
     pixel = np.rint(project(camera, points_sensor[ahead])).astype(np.int64)
     inside = (pixel[:, 0] >= 0) & (pixel[:, 0] < depth.shape[0]) & (pixel[:, 1] >= 0) & (pixel[:, 1] < depth.shape[1])
     ahead, pixel = ahead[inside], pixel[inside]
-    out[ahead] = depth[pixel[:, 0], pixel[:, 1]] > points_sensor[ahead, 2]   # NaN compares False: unseen
+    returned = depth[pixel[:, 0], pixel[:, 1]]
+    out[ahead] = np.isfinite(returned) & (returned > points_sensor[ahead, 2])   # NaN, inf: no return, unseen
     return out
 
 
@@ -163,6 +164,7 @@ def largest_unseen_table_hole(points: np.ndarray, camera: np.ndarray, table_norm
                 & (-along >= min_incidence_cos * norms))
     from scipy.ndimage import label  # here, not at the top: importing it costs `grasp plan` start-up, and few plans get here
 
-    holes, count = label(expected & ~(points[..., 2] > 0))
+    z = points[..., 2]
+    holes, count = label(expected & ~(np.isfinite(z) & (z > 0)))
     largest = int(np.bincount(holes.ravel())[1:].max()) if count else 0
     return largest, int(expected.sum())

@@ -501,7 +501,7 @@ class MultiApproachPlanner(_Planner):
         hole, expected = largest_unseen_table_hole(self.points, pinhole(self.points), acq.table_sensor.normal,
                                                    acq.table_sensor.offset, p.sensor_min_range_m, p.sensor_max_range_m,
                                                    p.near_range_hole_min_incidence_cos, p.table_inlier_threshold_m)
-        if hole < p.near_range_hole_min_share * expected:
+        if hole == 0 or hole < p.near_range_hole_min_share * expected:
             return failed
         why = (f"{failed.reason}, but {hole} pixels where the table should be seen return nothing: something is "
                f"nearer than the sensor's minimum range ({p.sensor_min_range_m:.2f} m)")

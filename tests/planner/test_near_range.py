@@ -14,7 +14,8 @@ counts only where the table should be seen (within range, off grazing angles, no
 
 From closer still, a jar is wholly nearer than the range: step A finds the table and nothing on it.
 A hole of pixels returning nothing where the table should be seen says something is there; the plan
-asks for the same view from farther back instead of giving up, and there the jar is grasped.
+asks for the same view from farther back instead of giving up, and there the jar is grasped. A bare
+table whose driver sends inf for "no return" is no grasp, not a hole.
 """
 
 from __future__ import annotations
@@ -174,3 +175,13 @@ def test_a_jar_wholly_nearer_than_the_range_is_looked_at_again_from_farther_back
     assert second.kind == "grasp", second.reason
     verdict = _judge(evaluator, second.ranked_grasps[0], truth)
     assert verdict.sound, verdict.detail
+
+
+def test_a_bare_table_with_infinite_returns_here_and_there_is_no_grasp_not_a_view_farther_back(evaluator):
+    u, v = np.meshgrid(np.linspace(-0.5, 0.5, 64), np.linspace(-0.4, 0.4, 48))
+    table = np.stack([u, v, np.ones_like(u)], axis=-1) * 0.6
+    table[np.random.default_rng(0).random(table.shape[:2]) < 0.1] = np.inf    # a driver's "no return" as inf
+    T = evaluator.survey_pose()
+    result = evaluator.planners["multi_approach"](table.astype(np.float32), T, evaluator.planner_params, 0, 0)
+    assert result.kind == "no_grasp" and result.reason.startswith("A: no object"), result.reason
+    assert pinhole(table)[0, 0] == pytest.approx(1.0 / 63.0, rel=1e-6)   # fitted on the finite pixels only
