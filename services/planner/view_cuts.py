@@ -8,6 +8,7 @@ look again from the same side. Pure numpy (scipy's KD-tree for the rim's rays).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,8 +64,11 @@ def border_cut(points: np.ndarray, object_index: np.ndarray, params: PlannerPara
     return BorderCut(pinhole(points), shape, border_spans(object_index, shape, p.view_border_margin_px))
 
 
-def near_range_cut(points: np.ndarray, object_index: np.ndarray, T_world_sensor: np.ndarray, normals_at, up: np.ndarray,
-                   params: PlannerParams, camera: np.ndarray | None = None) -> NearRangeCut | None:
+Normals = Callable[[np.ndarray], np.ndarray]   # (N, 3) world points -> (N, 3) unit surface normals there
+
+
+def near_range_cut(points: np.ndarray, object_index: np.ndarray, T_world_sensor: np.ndarray, normals_at: Normals,
+                   up: np.ndarray, params: PlannerParams, camera: np.ndarray | None = None) -> NearRangeCut | None:
     """The :class:`NearRangeCut` when ``near_range_min_points`` or more of the object's points lie on
     the rim at the sensor's minimum range and the rim is not a top face (its surface normals, from
     ``normals_at`` (world points -> unit normals), facing ``up`` less often than
@@ -100,6 +104,7 @@ class ViewCuts:
                    params.near_range_back_off_m if self.near_range is not None else 0.0)
 
     def sensor_from_tcp(self, T_world_tcp: np.ndarray) -> np.ndarray:
+        """The TCP pose in the sensor frame of the view."""
         return invert_transform(self.T_world_sensor) @ T_world_tcp
 
     def fingers_beyond_border(self, T_world_tcp: np.ndarray, opening_m: float, params: PlannerParams) -> bool:
@@ -127,8 +132,8 @@ class ViewCuts:
         return bool(unseen.any())
 
 
-def view_cuts(points: np.ndarray, object_index: np.ndarray, T_world_sensor: np.ndarray, normals_at, up: np.ndarray,
-              params: PlannerParams) -> ViewCuts:
+def view_cuts(points: np.ndarray, object_index: np.ndarray, T_world_sensor: np.ndarray, normals_at: Normals,
+              up: np.ndarray, params: PlannerParams) -> ViewCuts:
     """Both cuts of one view (:func:`border_cut`, :func:`near_range_cut`)."""
     border = border_cut(points, object_index, params)
     near = near_range_cut(points, object_index, T_world_sensor, normals_at, up, params,
