@@ -26,6 +26,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from zgrasp.services.planner.plane import Plane
+
 
 def pinhole(points: np.ndarray, max_fit_points: int = 2000) -> np.ndarray:
     """(2, 2) pinhole of the organised cloud ``points`` ((H, W, 3), sensor frame, m), fitted by least
@@ -141,12 +143,11 @@ def image_rays(camera: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.stack([camera[0, 0] * cols + camera[0, 1], camera[1, 0] * rows + camera[1, 1], np.ones(shape)], axis=-1)
 
 
-def largest_unseen_table_hole(points: np.ndarray, camera: np.ndarray, table_normal: np.ndarray, table_offset: float,
-                              min_range_m: float, max_range_m: float, min_incidence_cos: float, band_m: float
-                              ) -> tuple[int, int]:
+def largest_unseen_table_hole(points: np.ndarray, camera: np.ndarray, table: Plane, min_range_m: float,
+                              max_range_m: float, min_incidence_cos: float, band_m: float) -> tuple[int, int]:
     """(pixels of the largest hole, pixels expected on the table) of the organised cloud ``points``
     ((H, W, 3), sensor frame, NaN = no return). A pixel is expected on the table when its ray meets
-    the table plane (n . p + offset = 0, sensor frame) at a depth within the sensor's range, no more
+    the ``table`` plane (sensor frame) at a depth within the sensor's range, no more
     than acos(``min_incidence_cos``) off the table's normal (at grazing angles a sensor returns
     nothing off a bare table) and no farther than the farthest return on the table (within ``band_m``
     of the plane: beyond the table's far edge nothing returns); a hole is a 4-connected set of those
@@ -154,10 +155,10 @@ def largest_unseen_table_hole(points: np.ndarray, camera: np.ndarray, table_norm
     range, between the camera and the table."""
     rays_ = image_rays(camera, points.shape[:2])
     norms = np.linalg.norm(rays_, axis=-1)
-    along = rays_ @ np.asarray(table_normal, float)
+    along = rays_ @ np.asarray(table.normal, float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        depth = np.where(along < 0, -table_offset / along, np.nan)
-        on_table = np.abs(points @ np.asarray(table_normal, points.dtype) + table_offset) <= band_m
+        depth = np.where(along < 0, -table.offset / along, np.nan)
+        on_table = np.abs(table.signed_distance(points)) <= band_m
     seen = points[..., 2][on_table]
     farthest = float(seen.max()) if len(seen) else -np.inf
     expected = ((depth >= min_range_m) & (depth <= min(max_range_m, farthest))

@@ -498,8 +498,8 @@ class MultiApproachPlanner(_Planner):
         if (acq.table_sensor is None or acq.object_label >= 0 or self.points.ndim != 3
                 or p.near_range_hole_min_share <= 0 or p.near_range_back_off_m <= 0):
             return failed
-        hole, expected = largest_unseen_table_hole(self.points, pinhole(self.points), acq.table_sensor.normal,
-                                                   acq.table_sensor.offset, p.sensor_min_range_m, p.sensor_max_range_m,
+        hole, expected = largest_unseen_table_hole(self.points, pinhole(self.points), acq.table_sensor,
+                                                   p.sensor_min_range_m, p.sensor_max_range_m,
                                                    p.near_range_hole_min_incidence_cos, p.table_inlier_threshold_m)
         if hole == 0 or hole < p.near_range_hole_min_share * expected:
             return failed

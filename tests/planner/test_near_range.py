@@ -40,6 +40,7 @@ from zgrasp.services.planner.field_of_view import (
     rays,
     seen_past,
 )
+from zgrasp.services.planner.plane import Plane
 
 RANGE, BAND, PAD = 0.35, 0.01, 0.03
 CLOSE_M, ELEVATION_DEG, AZIMUTH_DEG = 0.37, 65.0, 30.0     # the camera's distance to a point 5 cm up the bottle
@@ -140,16 +141,17 @@ def test_a_hole_counts_only_where_the_table_should_be_seen():
     rays_at = pixel_rays(shape[1], shape[0], 60.0)
     normal = np.array([0.0, -0.5, -1.0]) / np.linalg.norm([0.0, -0.5, -1.0])   # a table tilted away up the image
     offset = 0.6 * -normal[2]                                   # 0.6 m away along the optical axis
+    table = Plane(normal, offset, 0)
     depth = -offset / (rays_at @ normal)                        # where each ray meets it
     cloud = rays_at * depth[..., None]
     cloud[20:30, 25:40] = np.nan                                # something nearer than the range: 150 pixels
     cloud[0:6] = np.nan                                         # beyond the table's far edge: nothing returns
     cloud[40, 50] = cloud[35, 10] = np.nan                      # dropouts
     camera = pinhole(cloud)
-    hole, expected = largest_unseen_table_hole(cloud, camera, normal, offset, RANGE, 2.0, 0.3, BAND)
+    hole, expected = largest_unseen_table_hole(cloud, camera, table, RANGE, 2.0, 0.3, BAND)
     assert hole == 150 and 41 * 64 <= expected <= 42 * 64      # the top rows beyond the farthest return: not expected
-    assert largest_unseen_table_hole(cloud, camera, normal, offset, RANGE, 0.4, 0.3, BAND)[1] == 0   # beyond range
-    grazing = largest_unseen_table_hole(cloud, camera, normal, offset, RANGE, 2.0, 0.99, BAND)
+    assert largest_unseen_table_hole(cloud, camera, table, RANGE, 0.4, 0.3, BAND)[1] == 0   # beyond range
+    grazing = largest_unseen_table_hole(cloud, camera, table, RANGE, 2.0, 0.99, BAND)
     assert grazing[1] < expected and grazing[0] < hole          # only rays near the table's normal count
 
 
