@@ -107,6 +107,9 @@ def test_runs_repeat_exactly_with_one_or_two_workers():
     assert all(r["verdict"] in VERDICTS or r["verdict"].startswith(("no grasp", "asked for")) for r in one)
     for r in one:   # the first of the ranked grasps is the one the episode is judged on
         assert (r["ranked_sound"][0] == r["success"]) if r["grasp"] else r["ranked_sound"] == []
+        assert len(r["ranked_score_parts"]) == len(r["ranked_sound"])
+    assert any(r["ranked_score_parts"] and "friction" in r["ranked_score_parts"][0] for r in one
+               if r["planner"] == DEFAULT_PLANNER)
     s = summarize(one)
     for p in planners:
         mine = [r for r in one if r["planner"] == p]

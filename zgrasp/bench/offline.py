@@ -20,7 +20,9 @@ not): the planner away from the one view it was tuned from.
 
 Output: ``<runs-dir>/offline-<id>/`` with ``episodes.jsonl`` (one line per planner x object x pose),
 ``summary.json`` and ``report.md`` (success, first-view success, how often some grasp of the ranked
-list is sound, per-category and per-object tables, failure taxonomy, planning time). At most 2
+list is sound, per-category and per-object tables, failure taxonomy, planning time, and where the
+first sound grasp sits in the ranked lists and how well each score part tells sound grasps from
+unsound ones: ``zgrasp.bench.ranking``). At most 2
 worker processes. ``--planner-set name=value`` overrides planner parameters (tune on the train split).
 """
 
@@ -47,6 +49,7 @@ from zgrasp.bench.episodes import (
     resolve_objects,
 )
 from zgrasp.bench.grasp_check import SOUND, VERDICTS, TrueObject, score_grasp
+from zgrasp.bench.ranking import first_sound_ranks, part_separations
 from zgrasp.common.config import CONFIG_DIR, load_params, parse_override
 
 MAX_WORKERS = 2
@@ -170,6 +173,8 @@ def _episode(ev: Evaluator, plan_fn, params, first_cloud, shoot, truth: TrueObje
             g, score = result.ranked_grasps[0], scores[0]
             rec = _record(score.verdict, score.detail, views, plan_ms, score.mu_needed, g.T_world_tcp, g.opening_m)
             rec["ranked_sound"] = [s.sound for s in scores]
+            rec["ranked_score_parts"] = [{k: round(float(v), 4) for k, v in g.score_parts.items()}
+                                         for g in result.ranked_grasps]
             return rec
         if result.kind != "next_view" or view + 1 >= max_views:
             break
@@ -192,7 +197,7 @@ def _record(verdict: str, detail: str, views: list[dict], plan_ms: list[float], 
     return {"success": verdict == SOUND, "first_view_success": verdict == SOUND and len(views) == 1,
             "verdict": verdict, "detail": detail, "views": len(views), "view_kinds": [v["kind"] for v in views],
             "view_reasons": [v["reason"] for v in views],
-            "mu_needed": mu, "plan_ms": [round(t, 3) for t in plan_ms], "ranked_sound": [],
+            "mu_needed": mu, "plan_ms": [round(t, 3) for t in plan_ms], "ranked_sound": [], "ranked_score_parts": [],
             "grasp": None if T_world_tcp is None else {"T_world_tcp": np.asarray(T_world_tcp).tolist(), "opening": opening_m}}
 
 
@@ -268,6 +273,8 @@ def summarize(records: list[dict]) -> dict:
                            for c, v in sorted(cats.items())},
             "objects": {o: {"episodes": len(v), "success": sum(v)} for o, v in objs.items()},
             "failures": dict(Counter(r["verdict"] for r in recs if not r["success"]).most_common()),
+            "first_sound_rank": {str(k): v for k, v in sorted(first_sound_ranks(recs).items())},
+            "score_part_separation": part_separations(recs),
         }
     return out
 
@@ -292,7 +299,8 @@ def describe_run(meta: dict) -> str:
 
 
 def offline_tables(summary: dict, heading: str) -> list[str]:
-    """Headline per planner, success per category and the failure taxonomy (markdown lines)."""
+    """Headline per planner, success per category and object, the failure taxonomy and the ranked
+    grasps (:func:`ranking_tables`) (markdown lines)."""
     planners = list(summary)
     lines = ["| planner | episodes | success | first-view success | some ranked grasp sound | mean views "
              "| planning ms p50 | p90 |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
@@ -321,6 +329,29 @@ def offline_tables(summary: dict, heading: str) -> list[str]:
         counts = [summary[p]["failures"].get(o, 0) for p in planners]
         if any(counts):
             lines.append(f"| {o} | " + " | ".join(str(c) for c in counts) + " |")
+    return lines + [""] + ranking_tables(summary, heading)
+
+
+def ranking_tables(summary: dict, heading: str) -> list[str]:
+    """Where the first sound grasp sits in the ranked lists, and how well each score part tells the
+    sound ranked grasps from the unsound ones (``zgrasp.bench.ranking``), per planner with parts."""
+    planners = [p for p, s in summary.items() if any(v is not None for v in s.get("score_part_separation", {}).values())]
+    if not planners:
+        return []
+    ranks = sorted({int(k) for p in planners for k in summary[p]["first_sound_rank"]} - {0})
+    lines = [f"{heading} Ranked grasps", "", "Episodes by the rank of the first sound grasp of their ranked list "
+             "(the first is the one judged; none: no sound grasp in the list):", "",
+             "| planner | " + " | ".join(str(k) for k in ranks) + " | none |", "|---|" + "---:|" * (len(ranks) + 1)]
+    for p in planners:
+        counts = summary[p]["first_sound_rank"]
+        lines.append(f"| {p} | " + " | ".join(str(counts.get(str(k), 0)) for k in [*ranks, 0]) + " |")
+    parts = list(dict.fromkeys(k for p in planners for k in summary[p]["score_part_separation"]))
+    lines += ["", "How each score part tells sound ranked grasps from unsound ones: the chance that a sound one "
+              "costs less than an unsound one (0.5: chance, 1: a perfect order):", "",
+              "| score part | " + " | ".join(planners) + " |", "|---|" + "---:|" * len(planners)]
+    for part in parts:
+        cells = [summary[p]["score_part_separation"].get(part) for p in planners]
+        lines.append(f"| {part} | " + " | ".join("-" if c is None else f"{c:.2f}" for c in cells) + " |")
     return lines + [""]
 
 
