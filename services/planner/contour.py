@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import Delaunay, QhullError
+import triangle
 
 from zgrasp.services.planner.arrays import column_max, column_min
 
@@ -106,15 +106,22 @@ def boundary_edges(triangles: np.ndarray) -> np.ndarray:
     return np.column_stack([single // n, single % n])
 
 
+def delaunay_triangles(points2d: np.ndarray) -> np.ndarray:
+    """(T, 3) vertex indices of the Delaunay triangulation of ``points2d`` (N, 2): Shewchuk's
+    Triangle, whose exact predicates keep it Delaunay on the near-regular grid of cell vertices
+    (Qhull took 3-4 times as long on them). No triangle when the points span no area; a repeated
+    point is left out. Where several points lie on one circle the triangulation is not unique, but
+    every triangle of that polygon has the same circumradius, so the alpha shape is."""
+    if len(points2d) < 3:
+        return np.zeros((0, 3), np.int64)
+    out = triangle.triangulate({"vertices": np.ascontiguousarray(points2d, float)}, "Q")   # Q: quiet
+    return np.asarray(out.get("triangles", np.zeros((0, 3))), np.int64)
+
+
 def alpha_shape(points2d: np.ndarray, alpha_m: float) -> tuple[np.ndarray, int]:
     """Concave hull by Delaunay + circumradius filter: boundary edges (E, 2) and kept triangle count."""
-    if len(points2d) < 3:
-        return np.zeros((0, 2), np.int64), 0
-    try:
-        tri = Delaunay(points2d)
-    except QhullError:  # all points collinear: no area, no hull
-        return np.zeros((0, 2), np.int64), 0
-    kept = tri.simplices[circumradii(points2d, tri.simplices) <= alpha_m]
+    triangles = delaunay_triangles(points2d)
+    kept = triangles[circumradii(points2d, triangles) <= alpha_m]
     return boundary_edges(kept), len(kept)
 
 

@@ -1,9 +1,10 @@
-"""The planner's fast paths give what the plain definitions give: the contact share of a side by
-order statistic against numpy's interpolated quantile; a hull turned with its axes against the hull
-drawn afresh in the turned axes; the small-array median and cross product against numpy's, to the
-last bit; surface normals asked again (kept per point) against normals fitted afresh; the hand's
-turns in one batch against each pose on its own; the rays' first crossings against the plain
-formula ray by ray."""
+"""The planner's fast paths give what the plain definitions give: the contact share of a side by order
+statistic against numpy's interpolated quantile; a hull turned with its axes against the hull drawn
+afresh in the turned axes; the small-array median and cross product against numpy's, to the last
+bit; step D's alpha shape on Triangle's Delaunay triangulation against Qhull's (scipy's), on noisy
+and on exact grids, where many points share a circle; surface normals asked again (kept per point)
+against normals fitted afresh; the hand's turns in one batch against each pose on its own; the rays'
+first crossings against the plain formula ray by ray."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from scipy.spatial import Delaunay
 
 from zgrasp.services.planner.antipodal import (
     NormalField,
@@ -22,7 +24,7 @@ from zgrasp.services.planner.antipodal import (
     segment_hits,
 )
 from zgrasp.services.planner.arrays import column_median, cross3, median
-from zgrasp.services.planner.contour import boundary_band, concave_hull, turned_contour
+from zgrasp.services.planner.contour import alpha_shape, boundary_band, boundary_edges, circumradii, concave_hull, turned_contour
 
 coordinates = st.lists(st.floats(-0.25, 0.25, allow_nan=False), min_size=1, max_size=60)
 
@@ -162,3 +164,32 @@ def test_first_crossings_are_the_plain_formula_ray_by_ray(seed, rays, edges):
             if 0.0 <= u <= 1.0 and t >= 0.0 and t < best:
                 best, first = t, e
         assert dist[r] == best and hit[r] == first
+
+
+def qhull_alpha_shape(points2d: np.ndarray, alpha_m: float) -> tuple[np.ndarray, int]:
+    """The alpha shape on scipy's (Qhull's) Delaunay triangulation: what step D computed before."""
+    triangles = Delaunay(points2d).simplices
+    kept = triangles[circumradii(points2d, triangles) <= alpha_m]
+    return boundary_edges(kept), len(kept)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), noise_m=st.sampled_from([0.0, 1e-4, 5e-4]), holes=st.integers(0, 6))
+def test_alpha_shape_is_qhulls_on_grids(seed, noise_m, holes):
+    rng = np.random.default_rng(seed)
+    cells = np.stack(np.meshgrid(np.arange(24), np.arange(18), indexing="ij"), axis=-1).reshape(-1, 2)
+    keep = np.ones(len(cells), bool)
+    for centre in rng.integers(0, 24, (holes, 2)):    # concavities and holes in the grid
+        keep &= np.linalg.norm(cells - centre, axis=1) > rng.uniform(1.0, 5.0)
+    points = cells[keep] * 0.003 + rng.normal(0.0, noise_m, (int(keep.sum()), 2)) if noise_m else cells[keep] * 0.003
+    assume(len(points) >= 3)
+    edges, kept = alpha_shape(points, 0.009)
+    expected_edges, expected_kept = qhull_alpha_shape(points, 0.009)
+    np.testing.assert_array_equal(edges, expected_edges)
+    assert kept == expected_kept
+
+
+def test_alpha_shape_of_no_area_is_empty():
+    for points in (np.zeros((0, 2)), np.array([[0.0, 0.0], [0.01, 0.0]]), np.array([[0.0, 0.0], [0.01, 0.01], [0.02, 0.02]])):
+        edges, kept = alpha_shape(points, 0.009)
+        assert edges.shape == (0, 2) and kept == 0
