@@ -173,8 +173,8 @@ def _episode(ev: Evaluator, plan_fn, params, first_cloud, shoot, truth: TrueObje
             g, score = result.ranked_grasps[0], scores[0]
             rec = _record(score.verdict, score.detail, views, plan_ms, score.mu_needed, g.T_world_tcp, g.opening_m)
             rec["ranked_sound"] = [s.sound for s in scores]
-            rec["ranked_score_parts"] = [{k: round(float(v), 4) for k, v in g.score_parts.items()}
-                                         for g in result.ranked_grasps]
+            rec["ranked_score_parts"] = [{k: round(float(v), 4) for k, v in ranked.score_parts.items()}
+                                         for ranked in result.ranked_grasps]
             return rec
         if result.kind != "next_view" or view + 1 >= max_views:
             break
