@@ -17,7 +17,8 @@ has such a rim, a grasp with any part of the open hand nearer than the range, se
 within a pad of the rim's rays (where the object may go on), is refused the same way; this works
 on unorganised clouds too. From closer still the whole object is nearer than the range: step A
 finds the table and nothing on it, but where the table should be seen a hole of pixels returns
-nothing (:func:`largest_unseen_table_hole`). Pure numpy (scipy's KD-tree for the rays, its image
+nothing (:func:`largest_unseen_table_hole`; an unorganised cloud of the valid pixels alone is first
+put back on its image, :func:`organised_from_rays`). Pure numpy (scipy's KD-tree for the rays, its image
 labelling for the hole).
 """
 
@@ -135,6 +136,46 @@ def seen_past(camera: np.ndarray, depth: np.ndarray, points_sensor: np.ndarray) 
     returned = depth[pixel[:, 0], pixel[:, 1]]
     out[ahead] = np.isfinite(returned) & (returned > points_sensor[ahead, 2])   # NaN, inf: no return, unseen
     return out
+
+
+def grid_pitch(ratios: np.ndarray, on_grid_tolerance: float, min_on_grid_share: float) -> float | None:
+    """The pixel pitch (x / z or y / z between neighbouring columns or rows) of the ray ratios
+    ``ratios`` of an unorganised cloud that kept its sensor's grid (the valid pixels alone): the
+    median step between consecutive distinct values, when at least ``min_on_grid_share`` of the
+    ratios lie within ``on_grid_tolerance`` of a pitch from the least; else None (no grid)."""
+    values = np.sort(ratios)
+    span = float(values[-1] - values[0]) if len(values) else 0.0
+    steps = np.diff(values)
+    steps = steps[steps > 1e-6 * span]
+    if span <= 0 or len(steps) == 0:
+        return None
+    pitch = float(np.median(steps))
+    offset = (ratios - values[0]) / pitch
+    on_grid = np.abs(offset - np.round(offset)) <= on_grid_tolerance
+    return pitch if on_grid.mean() >= min_on_grid_share else None
+
+
+def organised_from_rays(points: np.ndarray, max_pixels: int, on_grid_tolerance: float = 0.1,
+                        min_on_grid_share: float = 0.95) -> tuple[np.ndarray, np.ndarray] | None:
+    """An unorganised cloud ``points`` ((N, 3), sensor frame, the valid pixels of a pinhole sensor
+    alone, in any order) put back on its image: ((H, W, 3) cloud with NaN where nothing returned,
+    its :func:`pinhole` camera), the image spanning the returns' rays; None when the rays keep no
+    grid (:func:`grid_pitch`) or the image would exceed ``max_pixels``."""
+    valid = points[(points[:, 2] > 0) & np.isfinite(points).all(axis=1)]
+    if len(valid) < 3:
+        return None
+    ratios = valid[:, :2] / valid[:, 2:3]
+    pitches = [grid_pitch(ratios[:, k], on_grid_tolerance, min_on_grid_share) for k in (0, 1)]
+    if None in pitches:
+        return None
+    least = ratios.min(axis=0)
+    index = np.round((ratios - least) / np.array(pitches)).astype(np.int64)   # (column, row)
+    width, height = (int(v) + 1 for v in index.max(axis=0))
+    if width * height > max_pixels:
+        return None
+    image = np.full((height, width, 3), np.nan, valid.dtype)
+    image[index[:, 1], index[:, 0]] = valid
+    return image, np.array([[pitches[0], least[0]], [pitches[1], least[1]]])
 
 
 def image_rays(camera: np.ndarray, shape: tuple[int, int]) -> np.ndarray:

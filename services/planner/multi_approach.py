@@ -58,7 +58,7 @@ from zgrasp.services.planner.collision import (
     points_between_pads,
 )
 from zgrasp.services.planner.contour import Contour, concave_hull, turned_contour
-from zgrasp.services.planner.field_of_view import largest_unseen_table_hole, pinhole
+from zgrasp.services.planner.field_of_view import largest_unseen_table_hole, organised_from_rays, pinhole
 from zgrasp.services.planner.frames import to_world
 from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates, opened_toward_far_side
 from zgrasp.services.planner.hidden_back import centre_of_mass_estimate, hidden_back, horizontal_view_direction
@@ -495,11 +495,13 @@ class MultiApproachPlanner(_Planner):
         something nearer than the sensor's minimum range), the same view ``near_range_back_off_m``
         farther back, or on the last view no grasp saying so; ``failed`` itself otherwise."""
         p, acq = self.params, self.trace.acquisition
-        if (acq.table_sensor is None or acq.object_label >= 0 or self.points.ndim != 3
+        if (acq.table_sensor is None or acq.object_label >= 0
                 or p.near_range_hole_min_share <= 0 or p.near_range_back_off_m <= 0):
             return failed
-        hole, expected = largest_unseen_table_hole(self.points, pinhole(self.points), acq.table_sensor,
-                                                   p.sensor_min_range_m, p.sensor_max_range_m,
+        image = self.image()
+        if image is None:
+            return failed
+        hole, expected = largest_unseen_table_hole(*image, acq.table_sensor, p.sensor_min_range_m, p.sensor_max_range_m,
                                                    p.near_range_hole_min_incidence_cos, p.table_inlier_threshold_m)
         if hole == 0 or hole < p.near_range_hole_min_share * expected:
             return failed
@@ -512,6 +514,14 @@ class MultiApproachPlanner(_Planner):
         result = self.result("next_view", view.reason, view=view, failed="A")
         result.next_views = [view]
         return result
+
+    def image(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The cloud as an image and its :func:`pinhole` camera: an organised cloud as it is, an
+        unorganised one put back on its sensor's grid (:func:`organised_from_rays`; None when its rays
+        keep none)."""
+        if self.points.ndim == 3:
+            return self.points, pinhole(self.points)
+        return organised_from_rays(self.points.reshape(-1, 3), self.params.near_range_hole_max_pixels)
 
     def no_sound_grasp(self, n_sound: int) -> PlanResult:
         """No sound grasp from any approach: ranked next views, or no grasp on the last view."""

@@ -235,6 +235,9 @@ class PlannerParams(BaseModel):
     near_range_hole_min_incidence_cos: float = Field(
         0.5, ge=0.0, le=1.0, description="multi_approach field of view: the table counts as expected in a pixel whose "
                                          "ray meets it within acos(this) of its normal (more grazing returns drop out).")
+    near_range_hole_max_pixels: PositiveInt = Field(
+        4_000_000, description="multi_approach field of view: an unorganised cloud is put back on its image for the "
+                               "hole (near_range_hole_*) when that image has at most this many pixels.")
     near_range_back_off_m: NonNegativeFloat = Field(
         0.2, description="Next views (multi_approach): when the object ran nearer than the sensor's minimum range, the "
                          "first candidate looks at Oc from the same side this much farther away; when it is wholly "

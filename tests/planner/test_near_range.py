@@ -14,8 +14,10 @@ counts only where the table should be seen (within range, off grazing angles, no
 
 From closer still, a jar is wholly nearer than the range: step A finds the table and nothing on it.
 A hole of pixels returning nothing where the table should be seen says something is there; the plan
-asks for the same view from farther back instead of giving up, and there the jar is grasped. A bare
-table whose driver sends inf for "no return" is no grasp, not a hole.
+asks for the same view from farther back instead of giving up, and there the jar is grasped; from an
+unorganised cloud of the same pixels too, once its rays are put back on the sensor's grid (rays
+that keep no grid give no image). A bare table whose driver sends inf for "no return" is no grasp,
+not a hole.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from scipy.spatial import cKDTree
 
 from tests.planner.scenes import pixel_rays
 from tests.planner.test_first_view_tall_objects import first_view
+from zgrasp.bench.cameras import delivered
 from zgrasp.bench.grasp_check import TrueObject
 from zgrasp.bench.offline import Evaluator, _judge
 from zgrasp.bench.raycast import orbit_pose
@@ -36,6 +39,7 @@ from zgrasp.services.planner.field_of_view import (
     largest_unseen_table_hole,
     near_range_rim,
     near_the_rim,
+    organised_from_rays,
     pinhole,
     rays,
     seen_past,
@@ -155,6 +159,20 @@ def test_a_hole_counts_only_where_the_table_should_be_seen():
     assert grazing[1] < expected and grazing[0] < hole          # only rays near the table's normal count
 
 
+def test_an_unorganised_cloud_is_put_back_on_its_image():
+    shape = (48, 64)
+    cloud = pixel_rays(shape[1], shape[0], 60.0) * np.random.default_rng(0).uniform(0.5, 0.9, shape)[..., None]
+    cloud[:3] = np.nan                                          # no return along the top: the image starts below
+    cloud[20:30, 25:40] = cloud[:, 60:] = np.nan                # a hole, and no return at the right
+    image, camera = organised_from_rays(delivered(cloud, True, 3).astype(np.float64), 10_000)
+    np.testing.assert_array_equal(image, cloud[3:, :60])        # the returns' extent, every pixel in its place
+    np.testing.assert_allclose(camera, pinhole(cloud[3:, :60]), atol=1e-12)
+    assert organised_from_rays(delivered(cloud, True, 3), 45 * 60 - 1) is None   # over the image size given
+    flat = delivered(cloud, True, 3).astype(np.float64)
+    flat[:, :2] += np.random.default_rng(1).normal(0.0, 1e-3, (len(flat), 2)) * flat[:, 2:]   # rays off any grid
+    assert organised_from_rays(flat, 10_000) is None
+
+
 def test_a_jar_wholly_nearer_than_the_range_is_looked_at_again_from_farther_back(evaluator):
     seed = 6
     spec, T_object, world = evaluator.place("mayo_jar", seed)
@@ -172,6 +190,8 @@ def test_a_jar_wholly_nearer_than_the_range_is_looked_at_again_from_farther_back
                                -params.near_range_back_off_m * T[:3, 2], atol=1e-12)
     last = plan(points, T, params, 1, 0)
     assert last.kind == "no_grasp" and "nearer than the sensor's minimum range" in last.reason
+    unorganised = plan(delivered(points, True, seed), T, params, 0, 0)   # the valid pixels alone, shuffled
+    assert unorganised.kind == "next_view" and unorganised.next_view.rule == "backed_off", unorganised.reason
     points, T = evaluator.cloud(scene, result.next_view.T_world_sensor, seed, 1)
     second = plan(points, T, params, 1, 0)
     assert second.kind == "grasp", second.reason
