@@ -142,7 +142,8 @@ def grid_pitch(ratios: np.ndarray, on_grid_tolerance: float, min_on_grid_share: 
     """The pixel pitch (x / z or y / z between neighbouring columns or rows) of the ray ratios
     ``ratios`` of an unorganised cloud that kept its sensor's grid (the valid pixels alone): the
     median step between consecutive distinct values, when at least ``min_on_grid_share`` of the
-    ratios lie within ``on_grid_tolerance`` of a pitch from the least; else None (no grid)."""
+    ratios lie within ``on_grid_tolerance`` (in pixels) of a whole number of pitches from the least;
+    else None (no grid)."""
     values = np.sort(ratios)
     span = float(values[-1] - values[0]) if len(values) else 0.0
     steps = np.diff(values)
@@ -155,8 +156,8 @@ def grid_pitch(ratios: np.ndarray, on_grid_tolerance: float, min_on_grid_share: 
     return pitch if on_grid.mean() >= min_on_grid_share else None
 
 
-def organised_from_rays(points: np.ndarray, max_pixels: int, on_grid_tolerance: float = 0.1,
-                        min_on_grid_share: float = 0.95) -> tuple[np.ndarray, np.ndarray] | None:
+def organised_from_rays(points: np.ndarray, max_pixels: int, on_grid_tolerance: float,
+                        min_on_grid_share: float) -> tuple[np.ndarray, np.ndarray] | None:
     """An unorganised cloud ``points`` ((N, 3), sensor frame, the valid pixels of a pinhole sensor
     alone, in any order) put back on its image: ((H, W, 3) cloud with NaN where nothing returned,
     its :func:`pinhole` camera), the image spanning the returns' rays; None when the rays keep no

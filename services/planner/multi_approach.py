@@ -521,7 +521,9 @@ class MultiApproachPlanner(_Planner):
         keep none)."""
         if self.points.ndim == 3:
             return self.points, pinhole(self.points)
-        return organised_from_rays(self.points.reshape(-1, 3), self.params.near_range_hole_max_pixels)
+        p = self.params
+        return organised_from_rays(self.points.reshape(-1, 3), p.near_range_hole_max_pixels,
+                                   p.near_range_hole_grid_tolerance_px, p.near_range_hole_grid_min_share)
 
     def no_sound_grasp(self, n_sound: int) -> PlanResult:
         """No sound grasp from any approach: ranked next views, or no grasp on the last view."""

@@ -238,6 +238,12 @@ class PlannerParams(BaseModel):
     near_range_hole_max_pixels: PositiveInt = Field(
         4_000_000, description="multi_approach field of view: an unorganised cloud is put back on its image for the "
                                "hole (near_range_hole_*) when that image has at most this many pixels.")
+    near_range_hole_grid_tolerance_px: float = Field(
+        0.1, gt=0.0, lt=0.5, description="multi_approach field of view: an unorganised cloud's ray lies on its "
+                                         "sensor's grid when within this of a whole pixel from the least ray.")
+    near_range_hole_grid_min_share: float = Field(
+        0.95, gt=0.0, le=1.0, description="multi_approach field of view: an unorganised cloud is put back on its "
+                                          "image only when this share of its rays lie on the grid.")
     near_range_back_off_m: NonNegativeFloat = Field(
         0.2, description="Next views (multi_approach): when the object ran nearer than the sensor's minimum range, the "
                          "first candidate looks at Oc from the same side this much farther away; when it is wholly "

@@ -164,13 +164,13 @@ def test_an_unorganised_cloud_is_put_back_on_its_image():
     cloud = pixel_rays(shape[1], shape[0], 60.0) * np.random.default_rng(0).uniform(0.5, 0.9, shape)[..., None]
     cloud[:3] = np.nan                                          # no return along the top: the image starts below
     cloud[20:30, 25:40] = cloud[:, 60:] = np.nan                # a hole, and no return at the right
-    image, camera = organised_from_rays(delivered(cloud, True, 3).astype(np.float64), 10_000)
+    image, camera = organised_from_rays(delivered(cloud, True, 3).astype(np.float64), 10_000, 0.1, 0.95)
     np.testing.assert_array_equal(image, cloud[3:, :60])        # the returns' extent, every pixel in its place
     np.testing.assert_allclose(camera, pinhole(cloud[3:, :60]), atol=1e-12)
-    assert organised_from_rays(delivered(cloud, True, 3), 45 * 60 - 1) is None   # over the image size given
+    assert organised_from_rays(delivered(cloud, True, 3), 45 * 60 - 1, 0.1, 0.95) is None   # over the image size given
     flat = delivered(cloud, True, 3).astype(np.float64)
     flat[:, :2] += np.random.default_rng(1).normal(0.0, 1e-3, (len(flat), 2)) * flat[:, 2:]   # rays off any grid
-    assert organised_from_rays(flat, 10_000) is None
+    assert organised_from_rays(flat, 10_000, 0.1, 0.95) is None
 
 
 def test_a_jar_wholly_nearer_than_the_range_is_looked_at_again_from_farther_back(evaluator):
