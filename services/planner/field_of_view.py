@@ -30,13 +30,18 @@ from scipy.spatial import cKDTree
 from zgrasp.services.planner.plane import Plane
 
 
+def has_return(flat: np.ndarray) -> np.ndarray:
+    """Mask of the rows of ``flat`` ((N, 3), sensor frame) that are returns: finite, in front of the sensor."""
+    return (flat[:, 2] > 0) & np.isfinite(flat).all(axis=1)   # NaN, inf: no return
+
+
 def pinhole(points: np.ndarray, max_fit_points: int = 2000) -> np.ndarray:
     """(2, 2) pinhole of the organised cloud ``points`` ((H, W, 3), sensor frame, m), fitted by least
     squares to its valid pixels: rows (a, b), (c, d) with x / z = a * column + b, y / z = c * row + d
     (a = 1 / fx, b = -cx / fx; c = 1 / fy, d = -cy / fy)."""
     width = points.shape[1]
     flat = points.reshape(-1, 3)
-    valid = np.flatnonzero((flat[:, 2] > 0) & np.isfinite(flat).all(axis=1))   # NaN, inf: no return
+    valid = np.flatnonzero(has_return(flat))
     valid = valid[::max(1, len(valid) // max_fit_points)]
     rows, cols = np.divmod(valid, width)
     ones = np.ones(len(valid))
@@ -138,22 +143,22 @@ def seen_past(camera: np.ndarray, depth: np.ndarray, points_sensor: np.ndarray) 
     return out
 
 
-def grid_pitch(ratios: np.ndarray, on_grid_tolerance: float, min_on_grid_share: float) -> float | None:
-    """The pixel pitch (x / z or y / z between neighbouring columns or rows) of the ray ratios
-    ``ratios`` of an unorganised cloud that kept its sensor's grid (the valid pixels alone): the
-    median step between consecutive distinct values, when at least ``min_on_grid_share`` of the
-    ratios lie within ``on_grid_tolerance`` (in pixels) of a whole number of pitches from the least;
-    else None (no grid)."""
+def grid_axis(ratios: np.ndarray, on_grid_tolerance: float, min_on_grid_share: float) -> tuple[float, float] | None:
+    """(pitch, least) of the ray ratios ``ratios`` (x / z or y / z) of an unorganised cloud that kept
+    its sensor's grid (the valid pixels alone): the pitch between neighbouring columns or rows is
+    the median step between consecutive distinct values, taken when at least ``min_on_grid_share``
+    of the ratios lie within ``on_grid_tolerance`` (in pixels) of a whole number of pitches from the
+    least ratio; else None (no grid)."""
     values = np.sort(ratios)
     span = float(values[-1] - values[0]) if len(values) else 0.0
     steps = np.diff(values)
     steps = steps[steps > 1e-6 * span]
     if span <= 0 or len(steps) == 0:
         return None
-    pitch = float(np.median(steps))
-    offset = (ratios - values[0]) / pitch
+    pitch, least = float(np.median(steps)), float(values[0])
+    offset = (ratios - least) / pitch
     on_grid = np.abs(offset - np.round(offset)) <= on_grid_tolerance
-    return pitch if on_grid.mean() >= min_on_grid_share else None
+    return (pitch, least) if on_grid.mean() >= min_on_grid_share else None
 
 
 def organised_from_rays(points: np.ndarray, max_pixels: int, on_grid_tolerance: float,
@@ -161,22 +166,22 @@ def organised_from_rays(points: np.ndarray, max_pixels: int, on_grid_tolerance: 
     """An unorganised cloud ``points`` ((N, 3), sensor frame, the valid pixels of a pinhole sensor
     alone, in any order) put back on its image: ((H, W, 3) cloud with NaN where nothing returned,
     its :func:`pinhole` camera), the image spanning the returns' rays; None when the rays keep no
-    grid (:func:`grid_pitch`) or the image would exceed ``max_pixels``."""
-    valid = points[(points[:, 2] > 0) & np.isfinite(points).all(axis=1)]
+    grid (:func:`grid_axis`) or the image would exceed ``max_pixels``."""
+    valid = points[has_return(points)]
     if len(valid) < 3:
         return None
     ratios = valid[:, :2] / valid[:, 2:3]
-    pitches = [grid_pitch(ratios[:, k], on_grid_tolerance, min_on_grid_share) for k in (0, 1)]
-    if None in pitches:
+    axes = [grid_axis(ratios[:, k], on_grid_tolerance, min_on_grid_share) for k in (0, 1)]
+    if None in axes:
         return None
-    least = ratios.min(axis=0)
-    index = np.round((ratios - least) / np.array(pitches)).astype(np.int64)   # (column, row)
+    camera = np.array(axes)                                       # rows (pitch, least): x / z = pitch * column + least
+    index = np.round((ratios - camera[:, 1]) / camera[:, 0]).astype(np.int64)   # (column, row)
     width, height = (int(v) + 1 for v in index.max(axis=0))
     if width * height > max_pixels:
         return None
     image = np.full((height, width, 3), np.nan, valid.dtype)
     image[index[:, 1], index[:, 0]] = valid
-    return image, np.array([[pitches[0], least[0]], [pitches[1], least[1]]])
+    return image, camera
 
 
 def image_rays(camera: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
