@@ -12,7 +12,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import Delaunay
 
@@ -175,6 +175,7 @@ def qhull_alpha_shape(points2d: np.ndarray, alpha_m: float) -> tuple[np.ndarray,
 
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), noise_m=st.sampled_from([0.0, 1e-4, 5e-4]), holes=st.integers(0, 6))
+@example(seed=406122001, noise_m=0.0, holes=2)
 def test_alpha_shape_is_qhulls_on_grids(seed, noise_m, holes):
     rng = np.random.default_rng(seed)
     cells = np.stack(np.meshgrid(np.arange(24), np.arange(18), indexing="ij"), axis=-1).reshape(-1, 2)
@@ -183,8 +184,12 @@ def test_alpha_shape_is_qhulls_on_grids(seed, noise_m, holes):
         keep &= np.linalg.norm(cells - centre, axis=1) > rng.uniform(1.0, 5.0)
     points = cells[keep] * 0.003 + rng.normal(0.0, noise_m, (int(keep.sum()), 2)) if noise_m else cells[keep] * 0.003
     assume(len(points) >= 3)
-    edges, kept = alpha_shape(points, 0.009)
-    expected_edges, expected_kept = qhull_alpha_shape(points, 0.009)
+    # alpha a hair above 3 cells: on an exact grid a circle of 3 cells' radius passes through grid points, and
+    # whether such a triangle's circumradius (3 cells, rounded) passes alpha == 3 cells is decided by rounding,
+    # which the two triangulations' triangles do differently (seed 406122001, two holes: 626 vs 628 kept)
+    alpha_m = 0.009 * (1.0 + 1e-6)
+    edges, kept = alpha_shape(points, alpha_m)
+    expected_edges, expected_kept = qhull_alpha_shape(points, alpha_m)
     np.testing.assert_array_equal(edges, expected_edges)
     assert kept == expected_kept
 
