@@ -49,12 +49,29 @@ def table_plane_axes(up: np.ndarray) -> np.ndarray:
     return np.column_stack([u, np.cross(up, u)])
 
 
-def turned_about_top(points_world: np.ndarray, up: np.ndarray, top_band_m: float) -> np.ndarray:
+def top_centre(points_world: np.ndarray, up: np.ndarray, top_band_m: float, trim_share: float | None) -> np.ndarray:
+    """The observed top's centre (world, m): of the points within ``top_band_m`` of the highest,
+    across the table (normal ``up``) the middle of their extent along each of the table's axes,
+    ``trim_share`` of them cut off each end (stray returns); along ``up`` their mean. The camera
+    samples the part of the top it faces more densely, so the band's mean leans toward it (on a
+    ball seen from 45 degrees, by about a fifth of its radius), while the middle of a point-symmetric
+    top's extent is its centre along any axis. ``trim_share`` None: the band's mean alone."""
+    band = points_world[points_world @ up >= float((points_world @ up).max()) - top_band_m]
+    mean = band.mean(axis=0)
+    if trim_share is None:
+        return mean
+    axes = table_plane_axes(up)
+    lo, hi = np.quantile(band @ axes, [trim_share, 1.0 - trim_share], axis=0)
+    return axes @ (0.5 * (lo + hi)) + (mean @ up) * up
+
+
+def turned_about_top(points_world: np.ndarray, up: np.ndarray, top_band_m: float,
+                     trim_share: float | None = None) -> np.ndarray:
     """``points_world`` turned half a turn about the vertical (``up``) through the observed top's
-    centre (the mean of the points within ``top_band_m``, m, of the highest): the far side as the near
-    side turned round, as on a box, a can, a ball or a bottle, whose plan is symmetric about its centre."""
-    height = points_world @ up
-    top = points_world[height >= height.max() - top_band_m].mean(axis=0)
+    centre (:func:`top_centre` of the points within ``top_band_m``, m, of the highest): the far side
+    as the near side turned round, as on a box, a can, a ball or a bottle, whose plan is symmetric
+    about its centre."""
+    top = top_centre(points_world, up, top_band_m, trim_share)
     across = (points_world - top) - ((points_world - top) @ up)[:, None] * up
     return points_world - 2.0 * across
 
@@ -82,7 +99,7 @@ def footprint_hull(points_2d: np.ndarray) -> ConvexHull | None:
 
 def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Plane, depth_m: float,
                 samples: int, margin_share: float, footprint_margin_m: float | None = None,
-                turned_top_band_m: float | None = None) -> np.ndarray:
+                turned_top_band_m: float | None = None, top_trim_share: float | None = None) -> np.ndarray:
     """Points standing for the unseen back of the object behind ``points_world`` (world frame, m).
 
     Each observed point is pushed away from the sensor along its ray in ``samples`` steps up to
@@ -92,7 +109,7 @@ def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Pl
     ``footprint_margin_m``) farther than that from the observed footprint (:func:`inside_footprint`)
     (symmetry: the back is about where the front and the top say it ends). With
     ``turned_top_band_m`` both bounds take the observed points and the same turned half a turn
-    about the top's centre (:func:`turned_about_top`).
+    about the top's centre (:func:`turned_about_top`, the centre found with ``top_trim_share``).
     """
     if len(points_world) == 0 or samples == 0 or depth_m == 0:
         return np.zeros((0, 3))
@@ -103,7 +120,8 @@ def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Pl
         return shadow
     bound = points_world
     if turned_top_band_m is not None:
-        bound = np.concatenate([points_world, turned_about_top(points_world, table.normal, turned_top_band_m)])
+        bound = np.concatenate([points_world, turned_about_top(points_world, table.normal, turned_top_band_m,
+                                                                  top_trim_share)])
     margin = margin_share * float(np.ptp(points_world @ away))
     if footprint_margin_m is not None:
         shadow = shadow[inside_footprint(shadow, bound, table.normal, footprint_margin_m)]

@@ -199,6 +199,14 @@ class PlannerParams(BaseModel):
                           "side bulges as far as its near side; None: the observed points alone (planner-only on the "
                           "train split, 800 objects: 712 -> 728 sound, the hand into the object 14 -> 7, friction "
                           "58 -> 48; 0.01 719, 0.03 716).")
+    hidden_back_top_trim_share: float | None = Field(
+        0.03, ge=0.0, lt=0.5, description="multi_approach hidden back (symmetry): the observed top's centre, about "
+                                          "which the observed points are turned, is the middle of the top band's "
+                                          "extent along each table axis with this share of its points cut off each "
+                                          "end; None: the band's mean, which leans toward the camera (planner-only "
+                                          "train blocks, 1 500 random-camera and 1 200 survey episodes: mean 1 292 / "
+                                          "1 098 sound, 0.03 1 308 / 1 093; on 900 / 600 of them 0 781 / 557, 0.06 "
+                                          "779 / 555, 0.12 774 / 558).")
     hidden_back_samples: int = Field(5, ge=0, description="multi_approach hidden back: samples along each ray.")
     hidden_back_max_points: PositiveInt = Field(
         800, description="multi_approach hidden back: object voxels (evenly strided) whose rays are sampled.")

@@ -57,5 +57,7 @@ def test_a_flattened_ball_seen_from_low_is_grasped_without_the_far_finger_in_it(
     scene = S.Scene([S.on_table(ellipsoid(semi_axes_m), TH, yaw_rad=yaw_rad)], TH)
     view = S.orbit_pose((0, 0, TH + semi_axes_m[2]), 0.55, elevation_deg, azimuth_deg)
     points, T = render(scene, view, seed=1)
-    P.assert_the_hand_no_longer_enters(scene, spec, points, T, params,
-                                       params.model_copy(update={"far_pad_slack_share": 0.0}))
+    # before: no slack, and the top's centre the mean of its points (hidden_back_top_trim_share came later:
+    # on the first of these views it alone keeps the far finger out)
+    P.assert_the_hand_no_longer_enters(scene, spec, points, T, params, params.model_copy(
+        update={"far_pad_slack_share": 0.0, "hidden_back_top_trim_share": None}))

@@ -8,6 +8,11 @@ the top's centre (``hidden_back_turned_top_band_m``) both bounds reach most of t
 side, and the hand opens around it. Ray-cast scenes, judged on the true mesh (``shapes``): of 24
 views (0.6 and 0.7 m away, 45-55 degrees up, four azimuths) the hand entered the egg in 3
 before, in none after; the tests take those 3.
+
+The top's centre was the mean of the points near the highest; the camera samples the part of the
+top it faces more densely, so that mean leans toward it and the turned far side falls short. It is
+now the middle of the top band's extent (``hidden_back_top_trim_share``), which is a
+point-symmetric top's centre.
 """
 
 from __future__ import annotations
@@ -15,7 +20,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zgrasp.services.planner.hidden_back import hidden_back, horizontal_view_direction, turned_about_top
+import trimesh
+
+from zgrasp.services.planner.hidden_back import hidden_back, horizontal_view_direction, top_centre, turned_about_top
 from zgrasp.services.planner.multi_approach import MultiApproachPlanner
 
 from . import scenes as S
@@ -45,6 +52,37 @@ def test_turning_about_the_top_is_a_half_turn_about_the_vertical_through_the_top
     points = np.array([[0.0, 0.0, 1.0], [0.2, 0.0, 1.0], [1.0, 0.5, 0.2], [0.4, -1.0, 0.0]])
     turned = turned_about_top(points, UP, 0.05)          # the top: the first two, centred at (0.1, 0)
     assert np.allclose(turned, [[0.2, 0.0, 1.0], [0.0, 0.0, 1.0], [-0.8, -0.5, 0.2], [-0.2, 1.0, 0.0]])
+
+
+def test_the_tops_centre_is_the_middle_of_its_extent_not_the_mean_of_its_points():
+    # the top band: three points crowded at one end, one at the other; one point lower down
+    points = np.array([[0.0, 0.0, 1.0], [0.01, 0.0, 1.0], [0.01, 0.0, 0.99], [0.04, 0.02, 1.0], [0.5, 0.5, 0.0]])
+    assert np.allclose(top_centre(points, UP, 0.05, None), [0.015, 0.005, 0.9975])
+    assert np.allclose(top_centre(points, UP, 0.05, 0.0), [0.02, 0.01, 0.9975])
+    assert np.allclose(turned_about_top(points, UP, 0.05, 0.0)[0], [0.04, 0.02, 1.0])
+
+
+@pytest.mark.parametrize("azimuth_deg", [0, 50, 130])
+def test_the_back_of_a_ball_turned_about_the_middle_of_its_top_reaches_farther(params, azimuth_deg):
+    radius_m = 0.04
+    scene = S.Scene([S.on_table(trimesh.creation.icosphere(4, radius_m), TH)], TH)
+    points, T = render(scene, S.orbit_pose((0, 0, TH + radius_m), 0.6, 45, azimuth_deg), seed=2)
+    planner = MultiApproachPlanner(points, T, params, 0, 0)
+    planner.segment()
+    seen, table = planner.trace.object_world, planner.trace.table_world
+    sources = seen[::max(1, len(seen) // params.hidden_back_max_points)]
+    away = horizontal_view_direction(T[:3, 3], seen.mean(axis=0), table.normal)
+    far_side = float(np.max(np.asarray(scene.objects[0].vertices) @ away))
+
+    def short_of_far_side(trim_share):
+        back = hidden_back(sources, T[:3, 3], table, params.hidden_back_depth_m, params.hidden_back_samples,
+                           params.hidden_back_margin_share, params.hidden_back_footprint_margin_m,
+                           params.hidden_back_turned_top_band_m, trim_share)
+        return far_side - float(np.max(back @ away))
+
+    before, after = short_of_far_side(None), short_of_far_side(params.hidden_back_top_trim_share)
+    assert before > 0.01                       # the mean-centred far side: over a centimetre short
+    assert after < before - 0.003
 
 
 @pytest.mark.parametrize("azimuth_deg", [0, 60])
