@@ -31,6 +31,8 @@ from zgrasp.services.planner.collision import occlusion_shadow
 from zgrasp.services.planner.plane import Plane
 
 AREA_EPS_M2 = 1e-10   # a footprint with less area is a line or a point
+OCTAGON_INSIDE_EPS = 1e-12   # relative to the points' squared extent: "strictly inside" beyond rounding
+OCTAGON_DIRECTIONS = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]], float)
 
 
 def horizontal_view_direction(sensor_position: np.ndarray, centre: np.ndarray, up: np.ndarray) -> np.ndarray | None:
@@ -88,11 +90,29 @@ def inside_footprint(points_world: np.ndarray, seen_world: np.ndarray, up: np.nd
     return np.all((points_world @ axes) @ hull.equations[:, :2].T + hull.equations[:, 2] <= margin_m, axis=1)
 
 
+def beyond_inner_octagon(points_2d: np.ndarray) -> np.ndarray:
+    """Mask of the ``points_2d`` (N, 2) not strictly inside the convex polygon through their extreme
+    points along the eight directions 45 degrees apart (Akl and Toussaint 1978): a point strictly
+    inside it is inside the convex hull, so never one of its vertices, and the hull of the others is
+    the hull of all."""
+    xy = np.ascontiguousarray(points_2d.T)                                       # (2, N): rows x and y
+    corners = points_2d[np.argmax(OCTAGON_DIRECTIONS @ xy, axis=1)]             # counter-clockwise
+    corners = corners[np.any(corners != np.roll(corners, 1, axis=0), axis=1)]          # repeated corners once
+    if len(corners) < 3:
+        return np.ones(len(points_2d), bool)
+    tolerance = OCTAGON_INSIDE_EPS * float(np.abs(points_2d).max()) ** 2
+    inside = np.ones(len(points_2d), bool)
+    for (cx, cy), (ex, ey) in zip(corners.tolist(), (np.roll(corners, -1, axis=0) - corners).tolist()):
+        inside &= ex * xy[1] - ey * xy[0] > ex * cy - ey * cx + tolerance     # strictly left of the edge
+    return ~inside
+
+
 def footprint_hull(points_2d: np.ndarray) -> ConvexHull | None:
-    """Convex hull of ``points_2d`` (N, 2: points projected on the table's axes); None when it is
-    degenerate (fewer than 3 points, or all on a line)."""
+    """Convex hull of ``points_2d`` (N, 2: points projected on the table's axes; its ``points`` are
+    those not strictly inside their :func:`beyond_inner_octagon` polygon); None when it is degenerate
+    (fewer than 3 points, or all on a line)."""
     try:
-        return ConvexHull(points_2d)
+        return ConvexHull(points_2d[beyond_inner_octagon(points_2d)] if len(points_2d) else points_2d)
     except (QhullError, ValueError):
         return None
 
@@ -149,7 +169,7 @@ def footprint_centroid(points_2d: np.ndarray) -> np.ndarray | None:
     hull = footprint_hull(points_2d)
     if hull is None:
         return None
-    corners = points_2d[hull.vertices]                     # counter-clockwise
+    corners = hull.points[hull.vertices]                   # counter-clockwise
     following = np.roll(corners, -1, axis=0)
     cross = corners[:, 0] * following[:, 1] - following[:, 0] * corners[:, 1]
     area = cross.sum() / 2

@@ -195,7 +195,8 @@ class MultiApproachPlanner(_Planner):
                                     p.hidden_back_turned_top_band_m, p.hidden_back_top_trim_share)
             self.com = centre_of_mass_estimate(t.object_world, self.back, t.table_world.normal)
             self.away = horizontal_view_direction(self.T[:3, 3], t.object_world.mean(axis=0), t.table_world.normal)
-            self.outline = np.concatenate([self.raw_object_world(), self.back])
+            self.raw_world = self.raw_object_world()
+            self.outline = np.concatenate([self.raw_world, self.back])
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
@@ -305,7 +306,7 @@ class MultiApproachPlanner(_Planner):
 
     def hull_of_seen(self, approach: Approach) -> Contour:
         p = self.params
-        seen = approach.frame.to_object(self.near_part(approach, self.raw_object_world()))[:, :2]
+        seen = approach.frame.to_object(self.near_part(approach, self.raw_world))[:, :2]
         return concave_hull(seen, p.hull_cell_m, p.hull_alpha_m, p.hull_band_cells)
 
     def twin_seen_contour(self, approach: Approach) -> Contour | None:

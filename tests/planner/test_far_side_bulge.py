@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 import trimesh
 
 from zgrasp.services.planner.hidden_back import hidden_back, horizontal_view_direction, top_centre, turned_about_top

@@ -4,7 +4,8 @@ afresh in the turned axes; the small-array median and cross product against nump
 bit; step D's alpha shape on Triangle's Delaunay triangulation against Qhull's (scipy's), on noisy
 and on exact grids, where many points share a circle; surface normals asked again (kept per point)
 against normals fitted afresh; the hand's turns in one batch against each pose on its own; the rays'
-first crossings against the plain formula ray by ray."""
+first crossings against the plain formula ray by ray; the footprint's convex hull of the points
+outside the inner octagon against Qhull's of every point."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
-from scipy.spatial import Delaunay
+from scipy.spatial import ConvexHull, Delaunay, QhullError
 
 from zgrasp.services.planner.antipodal import (
     NormalField,
@@ -25,6 +26,7 @@ from zgrasp.services.planner.antipodal import (
 )
 from zgrasp.services.planner.arrays import column_median, cross3, median
 from zgrasp.services.planner.contour import alpha_shape, boundary_band, boundary_edges, circumradii, concave_hull, turned_contour
+from zgrasp.services.planner.hidden_back import beyond_inner_octagon, footprint_hull
 
 coordinates = st.lists(st.floats(-0.25, 0.25, allow_nan=False), min_size=1, max_size=60)
 
@@ -198,3 +200,27 @@ def test_alpha_shape_of_no_area_is_empty():
     for points in (np.zeros((0, 2)), np.array([[0.0, 0.0], [0.01, 0.0]]), np.array([[0.0, 0.0], [0.01, 0.01], [0.02, 0.02]])):
         edges, kept = alpha_shape(points, 0.009)
         assert edges.shape == (0, 2) and kept == 0
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(3, 3000), shape=st.sampled_from(["disc", "grid", "line", "few"]))
+def test_the_footprints_hull_after_the_octagon_filter_is_qhulls_of_every_point(seed, n, shape):
+    rng = np.random.default_rng(seed)
+    if shape == "disc":
+        points = rng.normal(0.0, 0.03, (n, 2)) + rng.uniform(-1.0, 1.0, 2)
+    elif shape == "grid":                       # many points on the hull's edges and at the octagon's corners
+        points = rng.integers(0, 12, (n, 2)) * 0.003
+    elif shape == "line":
+        points = np.outer(rng.uniform(0.0, 0.1, n), [0.6, 0.8])
+    else:
+        points = rng.uniform(-0.05, 0.05, (min(n, 4), 2))
+    kept = beyond_inner_octagon(points)
+    hull = footprint_hull(points)
+    try:
+        expected = ConvexHull(points)
+    except QhullError:
+        assert hull is None
+        return
+    assert hull is not None
+    assert {tuple(p) for p in hull.points[hull.vertices]} == {tuple(p) for p in points[expected.vertices]}
+    assert kept.sum() <= len(points) and kept[expected.vertices].all()
