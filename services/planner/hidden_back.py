@@ -97,7 +97,7 @@ def beyond_inner_octagon(points_2d: np.ndarray) -> np.ndarray:
     the hull of all."""
     xy = np.ascontiguousarray(points_2d.T)                                       # (2, N): rows x and y
     corners = points_2d[np.argmax(OCTAGON_DIRECTIONS @ xy, axis=1)]             # counter-clockwise
-    corners = corners[np.any(corners != np.roll(corners, 1, axis=0), axis=1)]          # repeated corners once
+    corners = corners[np.any(corners != np.roll(corners, 1, axis=0), axis=1)]   # a repeated corner once
     if len(corners) < 3:
         return np.ones(len(points_2d), bool)
     tolerance = OCTAGON_INSIDE_EPS * float(np.abs(points_2d).max()) ** 2
