@@ -61,25 +61,32 @@ def test_the_tops_centre_is_the_middle_of_its_extent_not_the_mean_of_its_points(
     assert np.allclose(turned_about_top(points, UP, 0.05, 0.0)[0], [0.04, 0.02, 1.0])
 
 
-@pytest.mark.parametrize("azimuth_deg", [0, 50, 130])
-def test_the_back_of_a_ball_turned_about_the_middle_of_its_top_reaches_farther(params, azimuth_deg):
-    radius_m = 0.04
-    scene = S.Scene([S.on_table(trimesh.creation.icosphere(4, radius_m), TH)], TH)
-    points, T = render(scene, S.orbit_pose((0, 0, TH + radius_m), 0.6, 45, azimuth_deg), seed=2)
+def back_reach(scene, points, T, params):
+    """(how far the object's true far side lies along the view across the table, m; and
+    ``reach(turned_top_band_m, top_trim_share)``: how far the modelled back gets that way, m)."""
     planner = MultiApproachPlanner(points, T, params, 0, 0)
     planner.segment()
     seen, table = planner.trace.object_world, planner.trace.table_world
     sources = seen[::max(1, len(seen) // params.hidden_back_max_points)]
     away = horizontal_view_direction(T[:3, 3], seen.mean(axis=0), table.normal)
-    far_side = float(np.max(np.asarray(scene.objects[0].vertices) @ away))
 
-    def short_of_far_side(trim_share):
+    def reach(turned_top_band_m, top_trim_share=None):
         back = hidden_back(sources, T[:3, 3], table, params.hidden_back_depth_m, params.hidden_back_samples,
-                           params.hidden_back_margin_share, params.hidden_back_footprint_margin_m,
-                           params.hidden_back_turned_top_band_m, trim_share)
-        return far_side - float(np.max(back @ away))
+                           params.hidden_back_margin_share, params.hidden_back_footprint_margin_m, turned_top_band_m,
+                           top_trim_share)
+        return float(np.max(back @ away))
 
-    before, after = short_of_far_side(None), short_of_far_side(params.hidden_back_top_trim_share)
+    return float(np.max(np.asarray(scene.objects[0].vertices) @ away)), reach
+
+
+@pytest.mark.parametrize("azimuth_deg", [0, 50, 130])
+def test_the_back_of_a_ball_turned_about_the_middle_of_its_top_reaches_farther(params, azimuth_deg):
+    radius_m = 0.04
+    scene = S.Scene([S.on_table(trimesh.creation.icosphere(4, radius_m), TH)], TH)
+    points, T = render(scene, S.orbit_pose((0, 0, TH + radius_m), 0.6, 45, azimuth_deg), seed=2)
+    far_side, reach = back_reach(scene, points, T, params)
+    before = far_side - reach(params.hidden_back_turned_top_band_m, None)
+    after = far_side - reach(params.hidden_back_turned_top_band_m, params.hidden_back_top_trim_share)
     assert before > 0.01                       # the mean-centred far side: over a centimetre short
     assert after < before - 0.003
 
@@ -87,18 +94,7 @@ def test_the_back_of_a_ball_turned_about_the_middle_of_its_top_reaches_farther(p
 @pytest.mark.parametrize("azimuth_deg", [0, 60])
 def test_the_back_of_an_egg_seen_from_above_reaches_toward_its_far_side(params, azimuth_deg):
     scene, points, T = egg_view(azimuth_deg)
-    planner = MultiApproachPlanner(points, T, params, 0, 0)
-    planner.run()
-    seen, table = planner.trace.object_world, planner.trace.table_world
-    sources = seen[::max(1, len(seen) // params.hidden_back_max_points)]
-    away = horizontal_view_direction(T[:3, 3], seen.mean(axis=0), table.normal)
-    far_side = float(np.max(np.asarray(scene.objects[0].vertices) @ away))
-
-    def reach(turned_top_band_m):
-        back = hidden_back(sources, T[:3, 3], table, params.hidden_back_depth_m, params.hidden_back_samples,
-                           params.hidden_back_margin_share, params.hidden_back_footprint_margin_m, turned_top_band_m)
-        return float(np.max(back @ away))
-
+    far_side, reach = back_reach(scene, points, T, params)
     assert reach(None) < far_side - 0.012                                   # a third of the egg missing
     assert reach(params.hidden_back_turned_top_band_m) > far_side - 0.008
 
