@@ -58,7 +58,8 @@ def top_centre(points_world: np.ndarray, up: np.ndarray, top_band_m: float, trim
     samples the part of the top it faces more densely, so the band's mean leans toward it (on a
     ball seen from 45 degrees, by about a fifth of its radius), while the middle of a point-symmetric
     top's extent is its centre along any axis. ``trim_share`` None: the band's mean alone."""
-    band = points_world[points_world @ up >= float((points_world @ up).max()) - top_band_m]
+    height = points_world @ up
+    band = points_world[height >= height.max() - top_band_m]
     mean = band.mean(axis=0)
     if trim_share is None:
         return mean
@@ -95,6 +96,8 @@ def beyond_inner_octagon(points_2d: np.ndarray) -> np.ndarray:
     points along the eight directions 45 degrees apart (Akl and Toussaint 1978): a point strictly
     inside it is inside the convex hull, so never one of its vertices, and the hull of the others is
     the hull of all."""
+    if len(points_2d) < 3:
+        return np.ones(len(points_2d), bool)
     xy = np.ascontiguousarray(points_2d.T)                                       # (2, N): rows x and y
     corners = points_2d[np.argmax(OCTAGON_DIRECTIONS @ xy, axis=1)]             # counter-clockwise
     corners = corners[np.any(corners != np.roll(corners, 1, axis=0), axis=1)]   # a repeated corner once
@@ -112,7 +115,7 @@ def footprint_hull(points_2d: np.ndarray) -> ConvexHull | None:
     those not strictly inside their :func:`beyond_inner_octagon` polygon); None when it is degenerate
     (fewer than 3 points, or all on a line)."""
     try:
-        return ConvexHull(points_2d[beyond_inner_octagon(points_2d)] if len(points_2d) else points_2d)
+        return ConvexHull(points_2d[beyond_inner_octagon(points_2d)])
     except (QhullError, ValueError):
         return None
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections import Counter
 
 import numpy as np
-from scipy.stats import rankdata
+from scipy.stats import mannwhitneyu
 
 ALL_PARTS = "all parts (the score)"
 
@@ -37,10 +37,8 @@ def separation(sound_costs: np.ndarray, unsound_costs: np.ndarray) -> float | No
     pair; None when either side is empty."""
     if len(sound_costs) == 0 or len(unsound_costs) == 0:
         return None
-    ranks = rankdata(np.concatenate([sound_costs, unsound_costs]))   # ties share their mean rank
-    n_unsound = len(unsound_costs)
-    higher_unsound = ranks[len(sound_costs):].sum() - n_unsound * (n_unsound + 1) / 2   # Mann-Whitney U
-    return float(higher_unsound / (len(sound_costs) * n_unsound))
+    higher_unsound = mannwhitneyu(unsound_costs, sound_costs).statistic   # pairs with the unsound costlier, ties half
+    return float(higher_unsound / (len(sound_costs) * len(unsound_costs)))
 
 
 def part_separations(records: list[dict]) -> dict[str, float | None]:
