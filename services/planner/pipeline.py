@@ -352,6 +352,14 @@ def y_sorted(obstacles: np.ndarray, frame: ObjectFrame) -> SortedObstacles:
     return SortedObstacles(obstacles[order], y[order])
 
 
+def hand_reach_y(geometry: GraspGeometry, params: PlannerParams) -> float:
+    """Half extent (m) along the object frame's Y of the open hand of ``geometry`` with its boxes
+    grown by the points' clearance (as :func:`hand_collisions` grows them), turned with the closing
+    direction (the approach runs along Z): no point farther from the TCP along Y is inside it."""
+    half_x, half_y = (h + params.point_clearance_m for h in hand_half_extents_m(params.gripper, geometry.opening_m))
+    return half_x * abs(float(geometry.closing_xy[0])) + half_y * abs(float(geometry.closing_xy[1]))
+
+
 def collision_free_grasp(frame: ObjectFrame, curve: SearchCurve, zone: Zone, i: int, xoz: XozBalance,
                          obstacles: SortedObstacles, table: Plane, params: PlannerParams,
                          depths: np.ndarray | None = None, geometry: GraspGeometry | None = None) -> Grasp | str:
@@ -364,9 +372,7 @@ def collision_free_grasp(frame: ObjectFrame, curve: SearchCurve, zone: Zone, i: 
     of the sorted obstacles (:meth:`SortedObstacles.within`)."""
     p = params
     geometry = grasp_geometry(curve, i, zone, p) if geometry is None else geometry
-    half_x, half_y = hand_half_extents_m(p.gripper, geometry.opening_m)
-    reach_y = half_x * abs(geometry.closing_xy[0]) + half_y * abs(geometry.closing_xy[1]) + p.point_clearance_m
-    obstacles = obstacles.within(geometry.centre_xy[1], reach_y)
+    obstacles = obstacles.within(geometry.centre_xy[1], hand_reach_y(geometry, p))
     depths = depth_candidates(xoz.contact_z, p) if depths is None else depths
     T_deepest = tcp_pose(frame, geometry, float(depths[0]))
     reports = hand_collisions(T_deepest, depths[0] - depths, obstacles, table, p.gripper,

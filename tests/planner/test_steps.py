@@ -6,12 +6,16 @@ import numpy as np
 import pytest
 
 from zgrasp.common.config import ConfigError, load_params
+from zgrasp.common.geometry import transform_points
 from zgrasp.common.gripper import GripperSpec
 from zgrasp.services.planner.acquire import central_cluster, voxel_downsample
-from zgrasp.services.planner.balance import angle_between_lines, force_balance_xoy, rank_rectangles
+from zgrasp.services.planner.balance import SearchCurve, XozBalance, angle_between_lines, force_balance_xoy, rank_rectangles
 from zgrasp.services.planner.collision import check_grasp, gripper_boxes, points_inside_boxes
 from zgrasp.services.planner.contour import concave_hull
+from zgrasp.services.planner.frames import ObjectFrame
+from zgrasp.services.planner.grasp_pose import GraspGeometry, tcp_pose
 from zgrasp.services.planner.params import PlannerParams
+from zgrasp.services.planner.pipeline import collision_free_grasp, y_sorted
 from zgrasp.services.planner.plane import Plane, RansacSettings, ransac_plane
 from zgrasp.services.planner.zone import Zone, extreme_crossings, graspable_zone, scan_lines
 
@@ -192,6 +196,31 @@ def test_collision_boxes_detect_points_and_table():
     assert not check_grasp(T, np.zeros((0, 3)), table, spec, 0.06, 0.1, 0.001, 0.004).free
     T[2, 3] = 0.9
     assert not check_grasp(T, inside_pad + [0, 0, 0.9], table, spec, 0.06, 0.1, 0.001, 0.004).free
+
+
+
+@pytest.mark.parametrize("turn_deg", [0.0, 30.0, 45.0, 70.0])
+def test_a_point_in_a_grown_palm_corner_collides_however_the_hand_is_turned(turn_deg):
+    """The obstacles' slice along the object's Y (``SortedObstacles.within``) holds every point the
+    hand's boxes, grown by the points' clearance, can hold: one just inside a corner of the palm
+    (the widest box both ways), the hand closing at ``turn_deg`` to the object's X, is found (the
+    slice once grew the turned hand's reach by the clearance once instead of along both of the
+    hand's axes, and missed a point there at 30 to 70 degrees)."""
+    p = PlannerParams()
+    frame = ObjectFrame(np.zeros(3), np.eye(3), False)
+    turn = np.radians(turn_deg)
+    geometry = GraspGeometry(np.zeros(2), np.array([np.cos(turn), np.sin(turn)]), 0.04, 0.04, 0.06)
+    palm = gripper_boxes(p.gripper, geometry.opening_m)[2]                        # TCP frame
+    corner = np.array([palm[0, 0], palm[1, 1], palm[:, 2].mean()]) + 0.95 * p.point_clearance_m * np.array([-1, 1, 0])
+    T = tcp_pose(frame, geometry, 0.0)
+    point = transform_points(T, corner[None])
+    table = Plane(np.array([0, 0, 1.0]), 1.0, 0)                                   # 1 m below: never in the way
+    curve = SearchCurve(np.zeros(1, int), 1, np.zeros(1), *np.zeros((4, 1)), np.zeros(1))
+    xoz = XozBalance(np.zeros((0, 3)), np.zeros((0, 3)), 0.0, 0.0)
+    assert not check_grasp(T, point, table, p.gripper, geometry.opening_m, p.approach_distance_m,
+                           p.point_clearance_m, p.table_gap_m).free
+    found = collision_free_grasp(frame, curve, None, 0, xoz, y_sorted(point, frame), table, p, np.zeros(1), geometry)
+    assert found == "1 observed points inside the hand"
 
 
 # ----------------------------------------------------------------------------- params
