@@ -7,6 +7,7 @@ from typing import ClassVar
 from pydantic import Field
 
 from zgrasp.common.messages.codec import Message
+from zgrasp.common.messages.fields import Pose
 from zgrasp.common.messages.selectors import MAX_VIEWS
 
 EPISODE_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$"  # the same set as zgrasp.common.recording.NAME_PATTERN
@@ -18,7 +19,9 @@ class EpisodeRequest(Message):
 
     The executive checks every name before it makes a file (``services/executive/service.py``):
     ``object`` and ``episode_id`` must be plain names, ``runs_dir`` a folder inside the executive's
-    own runs directory (absolute, or relative to it); anything else is a ``bad_request``."""
+    own runs directory (absolute, or relative to it); anything else is a ``bad_request``.
+    ``survey_pose``: the first view's sensor pose (world, m) instead of the executive's survey view
+    (the arm refuses one it cannot reach, and the episode fails in ``survey``)."""
 
     SCHEMA: ClassVar[str] = "zgrasp/EpisodeRequest"
     object: str = Field(max_length=128)
@@ -28,6 +31,7 @@ class EpisodeRequest(Message):
     planner: str = "multi_approach"
     runs_dir: str | None = Field(default=None, max_length=1024)
     dry_run: bool = False   # plan, check every move and record, but move nothing (also the executive's dry_run)
+    survey_pose: Pose | None = None
 
 
 class EpisodeEvent(Message):

@@ -166,7 +166,7 @@ class Episode:
         self._timed("reset", self._reset)
         self._record_ground_truth("reset")
         self._timed("open", lambda: self._gripper(GripperCommand(action="open")))
-        survey = look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
+        survey = self._survey_pose()
         self._timed("survey", lambda: self._move(survey, "sensor", "free", p.free_speed_scale))
         T_grasp = self._plan_and_reach()
         closed = self._close()
@@ -178,6 +178,13 @@ class Episode:
         self.verdict = self._timed("verdict", self._judge)
 
     # -- phases --------------------------------------------------------------------------------
+    def _survey_pose(self) -> np.ndarray:
+        """The first view's sensor pose: the request's, else the survey view of the parameters."""
+        if self.req.survey_pose is not None:
+            return np.asarray(self.req.survey_pose, float)
+        p = self.ctx.params
+        return look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
+
     def _preflight(self) -> None:
         self._phase = "preflight"
         keys = [self.ctx.keys.alive(s) for s in self.ctx.params.required_services]

@@ -9,6 +9,7 @@ import pytest
 
 from tests.planner import scenes as S
 from zgrasp.bench import metrics as M
+from zgrasp.bench.cameras import RandomSurveyParams, arm_reaches_sensor_pose, random_survey_pose, survey_poses
 from zgrasp.bench.episodes import (
     PAPER_OBJECTS,
     BenchDir,
@@ -67,6 +68,50 @@ def test_results_are_keyed_once_and_partial_episodes_are_cleared(tmp_path):
     assert not bench.clear_partial(eps[0]) and bench.read_result(eps[0]) is not None
     (bench.result_path(eps[0])).write_text("{broken")          # a torn file counts as not done
     assert len(bench.pending(manifest)) == 4
+
+
+def test_a_bench_with_random_survey_views_is_another_bench(tmp_path):
+    """The first view is part of what a bench's episodes are: resumed only with the same cameras."""
+    bench = BenchDir(tmp_path, "t")
+    eps = make_episodes(["multi_approach"], ["box"], 2, 0)
+    manifest = Manifest("t", ["multi_approach"], ["box"], 2, 0, 2, eps, cameras="random")
+    bench.write_manifest(manifest)
+    again = bench.read_manifest()
+    assert again.cameras == "random" and again.same_episodes(manifest)
+    assert not again.same_episodes(Manifest("t", ["multi_approach"], ["box"], 2, 0, 2, eps))
+
+
+def test_random_survey_views_look_at_the_survey_target_from_the_ranges_drawn():
+    ranges = RandomSurveyParams()
+    eye, target = np.array([0.22, 0.0, 0.58]), np.array([0.5, 0.0, 0.0])
+    seeds = [episode_seed(0, f"proc-train-{i:04d}", 0) for i in range(200)]
+    turns = []
+    for seed in seeds:
+        T = random_survey_pose(ranges, eye, target, seed)
+        offset = T[:3, 3] - target
+        distance = np.linalg.norm(offset)
+        np.testing.assert_allclose(T[:3, 2], -offset / distance, atol=1e-9)         # optical z at the target
+        assert ranges.distance_m[0] <= distance <= ranges.distance_m[1]
+        assert ranges.elevation_deg[0] <= np.degrees(np.arcsin(offset[2] / distance)) <= ranges.elevation_deg[1]
+        turns.append(np.degrees(np.arctan2(offset[1], offset[0]) - np.arctan2(eye[1] - target[1], eye[0] - target[0])))
+    turns = (np.array(turns) + 180.0) % 360.0 - 180.0
+    assert ranges.azimuth_offset_deg[0] <= turns.min() < -45 and 45 < turns.max() <= ranges.azimuth_offset_deg[1]
+    np.testing.assert_array_equal(random_survey_pose(ranges, eye, target, seeds[0]),
+                                  random_survey_pose(ranges, eye, target, seeds[0]))
+    left = [random_survey_pose(ranges, eye, target, seed, lambda T: T[1, 3] > 0.1)[1, 3] for seed in seeds[:20]]
+    assert min(left) > 0.1                                            # redrawn until the predicate holds
+    assert set(survey_poses("survey", seeds[:3]).values()) == {None}
+    assert len({str(T) for T in survey_poses("random", seeds[:3]).values()}) == 3
+
+
+def test_the_arm_reaches_the_survey_view_and_not_a_pose_beyond_its_workspace():
+    from zgrasp.common.geometry import look_at
+
+    reachable = arm_reaches_sensor_pose()
+    target = np.array([0.5, 0.0, 0.0])
+    assert reachable(look_at(np.array([0.22, 0.0, 0.58]), target, np.array([0.0, 0.0, 1.0])))
+    assert not reachable(look_at(np.array([1.5, 0.0, 0.5]), target, np.array([0.0, 0.0, 1.0])))
+    assert not reachable(look_at(np.array([0.5, 0.0, 0.005]), np.array([0.6, 0.0, 0.005]), np.array([0.0, 0.0, 1.0])))
 
 
 TH = 0.75

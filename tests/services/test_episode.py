@@ -10,6 +10,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from tests.common.inbox import Inbox
+from zgrasp.bench.cameras import RandomSurveyParams, random_survey_pose
 from zgrasp.common.keys import Keys
 from zgrasp.common.messages import EpisodeRequest, EpisodeResult, FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud
 from zgrasp.common.transport import RemoteError, request, subscribe
@@ -152,6 +153,28 @@ def test_malformed_requests_get_error_replies_and_the_executive_keeps_serving(cl
     assert not result.success and result.failure_phase == "reset" and "no_such_object" in result.failure_reason
     assert (runs_dir / result.episode_id / "result.json").exists()
     assert stack.dead() == []
+
+
+def test_an_episode_looks_first_from_the_survey_pose_it_is_given(client, stack, runs_dir):
+    """``survey_pose`` stands in for the executive's survey view (``grasp bench --cameras random``
+    sends one per episode): the first cloud comes from there; one the arm cannot reach fails the
+    episode in ``survey``, its result written."""
+    wanted = random_survey_pose(RandomSurveyParams(), [0.22, 0.0, 0.58], [0.5, 0.0, 0.0], 4)   # 0.34 m across
+    clouds: list[PointCloud] = []
+    sub = subscribe(client, Keys(stack.robot).camera_cloud, PointCloud, clouds.append)
+    try:
+        result = run(client, stack, runs_dir, object="water_bottle", seed=0, survey_pose=wanted.tolist())
+    finally:
+        sub.undeclare()
+    assert result.phase_times_s.get("look", 0) > 0, f"{result.failure_phase}: {result.failure_reason}"
+    first = np.asarray(clouds[0].T_world_sensor)
+    np.testing.assert_allclose(first[:3, 3], wanted[:3, 3], atol=0.005)
+    assert first[:3, 2] @ wanted[:3, 2] > np.cos(np.radians(1.0))
+    far = wanted.copy()
+    far[:3, 3] = [3.0, 0.0, 0.5]
+    result = run(client, stack, runs_dir, object="water_bottle", seed=0, survey_pose=far.tolist())
+    assert not result.success and result.failure_phase == "survey"
+    assert (runs_dir / result.episode_id / "result.json").exists()
 
 
 def test_missing_service_fails_the_episode_but_writes_its_result(tmp_path):

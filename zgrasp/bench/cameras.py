@@ -1,5 +1,6 @@
-"""Where the planner-only evaluator's camera looks from: the executive's survey view, or a seeded
-random camera for each episode (``grasp bench --offline --cameras random``).
+"""Where the evaluators' camera looks from: the executive's survey view, or a seeded random camera
+for each episode (planner-only: ``grasp bench --offline --cameras random``; in physics, ``grasp bench
+--cameras random``: a random survey view of the wrist camera, :func:`random_survey_pose`).
 
 A cell's wrist camera is not always where ours is. A random camera is drawn per episode from its
 seed: a sensor of ``sensors_px_deg`` (width, height, horizontal field of view), placed on an orbit
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -34,6 +36,20 @@ class RandomCameraParams(BaseModel):
         description="(width px, height px, horizontal field of view deg), one drawn per episode")
     unorganised_share: float = Field(1.0 / 3.0, ge=0.0, le=1.0,
                                      description="episodes whose clouds come as a shuffled list of the valid points")
+
+
+class RandomSurveyParams(BaseModel):
+    """Ranges of the physics bench's random survey views (degrees, metres): the wrist camera on an
+    orbit about the executive's survey target, on the arm's side of it (azimuth from the executive's
+    own survey view's)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    elevation_deg: tuple[float, float] = Field((30.0, 75.0), description="above the table plane")
+    azimuth_offset_deg: tuple[float, float] = Field((-60.0, 60.0), description="about the table normal, from the "
+                                                                                "survey view's azimuth")
+    distance_m: tuple[float, float] = Field((0.4, 0.65), description="from the survey target")
+    max_draws: int = Field(50, ge=1, description="draws per episode until the arm can reach one")
 
 
 @dataclass(frozen=True)
@@ -64,6 +80,62 @@ def random_camera(params: RandomCameraParams, object_base_world: np.ndarray, see
     target = np.asarray(object_base_world, float) + [0.0, 0.0, params.target_height_m]
     return Camera(orbit_pose(target, distance, elevation, azimuth), int(width), int(height), float(hfov),
                   bool(rng.random() < params.unorganised_share))
+
+
+def random_survey_pose(params: RandomSurveyParams, survey_eye_m, survey_target_m, seed: int,
+                       reachable: Callable[[np.ndarray], bool] | None = None) -> np.ndarray:
+    """The seeded random survey view (sensor pose, world) of one physics episode: looking at
+    ``survey_target_m`` from an elevation, an azimuth offset from ``survey_eye_m``'s and a distance
+    drawn uniformly from ``params``' ranges (the offline random camera's stream, :func:`camera_rng`),
+    the first of ``params.max_draws`` draws that is ``reachable`` (the last when none is)."""
+    from zgrasp.bench.raycast import orbit_pose
+
+    target = np.asarray(survey_target_m, float)
+    offset = np.asarray(survey_eye_m, float) - target
+    azimuth = float(np.degrees(np.arctan2(offset[0], -offset[1])))    # orbit_pose's: 0 looks along +y
+    rng = camera_rng(seed)
+    for _ in range(params.max_draws):
+        elevation, turn, distance = (float(rng.uniform(*r)) for r in
+                                     (params.elevation_deg, params.azimuth_offset_deg, params.distance_m))
+        T = orbit_pose(target, distance, elevation, azimuth + turn)
+        if reachable is None or reachable(T):
+            break
+    return T
+
+
+def arm_reaches_sensor_pose() -> Callable[[np.ndarray], bool]:
+    """Whether this cell's arm (``config/robot.toml``, ``config/arm.toml``) can hold its wrist camera
+    at a sensor pose: an IK solution within the joint limits whose arm clears the table and itself
+    (the arm service's own goal check, ``services/arm/trajectory.py``; the path there is not checked)."""
+    from zgrasp.common.gripper import load_gripper_spec
+    from zgrasp.common.robot_model import load_robot_model
+    from zgrasp.services.arm.collision import CollisionModel
+    from zgrasp.services.arm.ik import ArmKinematics
+    from zgrasp.services.arm.params import load_arm_params
+
+    model, params = load_robot_model(), load_arm_params()
+    kinematics = ArmKinematics(model, params)
+    collision = CollisionModel(model, load_gripper_spec(), params, kinematics)
+
+    def reachable(T_world_sensor: np.ndarray) -> bool:
+        ik = kinematics.solve(T_world_sensor, T_flange_frame=model.T_flange_sensor)
+        return ik.ok and any(not collision.check(q).any for q in ik.solutions)
+    return reachable
+
+
+def survey_poses(cameras: str, seeds) -> dict[int, list[list[float]] | None]:
+    """The first view's sensor pose each physics episode (by its seed) asks the executive for: None
+    (the executive's own survey view) or, with ``cameras`` "random", its :func:`random_survey_pose`
+    about the survey view of ``config/executive.toml`` that this cell's arm can reach
+    (:func:`arm_reaches_sensor_pose`)."""
+    if cameras == "survey":
+        return {seed: None for seed in seeds}
+    from zgrasp.common.config import CONFIG_DIR, load_params
+    from zgrasp.services.executive.params import ExecutiveParams
+
+    e, reachable = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml"), arm_reaches_sensor_pose()
+    return {seed: random_survey_pose(RandomSurveyParams(), e.survey_eye_m, e.survey_target_m, seed, reachable).tolist()
+            for seed in seeds}
 
 
 def delivered(points: np.ndarray, unorganised: bool, seed: int) -> np.ndarray:

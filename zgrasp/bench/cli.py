@@ -26,6 +26,7 @@ import sys
 import time
 from pathlib import Path
 
+from zgrasp.bench.cameras import CAMERAS
 from zgrasp.bench.episodes import (
     BenchDir,
     Manifest,
@@ -41,7 +42,7 @@ from zgrasp.common.transport import router_endpoint
 from zgrasp.services.planner.registry import DEFAULT_PLANNER, PLANNERS, planner_names
 from zgrasp.stack import free_loopback_endpoint
 
-DEFAULTS = {"objects": "paper", "poses": 20, "seed": 0, "planner": DEFAULT_PLANNER, "max_views": 2}
+DEFAULTS = {"objects": "paper", "poses": 20, "seed": 0, "planner": DEFAULT_PLANNER, "max_views": 2, "cameras": "survey"}
 
 
 def parser() -> argparse.ArgumentParser:
@@ -52,6 +53,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", type=int, help="bench seed: the pose seeds derive from it (default: 0)")
     ap.add_argument("--planner", help=f"planner(s), comma-separated: {', '.join(PLANNERS)} (default: {DEFAULT_PLANNER})")
     ap.add_argument("--max-views", type=int, help="planner views per episode (default: 2, the paper's limit)")
+    ap.add_argument("--cameras", choices=CAMERAS, help="survey: the executive's survey view (default); random: a "
+                                                       "seeded random survey view of the wrist camera per episode, "
+                                                       "on the arm's side of the table (zgrasp/bench/cameras.py)")
     ap.add_argument("--workers", type=int, default=None,
                     help="stacks to start on this machine, sim0..sim{K-1} on one router (default: 2, or 0 with --attach)")
     ap.add_argument("--attach", action="store_true", help="also use every live executive found on the router")
@@ -83,7 +87,7 @@ def build_manifest(args: argparse.Namespace, bench_id: str) -> Manifest:
     objects = resolve_objects(v["objects"], object_names())
     return Manifest(bench_id=bench_id, planners=planners, objects=objects, poses=v["poses"], seed=v["seed"],
                     max_views=v["max_views"], episodes=make_episodes(planners, objects, v["poses"], v["seed"]),
-                    created=time.strftime("%Y-%m-%dT%H:%M:%S%z"), commands=[])
+                    created=time.strftime("%Y-%m-%dT%H:%M:%S%z"), commands=[], cameras=v["cameras"])
 
 
 def open_bench(args: argparse.Namespace, command: str) -> tuple[BenchDir, Manifest]:

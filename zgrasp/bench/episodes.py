@@ -127,6 +127,7 @@ class Manifest:
     created: str = ""
     commands: list[str] | None = None
     version: int = MANIFEST_VERSION
+    cameras: str = "survey"    # the first view: the executive's survey view, or "random" (a seeded one per episode)
 
     def to_json(self) -> str:
         d = asdict(self)
@@ -142,7 +143,8 @@ class Manifest:
         return cls(**d)
 
     def same_episodes(self, other: "Manifest") -> bool:
-        return [e.key for e in self.episodes] == [e.key for e in other.episodes] and self.max_views == other.max_views
+        return ([e.key for e in self.episodes] == [e.key for e in other.episodes] and self.max_views == other.max_views
+                and self.cameras == other.cameras)
 
 
 class BenchDir:

@@ -39,6 +39,8 @@ GOAL_FIRST_VIEW = 0.80
 GOAL_LIBRARY_MIN = 30.0
 SEARCH_CURVE_ENTITY = "/planner/force_balance/delta"
 PLANNER_ORDER = ("force_balance", "centroid", "min_width")
+FIRST_VIEW = {"survey": "the executive's survey view",
+              "random": "a seeded random survey view per episode (`--cameras random`, zgrasp/bench/cameras.py)"}
 
 
 # --- loading -----------------------------------------------------------------------------------------
@@ -444,7 +446,8 @@ def write_report(benches: list[BenchDir], out_dir: Path | None = None, offline_d
     lines = [f"# zgrasp benchmark: {title}", ""]
     lines += ["Episodes: " + ", ".join(f"{len(m.episodes)} in bench-{m.bench_id} ({', '.join(m.planners)} x "
                                        f"{len(m.objects)} objects x {m.poses} poses, seed {m.seed}, at most "
-                                       f"{m.max_views} views)" for m in data.manifests) + ".",
+                                       f"{m.max_views} views, first view: {FIRST_VIEW[m.cameras]})"
+                                       for m in data.manifests) + ".",
               f"Results on disk: {len(data.results)} of {data.expected}"
               + ("" if len(data.results) == data.expected else " (**bench not finished**: rerun its command to resume)")
               + ".", f"Machine: {machine_line()}.",

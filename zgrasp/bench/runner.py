@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from zgrasp.bench.cameras import survey_poses
 from zgrasp.bench.episodes import BenchDir, BenchEpisode, Manifest
 from zgrasp.bench.reaper import EXECUTIVE, start_time
 from zgrasp.common.messages import EpisodeRequest, EpisodeResult
@@ -170,6 +171,7 @@ class Coordinator:
         self.attach, self.scan_s = attach, scan_s
         self._lock = threading.Lock()
         self._queue: list[BenchEpisode] = list(bench.pending(manifest))
+        self._survey = survey_poses(manifest.cameras, {ep.seed for ep in self._queue})
         self._attempts: dict[str, int] = {}
         self._in_flight = 0
         self.retired: dict[str, str] = {}
@@ -227,7 +229,8 @@ class Coordinator:
                 return
             self.bench.clear_partial(ep)
             req = EpisodeRequest(object=ep.object, seed=ep.seed, max_views=self.manifest.max_views, planner=ep.planner,
-                                 episode_id=ep.episode_id, runs_dir=self.bench.path.name)  # under each executive's own runs
+                                 episode_id=ep.episode_id, runs_dir=self.bench.path.name,  # under each executive's own runs
+                                 survey_pose=self._survey[ep.seed])
             try:
                 result = run_episode(req, robot, self.router, timeout_s=self.episode_timeout_s)
             except RemoteError as e:
