@@ -10,7 +10,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from tests.common.inbox import Inbox
-from zgrasp.bench.cameras import RandomSurveyParams, random_survey_pose
+from zgrasp.bench.cameras import RandomSurveyParams, arm_reaches_sensor_pose, random_survey_pose
 from zgrasp.common.keys import Keys
 from zgrasp.common.messages import EpisodeRequest, EpisodeResult, FrameRequest, GraspPlan, NextView, NoGrasp, PointCloud
 from zgrasp.common.transport import RemoteError, request, subscribe
@@ -159,7 +159,7 @@ def test_an_episode_looks_first_from_the_survey_pose_it_is_given(client, stack, 
     """``survey_pose`` stands in for the executive's survey view (``grasp bench --cameras random``
     sends one per episode): the first cloud comes from there; one the arm cannot reach fails the
     episode in ``survey``, its result written."""
-    wanted = random_survey_pose(RandomSurveyParams(), [0.22, 0.0, 0.58], [0.5, 0.0, 0.0], 4)   # 0.34 m across
+    wanted = random_survey_pose(RandomSurveyParams(), [0.22, 0.0, 0.58], [0.5, 0.0, 0.0], 4, arm_reaches_sensor_pose())
     clouds: list[PointCloud] = []
     sub = subscribe(client, Keys(stack.robot).camera_cloud, PointCloud, clouds.append)
     try:

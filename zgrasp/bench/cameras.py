@@ -48,7 +48,10 @@ class RandomSurveyParams(BaseModel):
     elevation_deg: tuple[float, float] = Field((30.0, 75.0), description="above the table plane")
     azimuth_offset_deg: tuple[float, float] = Field((-60.0, 60.0), description="about the table normal, from the "
                                                                                 "survey view's azimuth")
-    distance_m: tuple[float, float] = Field((0.4, 0.65), description="from the survey target")
+    distance_m: tuple[float, float] = Field(
+        (0.5, 0.75), description="from the survey target (the executive's survey view: 0.64 m); nearer than 0.5 m the "
+                                 "top of an object 0.15-0.28 m tall is inside the sensor's 0.35 m dead zone "
+                                 "(the near range has its own evaluation, README)")
     max_draws: int = Field(50, ge=1, description="draws per episode until the arm can reach one")
 
 
