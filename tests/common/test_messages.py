@@ -7,6 +7,7 @@ import pytest
 
 from zgrasp.common.messages import (
     DepthFrame,
+    EpisodeRequest,
     EpisodeResult,
     GraspPlan,
     JointState,
@@ -88,6 +89,23 @@ def test_unknown_fields_and_bad_literals_are_refused():
     header["fields"]["frame"], header["fields"]["bogus"] = "tcp", 1
     with pytest.raises(MessageError, match="bogus"):
         decode(payload, json.dumps(header).encode(), MoveRequest)
+
+
+def test_an_episode_requests_survey_pose_is_a_rigid_pose_or_refused():
+    T = np.eye(4)
+    T[:3, 3] = [0.3, 0.2, 0.5]
+    req = EpisodeRequest(object="box", survey_pose=T.tolist())
+    assert decode(*encode(req), EpisodeRequest).survey_pose == T.tolist()
+    assert decode(*encode(EpisodeRequest(object="box")), EpisodeRequest).survey_pose is None
+    payload, attachment = encode(req)
+    header = json.loads(attachment)
+    scaled = np.eye(4)
+    scaled[:3, :3] *= 2
+    for bad, needle in ((scaled.tolist(), "orthonormal"), ([[1.0, 0.0], [0.0, 1.0]], "4x4"),
+                        ([[float("nan")] * 4] * 4, "NaN")):
+        header["fields"]["survey_pose"] = bad
+        with pytest.raises(MessageError, match=needle):
+            decode(payload, json.dumps(header).encode(), EpisodeRequest)
 
 
 def test_other_messages_round_trip():

@@ -7,7 +7,8 @@ seed: a sensor of ``sensors_px_deg`` (width, height, horizontal field of view), 
 about a point ``target_height_m`` above the object's base, at an elevation, azimuth and distance
 drawn uniformly from the ranges given, and delivering its cloud organised (H, W, 3) or, for
 ``unorganised_share`` of the episodes, as the valid points alone in a shuffled (N, 3) list, the way
-some drivers do. The next view of an episode keeps the episode's sensor and delivery. Numpy only.
+some drivers do. The next view of an episode keeps the episode's sensor and delivery. Numpy only,
+but for the arm's own reach check of a physics survey view (:func:`arm_reaches_sensor_pose`).
 """
 
 from __future__ import annotations
