@@ -18,6 +18,9 @@ up to a depth, bounded by three facts:
   down into that bulge);
 - the table's extent under the object: nothing of the object is below the table top.
 
+Seen from no higher than its top the object shows no top face, and its front alone says nothing of
+its depth: the symmetry bounds are then dropped, and the shadow alone models the back.
+
 The points of this model join the observed ones in every approach's XOY contour (so the hand
 opens around the back too), in the centre-of-mass estimate and in the collision check. Pure numpy.
 """
@@ -122,7 +125,8 @@ def footprint_hull(points_2d: np.ndarray) -> ConvexHull | None:
 
 def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Plane, depth_m: float,
                 samples: int, margin_share: float, footprint_margin_m: float | None = None,
-                turned_top_band_m: float | None = None, top_trim_share: float | None = None) -> np.ndarray:
+                turned_top_band_m: float | None = None, top_trim_share: float | None = None,
+                top_unseen_margin_m: float | None = None) -> np.ndarray:
     """Points standing for the unseen back of the object behind ``points_world`` (world frame, m).
 
     Each observed point is pushed away from the sensor along its ray in ``samples`` steps up to
@@ -133,13 +137,15 @@ def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Pl
     (symmetry: the back is about where the front and the top say it ends). With
     ``turned_top_band_m`` both bounds take the observed points and the same turned half a turn
     about the top's centre (:func:`turned_about_top`, the centre found with ``top_trim_share``).
+    Neither bound holds when the sensor sees no top face (:func:`sensor_below_top` with
+    ``top_unseen_margin_m``): the back is then the shadow alone.
     """
     if len(points_world) == 0 or samples == 0 or depth_m == 0:
         return np.zeros((0, 3))
     shadow = occlusion_shadow(points_world, sensor_position, depth_m, samples)
     shadow = shadow[table.signed_distance(shadow) >= 0.0]
     away = horizontal_view_direction(sensor_position, points_world.mean(axis=0), table.normal)
-    if away is None:
+    if away is None or sensor_below_top(points_world, sensor_position, table, top_unseen_margin_m):
         return shadow
     bound = points_world
     if turned_top_band_m is not None:
@@ -149,6 +155,16 @@ def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Pl
     if footprint_margin_m is not None:
         shadow = shadow[inside_footprint(shadow, bound, table.normal, footprint_margin_m)]
     return shadow[shadow @ away <= float((bound @ away).max()) + margin]
+
+
+def sensor_below_top(points_world: np.ndarray, sensor_position: np.ndarray, table: Plane,
+                     margin_m: float | None) -> bool:
+    """Whether the sensor is no higher above the ``table`` than the highest observed point plus
+    ``margin_m`` (m; None: never): it then sees no top face, so the observed points' extent along the
+    view and their footprint are the front's alone, and bound nothing behind it."""
+    if margin_m is None:
+        return False
+    return float(table.signed_distance(sensor_position[None])[0]) <= float(table.signed_distance(points_world).max()) + margin_m
 
 
 def centre_of_mass_estimate(observed_world: np.ndarray, back_world: np.ndarray, up: np.ndarray) -> np.ndarray:

@@ -192,7 +192,8 @@ class MultiApproachPlanner(_Planner):
             sources = t.object_world[::max(1, len(t.object_world) // p.hidden_back_max_points)]
             self.back = hidden_back(sources, self.T[:3, 3], t.table_world, p.hidden_back_depth_m,
                                     p.hidden_back_samples, p.hidden_back_margin_share, p.hidden_back_footprint_margin_m,
-                                    p.hidden_back_turned_top_band_m, p.hidden_back_top_trim_share)
+                                    p.hidden_back_turned_top_band_m, p.hidden_back_top_trim_share,
+                                    p.hidden_back_top_unseen_margin_m)
             self.com = centre_of_mass_estimate(t.object_world, self.back, t.table_world.normal)
             self.away = horizontal_view_direction(self.T[:3, 3], t.object_world.mean(axis=0), t.table_world.normal)
             self.raw_world = self.raw_object_world()

@@ -207,6 +207,15 @@ class PlannerParams(BaseModel):
                                           "train blocks, 1 500 random-camera and 1 200 survey episodes: mean 1 292 / "
                                           "1 098 sound, 0.03 1 308 / 1 093; on 900 / 600 of them 0 781 / 557, 0.06 "
                                           "779 / 555, 0.12 774 / 558).")
+    hidden_back_top_unseen_margin_m: float | None = Field(
+        0.0, description="multi_approach hidden back: with the sensor no higher above the table than the highest "
+                         "observed point plus this (m), no top face is seen, so the observed points' extent along the "
+                         "view and their footprint are the front's alone: the symmetry and footprint bounds are "
+                         "dropped and the back is the occlusion shadow alone (a 66 mm deep box seen from 10 degrees "
+                         "up: 15 -> 64 mm behind its front; None: never. Planner-only train blocks 790 / 558 of "
+                         "900 / 600 with None, 0 and 0.02; physics from random survey views, the paper's objects at "
+                         "bench seed 3 and procedural:train:200:3000, 103/120 and 180/200 with None and 0, no "
+                         "episode changed).")
     hidden_back_samples: int = Field(5, ge=0, description="multi_approach hidden back: samples along each ray.")
     hidden_back_max_points: PositiveInt = Field(
         800, description="multi_approach hidden back: object voxels (evenly strided) whose rays are sampled.")
