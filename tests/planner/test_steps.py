@@ -198,7 +198,6 @@ def test_collision_boxes_detect_points_and_table():
     assert not check_grasp(T, inside_pad + [0, 0, 0.9], table, spec, 0.06, 0.1, 0.001, 0.004).free
 
 
-
 @pytest.mark.parametrize("turn_deg", [0.0, 30.0, 45.0, 70.0])
 def test_a_point_in_a_grown_palm_corner_collides_however_the_hand_is_turned(turn_deg):
     """The obstacles' slice along the object's Y (``SortedObstacles.within``) holds every point the
