@@ -18,6 +18,11 @@ up to a depth, bounded by three facts:
   down into that bulge);
 - the table's extent under the object: nothing of the object is below the table top.
 
+An object stands on the table: when that back ends above the table everywhere (seen from nearly
+straight above, a tall box shows its top and hardly any side), what holds it up is unseen, and the
+collision check keeps the hand out of each observed point's shadow on down to the table too
+(:func:`unseen_support`).
+
 Seen from no higher than its top the object shows no top face, and its front alone says nothing of
 its depth: the symmetry bounds are then dropped, and the shadow alone models the back.
 
@@ -155,6 +160,43 @@ def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Pl
     if footprint_margin_m is not None:
         shadow = shadow[inside_footprint(shadow, bound, table.normal, footprint_margin_m)]
     return shadow[shadow @ away <= float((bound @ away).max()) + margin]
+
+
+def shadow_down_to_table(points_world: np.ndarray, sensor_position: np.ndarray, table: Plane, from_m: float,
+                         step_m: float, max_depth_m: float) -> np.ndarray:
+    """The occlusion shadow of ``points_world`` beyond ``from_m`` along each ray, every ``step_m``,
+    on to where the ray meets the ``table`` (at most ``max_depth_m`` behind its point; a ray that
+    does not go down stops at ``from_m``). An object whose lowest observed point is well above the
+    table stands on something the camera does not see: seen from high above a tall prism, only its
+    top, whose sides run down to the table unseen (m, world)."""
+    rays = points_world - sensor_position
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    down = -(rays @ table.normal)
+    height = table.signed_distance(points_world)
+    reach = np.where(down > 1e-6, height / np.maximum(down, 1e-6), from_m)
+    reach = np.minimum(reach, max_depth_m)
+    steps = np.arange(from_m + step_m, max(from_m, float(reach.max())) + 1e-9, step_m)
+    if len(steps) == 0:
+        return np.zeros((0, 3))
+    depth = np.broadcast_to(steps[:, None], (len(steps), len(points_world)))
+    keep = depth <= reach[None] + 1e-9
+    return (points_world[None] + depth[..., None] * rays[None])[keep]
+
+
+def unseen_support(points_world: np.ndarray, sensor_position: np.ndarray, table: Plane, depth_m: float,
+                   samples: int, gap_m: float | None, max_depth_m: float) -> np.ndarray:
+    """What holds up the object when its hidden back (each observed point's shadow, ``depth_m``
+    along its ray) ends more than ``gap_m`` above the table everywhere (m, world): nothing seen or
+    modelled then reaches the table, so something unseen does. :func:`shadow_down_to_table` beyond
+    ``depth_m``, in the back's steps; none when the back reaches the table (or ``gap_m`` is None)."""
+    if gap_m is None or len(points_world) == 0 or samples == 0 or depth_m == 0:
+        return np.zeros((0, 3))
+    rays = points_world - sensor_position
+    down = -(rays @ table.normal) / np.linalg.norm(rays, axis=1)
+    if float((table.signed_distance(points_world) - depth_m * np.maximum(down, 0.0)).min()) <= gap_m:
+        return np.zeros((0, 3))             # the hidden back reaches the table somewhere
+    support = shadow_down_to_table(points_world, sensor_position, table, depth_m, depth_m / samples, max_depth_m)
+    return support[table.signed_distance(support) >= 0.0]
 
 
 def sensor_below_top(points_world: np.ndarray, sensor_position: np.ndarray, table: Plane,

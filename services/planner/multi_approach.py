@@ -61,7 +61,12 @@ from zgrasp.services.planner.contour import Contour, concave_hull, turned_contou
 from zgrasp.services.planner.field_of_view import largest_unseen_table_hole, organised_from_rays, pinhole
 from zgrasp.services.planner.frames import to_world
 from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates, opened_toward_far_side
-from zgrasp.services.planner.hidden_back import centre_of_mass_estimate, hidden_back, horizontal_view_direction
+from zgrasp.services.planner.hidden_back import (
+    centre_of_mass_estimate,
+    hidden_back,
+    horizontal_view_direction,
+    unseen_support,
+)
 from zgrasp.services.planner.params import PlannerParams
 from zgrasp.services.planner.pipeline import (
     Candidate,
@@ -194,6 +199,9 @@ class MultiApproachPlanner(_Planner):
                                     p.hidden_back_samples, p.hidden_back_margin_share, p.hidden_back_footprint_margin_m,
                                     p.hidden_back_turned_top_band_m, p.hidden_back_top_trim_share,
                                     p.hidden_back_top_unseen_margin_m)
+            self.support = unseen_support(sources, self.T[:3, 3], t.table_world, p.hidden_back_depth_m,
+                                          p.hidden_back_samples, p.hidden_back_support_gap_m,
+                                          p.hidden_back_support_max_depth_m)
             self.com = centre_of_mass_estimate(t.object_world, self.back, t.table_world.normal)
             self.away = horizontal_view_direction(self.T[:3, 3], t.object_world.mean(axis=0), t.table_world.normal)
             self.raw_world = self.raw_object_world()
@@ -231,7 +239,8 @@ class MultiApproachPlanner(_Planner):
 
     def obstacles_with_back(self) -> np.ndarray:
         """What the hand must not touch (world): the observed voxels near the object, the unseen
-        space behind other objects (the occlusion shadow) and the object's modelled back (made once)."""
+        space behind other objects (the occlusion shadow), the object's modelled back and its unseen
+        support, if any (made once)."""
         if self._obstacles_with_back is not None:
             return self._obstacles_with_back
         p, acq, t = self.params, self.trace.acquisition, self.trace
@@ -242,7 +251,7 @@ class MultiApproachPlanner(_Planner):
         reach = extent + hand_reach_m(p.gripper, p.max_opening_m, p.approach_distance_m)
         others = near_points(others, t.frame.origin, reach)
         shadow = occlusion_shadow(others, self.T[:3, 3], p.occlusion_depth_m, p.occlusion_samples)
-        self._obstacles_with_back = np.concatenate([t.object_world, self.back, others, shadow])
+        self._obstacles_with_back = np.concatenate([t.object_world, self.back, self.support, others, shadow])
         return self._obstacles_with_back
 
     # -- one approach: steps D-G and the pose -------------------------------------------------

@@ -216,6 +216,15 @@ class PlannerParams(BaseModel):
                          "900 / 600 with None, 0 and 0.02; physics from random survey views, the paper's objects at "
                          "bench seed 3 and procedural:train:200:3000, 103/120 and 180/200 with None and 0, no "
                          "episode changed).")
+    hidden_back_support_gap_m: NonNegativeFloat | None = Field(
+        0.01, description="multi_approach hidden back: when the hidden back ends more than this above the table "
+                          "everywhere (nothing seen or modelled holds the object up), the collision check also keeps "
+                          "the hand out of each observed point's shadow on down to the table (None: never; train "
+                          "split, planner-only: 1 of 1 500 first grasps changed, a hand into a tall box seen from "
+                          "82 degrees up; with the lowest observed point 20 mm up as the test instead, 4 changed, "
+                          "that one's outcome alone).")
+    hidden_back_support_max_depth_m: NonNegativeFloat = Field(
+        0.3, description="multi_approach hidden back: the shadow down to the table ends this far behind its point.")
     hidden_back_samples: int = Field(5, ge=0, description="multi_approach hidden back: samples along each ray.")
     hidden_back_max_points: PositiveInt = Field(
         800, description="multi_approach hidden back: object voxels (evenly strided) whose rays are sampled.")
