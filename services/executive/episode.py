@@ -14,7 +14,7 @@ import numpy as np
 import rerun as rr
 import zenoh
 
-from zgrasp.common.geometry import look_at, make_transform
+from zgrasp.common.geometry import make_transform
 from zgrasp.common.keys import Keys
 from zgrasp.common.messages import (
     EpisodeEvent,
@@ -182,8 +182,7 @@ class Episode:
         """The first view's sensor pose: the request's, else the survey view of the parameters."""
         if self.req.survey_pose is not None:
             return np.asarray(self.req.survey_pose, float)
-        p = self.ctx.params
-        return look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
+        return self.ctx.params.survey_view()
 
     def _preflight(self) -> None:
         self._phase = "preflight"

@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from zgrasp.common.config import CONFIG_DIR, load_params
+from zgrasp.common.geometry import look_at
 from zgrasp.common.messages.selectors import MAX_ALTERNATIVES, MAX_VIEWS
+
+EXECUTIVE_TOML = CONFIG_DIR / "executive.toml"
 
 
 class ExecutiveParams(BaseModel):
@@ -50,3 +58,15 @@ class ExecutiveParams(BaseModel):
                           "approach, return the sensor to where the cloud was taken and look again, as the next "
                           "view, while a view is left (the approach may have pushed or knocked the object)")
     recording_wait_s: float = Field(10.0, gt=0, description="how long to wait for services to open/close their parts")
+
+    def survey_view(self) -> np.ndarray:
+        """The first view's sensor pose (world, m): at ``survey_eye_m``, looking at ``survey_target_m``."""
+        return look_at(np.array(self.survey_eye_m), np.array(self.survey_target_m), np.array(self.survey_up_hint))
+
+
+def load_executive_params(path: str | Path | None = None, overrides: list[str] | dict[str, Any] | None = None
+                          ) -> ExecutiveParams:
+    """Defaults, then ``path`` (default ``config/executive.toml`` when it exists), then ``--set`` overrides."""
+    if path is None and EXECUTIVE_TOML.exists():
+        path = EXECUTIVE_TOML
+    return load_params(ExecutiveParams, path, overrides)

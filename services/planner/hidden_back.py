@@ -166,9 +166,8 @@ def shadow_down_to_table(points_world: np.ndarray, sensor_position: np.ndarray, 
                          step_m: float, max_depth_m: float) -> np.ndarray:
     """The occlusion shadow of ``points_world`` beyond ``from_m`` along each ray, every ``step_m``,
     on to where the ray meets the ``table`` (at most ``max_depth_m`` behind its point; a ray that
-    does not go down stops at ``from_m``). An object whose lowest observed point is well above the
-    table stands on something the camera does not see: seen from high above a tall prism, only its
-    top, whose sides run down to the table unseen (m, world)."""
+    does not go down stops at ``from_m``): the unseen space under what the camera saw, where a tall
+    prism seen from high above runs down to the table (m, world)."""
     rays = points_world - sensor_position
     rays /= np.linalg.norm(rays, axis=1, keepdims=True)
     down = -(rays @ table.normal)

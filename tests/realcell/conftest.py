@@ -7,16 +7,12 @@ import threading
 from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
-
-from zgrasp.common.config import CONFIG_DIR, load_params
-from zgrasp.common.geometry import look_at
 from zgrasp.common.keys import Keys
 from zgrasp.common.messages import FrameRequest, MoveRequest, MoveResult
 from zgrasp.common.messages.sensing import PointCloud
 from zgrasp.common.messages.sim import SceneInfo, SceneReset
 from zgrasp.common.transport import ROUTER_ENV, request, subscribe
-from zgrasp.services.executive.params import ExecutiveParams
+from zgrasp.services.executive.params import load_executive_params
 from zgrasp.stack import service_command
 
 REPO = Path(__file__).resolve().parents[2]
@@ -64,8 +60,7 @@ def capture(session, keys: Keys, n: int, timeout_s: float = 60.0) -> list[PointC
 def look_at_an_object(client, keys: Keys, name: str = "water_bottle") -> None:
     """Object ``name`` on the table, the sensor at the executive's first view (config/executive.toml)."""
     request(client, keys.sim("reset"), SceneReset(object=name, seed=0), SceneInfo, timeout_s=120)
-    p = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml")
-    view = look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
+    view = load_executive_params().survey_view()
     moved = request(client, keys.arm_move, MoveRequest(target=view.tolist(), frame="sensor", motion="free"),
                     MoveResult, timeout_s=120)
     assert moved.ok, moved.reason

@@ -17,9 +17,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zgrasp.common.config import CONFIG_DIR, load_params
 from zgrasp.common.geometry import look_at
-from zgrasp.services.executive.params import ExecutiveParams
+from zgrasp.services.executive.params import load_executive_params
 from zgrasp.services.sim.kinematics import solve_ik
 from zgrasp.services.sim.params import load_sim_params
 
@@ -42,8 +41,7 @@ def worlds():
 
 def survey_view(world=None) -> np.ndarray:
     """The executive's first view (``config/executive.toml``)."""
-    p = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml")
-    return look_at(np.array(p.survey_eye_m), np.array(p.survey_target_m), np.array(p.survey_up_hint))
+    return load_executive_params().survey_view()
 
 
 def above(world, height_m: float = 0.45) -> np.ndarray:

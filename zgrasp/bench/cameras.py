@@ -134,10 +134,9 @@ def survey_poses(cameras: str, seeds) -> dict[int, list[list[float]] | None]:
     (:func:`arm_reaches_sensor_pose`)."""
     if cameras == "survey":
         return {seed: None for seed in seeds}
-    from zgrasp.common.config import CONFIG_DIR, load_params
-    from zgrasp.services.executive.params import ExecutiveParams
+    from zgrasp.services.executive.params import load_executive_params
 
-    e, reachable = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml"), arm_reaches_sensor_pose()
+    e, reachable = load_executive_params(), arm_reaches_sensor_pose()
     return {seed: random_survey_pose(RandomSurveyParams(), e.survey_eye_m, e.survey_target_m, seed, reachable).tolist()
             for seed in seeds}
 

@@ -50,7 +50,7 @@ from zgrasp.bench.episodes import (
 )
 from zgrasp.bench.grasp_check import SOUND, VERDICTS, TrueObject, score_grasp
 from zgrasp.bench.ranking import first_sound_ranks, part_separations
-from zgrasp.common.config import CONFIG_DIR, load_params, parse_override
+from zgrasp.common.config import parse_override
 
 MAX_WORKERS = 2
 MAX_OBJECT_ROWS = 40    # the report lists objects one by one up to this many
@@ -74,14 +74,14 @@ class Evaluator:
     def __init__(self, overrides: list[str] | None = None, planner_overrides: list[str] | None = None,
                  cameras: str = "survey"):
         from zgrasp.common.gripper import load_gripper_spec
-        from zgrasp.services.executive.params import ExecutiveParams
+        from zgrasp.services.executive.params import load_executive_params
         from zgrasp.services.planner.params import load_planner_params
         from zgrasp.services.planner.registry import PLANNERS
         from zgrasp.services.sim.params import load_sim_params
 
         self.params = OfflineParams(**dict(parse_override(o) for o in overrides or []))
         self.sim = load_sim_params()
-        self.executive = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml")
+        self.executive = load_executive_params()
         self.planner_params = load_planner_params(overrides=list(planner_overrides or []))
         self.gripper = load_gripper_spec()
         self.planners = PLANNERS
@@ -91,10 +91,7 @@ class Evaluator:
         self.random_cameras = RandomCameraParams()
 
     def survey_pose(self) -> np.ndarray:
-        from zgrasp.common.geometry import look_at
-
-        e = self.executive
-        return look_at(np.array(e.survey_eye_m), np.array(e.survey_target_m), np.array(e.survey_up_hint))
+        return self.executive.survey_view()
 
     def table_meshes(self) -> list[trimesh.Trimesh]:
         s, top = self.sim, self.params.table_z_m

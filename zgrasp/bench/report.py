@@ -375,10 +375,9 @@ def goals(data: BenchData, by_planner: dict[str, GroupStats], by_object) -> list
 
 def executive_lift_hold() -> tuple[float, float]:
     """The lift (m) and hold (s) every episode used: the executive's parameters."""
-    from zgrasp.common.config import CONFIG_DIR, load_params
-    from zgrasp.services.executive.params import ExecutiveParams
+    from zgrasp.services.executive.params import load_executive_params
 
-    p = load_params(ExecutiveParams, CONFIG_DIR / "executive.toml")
+    p = load_executive_params()
     return p.lift_m, p.hold_s
 
 
