@@ -8,17 +8,22 @@ from ``T_world_sensor``.
 For speed the table plane is found on an evenly strided subsample and then classifies every point
 with one matrix-vector product, so only the points above the table are compacted and voxelised
 (the paper down samples first; the result is the same object cloud at a fraction of the cost).
+
+Off the paper (the default planner only): the clusters stacked on or under the chosen one, which
+the clustering cut from it at a depth jump, merged back into it (:func:`with_stacked_clusters_merged`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import ConvexHull
 
 from zgrasp.services.planner.arrays import column_max, column_min, finite_rows
+from zgrasp.services.planner.hidden_back import footprint_hull, table_plane_axes
 from zgrasp.services.planner.params import PlannerParams
 from zgrasp.services.planner.plane import Plane, RansacSettings, ransac_plane
 
@@ -217,3 +222,52 @@ def acquire(points: np.ndarray, T_world_sensor: np.ndarray, params: PlannerParam
     labels = euclidean_clusters(voxels.centroids, params.cluster_gap_m)
     label = central_cluster(voxels.centroids, labels, params.cluster_min_points)
     return Acquisition(table, voxels.centroids, voxels.counts, labels, label, len(valid_index), index, voxels.of_point)
+
+
+def share_inside_hull(points_2d: np.ndarray, hull: ConvexHull, margin_m: float) -> float:
+    """Share of ``points_2d`` inside ``hull`` grown by ``margin_m`` (m)."""
+    offsets = points_2d @ hull.equations[:, :2].T + hull.equations[:, 2]
+    return float(np.mean(np.all(offsets <= margin_m, axis=1)))
+
+
+def stacked_clusters(voxels: np.ndarray, labels: np.ndarray, label: int, up: np.ndarray, min_points: int,
+                     margin_m: float, min_share: float) -> list[int]:
+    """The clusters of at least ``min_points`` voxels stacked on or under cluster ``label``: seen
+    from above (along the table normal ``up``), at least ``min_share`` of the voxels of the one with
+    the smaller footprint lie within ``margin_m`` (m) of the other's footprint (convex hulls).
+
+    Two solids resting side by side on a table have disjoint footprints; one whose footprint lies
+    on another's is part of it or rests on it. Seen from high above, a bottle's neck top is a depth
+    jump away from its shoulder, and a wide top away from its base: Euclidean clustering (step A)
+    cuts one object into such stacked pieces."""
+    sizes = np.bincount(labels)
+    if label >= len(sizes) or sizes[label] < min_points:
+        return []
+    axes = table_plane_axes(up)
+    prints = {int(k): voxels[labels == k] @ axes for k in np.flatnonzero(sizes >= min_points)}
+    hulls = {k: footprint_hull(xy) for k, xy in prints.items()}
+    stacked = []
+    for k in prints:
+        if k == label:
+            continue
+        pair = [(hulls[j].volume if hulls[j] is not None else 0.0, j) for j in (k, label)]
+        (_, small), (large_area, large) = sorted(pair)
+        if large_area > 0 and share_inside_hull(prints[small], hulls[large], margin_m) >= min_share:
+            stacked.append(k)
+    return stacked
+
+
+def with_stacked_clusters_merged(acq: Acquisition, params: PlannerParams) -> Acquisition:
+    """``acq`` with the clusters stacked on or under the object (:func:`stacked_clusters`) relabelled
+    as the object; unchanged when there are none or ``params.stacked_cluster_min_share`` is None."""
+    if params.stacked_cluster_min_share is None or acq.object_label < 0 or acq.table_sensor is None:
+        return acq
+    if len(acq.cluster_labels) == 0 or acq.cluster_labels.max() == 0:
+        return acq
+    stacked = stacked_clusters(acq.scene_voxels, acq.cluster_labels, acq.object_label, acq.table_sensor.normal,
+                               params.obstacle_min_points, params.stacked_cluster_margin_m,
+                               params.stacked_cluster_min_share)
+    if not stacked:
+        return acq
+    labels = np.where(np.isin(acq.cluster_labels, stacked), acq.object_label, acq.cluster_labels)
+    return replace(acq, cluster_labels=labels)

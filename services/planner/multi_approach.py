@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from zgrasp.services.planner.acquire import Acquisition, acquire, with_stacked_clusters_merged
 from zgrasp.services.planner.antipodal import (
     HandTurns,
     NormalField,
@@ -187,6 +188,10 @@ def top_grasps(sound: list[Grasp], params: PlannerParams, count: int) -> list[Gr
 
 class MultiApproachPlanner(_Planner):
     """One run of the multi-approach planner (module docstring)."""
+
+    def acquire(self) -> Acquisition:
+        """Step A, with the pieces stacked on or under the object merged into it."""
+        return with_stacked_clusters_merged(acquire(self.points, self.T, self.params), self.params)
 
     def run(self) -> PlanResult:
         failed = self.segment()

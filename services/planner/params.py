@@ -73,6 +73,14 @@ class PlannerParams(BaseModel):
         2, ge=0, le=26, description="Step A: voxels with fewer occupied neighbours (of 26) are stray points, dropped.")
     cluster_min_points: PositiveInt = Field(30, description="Step A: least voxels for a cluster to be an object.")
     obstacle_min_points: PositiveInt = Field(3, description="Collision: least voxels for a cluster to count as an obstacle.")
+    stacked_cluster_min_share: float | None = Field(
+        0.5, gt=0, le=1, description="multi_approach step A: a cluster (>= obstacle_min_points voxels) whose "
+                                     "footprint on the table and the object's overlap, this share of the smaller one's "
+                                     "voxels within stacked_cluster_margin_m of the other's, is part of the object "
+                                     "(seen from high above, a bottle's neck top is a depth jump away from its "
+                                     "shoulder; None: never).")
+    stacked_cluster_margin_m: NonNegativeFloat = Field(
+        0.006, description="multi_approach step A: the larger of the two footprints grown by this for stacked_cluster_min_share.")
 
     # --- C. object frame ---
     degenerate_axis_rad: PositiveFloat = Field(

@@ -196,12 +196,16 @@ class _Planner:
                failed: str | None = None) -> PlanResult:
         return PlanResult(kind, reason, grasp, view, self.clock.report(), self.trace, failed)
 
+    def acquire(self) -> Acquisition:
+        """Step A as the paper does it."""
+        return acquire(self.points, self.T, self.params)
+
     def segment(self) -> PlanResult | None:
         """Steps A-C: the object isolated, in the world and in its own frame; the no-grasp result
         when step A finds no table or no object (else None)."""
         p, t = self.params, self.trace
         with self.clock("acquire"):
-            t.acquisition = acq = acquire(self.points, self.T, p)
+            t.acquisition = acq = self.acquire()
         if acq.table_sensor is None:
             return self.result("no_grasp", f"A: no table plane among {acq.valid_points} valid points", failed="A")
         if acq.object_label < 0:

@@ -87,8 +87,11 @@ def test_a_slab_on_its_edge_is_closed_level(evaluator):
     points, T = evaluator.cloud([*evaluator.table_meshes(), world], evaluator.survey_pose(), seed, 0)
     truth = TrueObject.from_mesh(spec.visual_mesh(), T_object, 5000, seed=1)
     plan = evaluator.planners["multi_approach"]
-    # with 16-voxel normals (the default) the level grasp also ranks first without the preference: 8 as before
-    no_preference = {"score_closing_tilt_cost": 0.0, "max_level_closing_tilt_rad": ANY_TILT, "normal_neighbours": 8}
+    # with 16-voxel normals (the default), or with the two 3-voxel pieces over the slab's footprint
+    # merged into it (stacked_cluster_min_share, the default), the level grasp also ranks first
+    # without the preference
+    no_preference = {"score_closing_tilt_cost": 0.0, "max_level_closing_tilt_rad": ANY_TILT, "normal_neighbours": 8,
+                     "stacked_cluster_min_share": None}
     untilted = plan(points, T, evaluator.planner_params.model_copy(update=no_preference), 0, 0)
     tilted = untilted.ranked_grasps[0].T_world_tcp[:3, 1] @ UP
     assert abs(tilted) > np.sin(np.radians(5.0))
