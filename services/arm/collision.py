@@ -160,6 +160,27 @@ class CollisionModel:
             out["points"] = np.full(A.shape[:2], np.inf)
         return out
 
+    def view_cone_points(self, T_world_sensor: np.ndarray) -> np.ndarray:
+        """World points filling the sensor's central view (``view_clear_*``): rays on a 7 x 7 grid
+        within the half angle about the optical axis, sampled every step from near to far (m)."""
+        p = self.params
+        t = np.tan(np.linspace(-p.view_clear_half_angle_rad, p.view_clear_half_angle_rad, 7))
+        x, y = np.meshgrid(t, t)
+        rays = np.column_stack([x.ravel(), y.ravel(), np.ones(x.size)])    # optical frame, unit z
+        depths = np.arange(p.view_clear_near_m, p.view_clear_far_m + 1e-9, p.view_clear_step_m)
+        local = (rays[:, None, :] * depths[None, :, None]).reshape(-1, 3)
+        T = np.asarray(T_world_sensor, float)
+        return local @ T[:3, :3].T + T[:3, 3]
+
+    def view_blocked(self, Q: np.ndarray, T_world_sensor: np.ndarray) -> np.ndarray:
+        """Per configuration of ``Q`` (N, 6) that holds the sensor at ``T_world_sensor``: whether an
+        arm link (not the hand or the camera, which are fixed in the image) is inside the sensor's
+        central view (:meth:`view_cone_points`), hiding what the camera was sent to look at."""
+        arm = np.array([b.group <= 5 for b in self.bodies])
+        A, B = self.capsules(np.atleast_2d(np.asarray(Q, float)))
+        gaps = point_segment_distance(self.view_cone_points(T_world_sensor), A[:, arm], B[:, arm]).min(axis=-1)
+        return np.any(gaps < self.radii[arm], axis=1)
+
     # ----------------------------------------------------------------------------- checks
     def check(self, Q: np.ndarray, allow_contact: bool = False, points: np.ndarray | None = None,
               ignore_fingers_for_points: bool = False, relax_from: np.ndarray | None = None) -> CollisionReport:

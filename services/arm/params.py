@@ -50,6 +50,12 @@ class ArmParams(BaseModel):
     camera_radius_m: PositiveFloat = 0.02
     camera_half_length_m: PositiveFloat = 0.045
     collision_check_step_rad: PositiveFloat = 0.02  # max joint change between two checked configurations
+    # a move of the sensor prefers IK solutions whose arm links stay out of the camera's view: a cone of
+    # this half angle about the optical axis, from view_clear_near_m to view_clear_far_m ahead
+    view_clear_half_angle_rad: float = Field(default=0.26, ge=0.0)
+    view_clear_near_m: PositiveFloat = 0.10
+    view_clear_far_m: PositiveFloat = 1.0
+    view_clear_step_m: PositiveFloat = 0.02  # spacing of the checked points along each ray of the cone
 
     # --- trajectories -------------------------------------------------------------------------
     trajectory_dt_s: PositiveFloat = 0.01

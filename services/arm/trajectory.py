@@ -62,11 +62,24 @@ class MotionPlanner:
         if not ik.ok:
             return PlanResult(ik.code, reason=ik.reason)
         kw = dict(allow_contact=allow_contact, points=points, relax_from=q0)
+        goals = self._view_clear_first(ik.solutions, T_goal) if self._is_sensor(T_flange_frame) else ik.solutions
         if motion == "linear":
-            return self._plan_linear(q0, T_goal, T_flange_frame, ik.solutions, kw)
+            return self._plan_linear(q0, T_goal, T_flange_frame, goals, kw)
         if motion != "free":
             return PlanResult("bad_request", reason=f"unknown motion {motion!r}")
-        return self._plan_free(q0, ik.solutions, T_flange_frame, kw)
+        return self._plan_free(q0, goals, T_flange_frame, kw)
+
+    def _is_sensor(self, T_flange_frame: np.ndarray) -> bool:
+        return bool(np.allclose(T_flange_frame, self.kin.model.T_flange_sensor))
+
+    def _view_clear_first(self, solutions: list[np.ndarray], T_world_sensor: np.ndarray) -> list[np.ndarray]:
+        """``solutions`` (nearest the current joints first) with those whose arm hides the sensor's
+        view (:meth:`CollisionModel.view_blocked`) moved last, each group in its order: the wrist
+        camera is sent somewhere to look, and an elbow or forearm across the image sees nothing."""
+        if not solutions:
+            return solutions
+        blocked = self.collision.view_blocked(np.array(solutions), T_world_sensor)
+        return [q for q, b in zip(solutions, blocked) if not b] + [q for q, b in zip(solutions, blocked) if b]
 
     # ----------------------------------------------------------------------------- free
     def _plan_free(self, q0: np.ndarray, goals: list[np.ndarray], T_flange_frame: np.ndarray, kw: dict) -> PlanResult:
