@@ -122,6 +122,7 @@ class CollisionModel:
         self._frames = np.array([b.frame for b in self.bodies])
         self._table = np.array([b.table for b in self.bodies])
         self._finger = np.array([b.finger for b in self.bodies])
+        self._arm_link = np.array([b.group <= 5 for b in self.bodies])   # not the hand or the camera
 
     # ----------------------------------------------------------------------------- geometry
     def capsules(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -176,7 +177,7 @@ class CollisionModel:
         """Per configuration of ``Q`` (N, 6) that holds the sensor at ``T_world_sensor``: whether an
         arm link (not the hand or the camera, which are fixed in the image) is inside the sensor's
         central view (:meth:`view_cone_points`), hiding what the camera was sent to look at."""
-        arm = np.array([b.group <= 5 for b in self.bodies])
+        arm = self._arm_link
         A, B = self.capsules(np.atleast_2d(np.asarray(Q, float)))
         gaps = point_segment_distance(self.view_cone_points(T_world_sensor), A[:, arm], B[:, arm]).min(axis=-1)
         return np.any(gaps < self.radii[arm], axis=1)

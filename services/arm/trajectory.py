@@ -62,11 +62,11 @@ class MotionPlanner:
         if not ik.ok:
             return PlanResult(ik.code, reason=ik.reason)
         kw = dict(allow_contact=allow_contact, points=points, relax_from=q0)
-        goals = self._view_clear_first(ik.solutions, T_goal) if self._is_sensor(T_flange_frame) else ik.solutions
         if motion == "linear":
-            return self._plan_linear(q0, T_goal, T_flange_frame, goals, kw)
+            return self._plan_linear(q0, T_goal, T_flange_frame, ik.solutions, kw)
         if motion != "free":
             return PlanResult("bad_request", reason=f"unknown motion {motion!r}")
+        goals = self._view_clear_first(ik.solutions, T_goal) if self._is_sensor(T_flange_frame) else ik.solutions
         return self._plan_free(q0, goals, T_flange_frame, kw)
 
     def _is_sensor(self, T_flange_frame: np.ndarray) -> bool:

@@ -20,10 +20,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import ConvexHull
 
 from zgrasp.services.planner.arrays import column_max, column_min, finite_rows
-from zgrasp.services.planner.hidden_back import footprint_hull, table_plane_axes
+from zgrasp.services.planner.hidden_back import footprint_hull, table_plane_axes, within_hull
 from zgrasp.services.planner.params import PlannerParams
 from zgrasp.services.planner.plane import Plane, RansacSettings, ransac_plane
 
@@ -224,12 +223,6 @@ def acquire(points: np.ndarray, T_world_sensor: np.ndarray, params: PlannerParam
     return Acquisition(table, voxels.centroids, voxels.counts, labels, label, len(valid_index), index, voxels.of_point)
 
 
-def share_inside_hull(points_2d: np.ndarray, hull: ConvexHull, margin_m: float) -> float:
-    """Share of ``points_2d`` inside ``hull`` grown by ``margin_m`` (m)."""
-    offsets = points_2d @ hull.equations[:, :2].T + hull.equations[:, 2]
-    return float(np.mean(np.all(offsets <= margin_m, axis=1)))
-
-
 def stacked_clusters(voxels: np.ndarray, labels: np.ndarray, label: int, up: np.ndarray, min_points: int,
                      margin_m: float, min_share: float) -> list[int]:
     """The clusters of at least ``min_points`` voxels stacked on or under cluster ``label``: seen
@@ -252,7 +245,7 @@ def stacked_clusters(voxels: np.ndarray, labels: np.ndarray, label: int, up: np.
             continue
         pair = [(hulls[j].volume if hulls[j] is not None else 0.0, j) for j in (k, label)]
         (_, small), (large_area, large) = sorted(pair)
-        if large_area > 0 and share_inside_hull(prints[small], hulls[large], margin_m) >= min_share:
+        if large_area > 0 and float(np.mean(within_hull(prints[small], hulls[large], margin_m))) >= min_share:
             stacked.append(k)
     return stacked
 

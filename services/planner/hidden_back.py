@@ -96,7 +96,12 @@ def inside_footprint(points_world: np.ndarray, seen_world: np.ndarray, up: np.nd
     hull = footprint_hull(seen_world @ axes)
     if hull is None:
         return np.ones(len(points_world), bool)
-    return np.all((points_world @ axes) @ hull.equations[:, :2].T + hull.equations[:, 2] <= margin_m, axis=1)
+    return within_hull(points_world @ axes, hull, margin_m)
+
+
+def within_hull(points_2d: np.ndarray, hull: ConvexHull, margin_m: float) -> np.ndarray:
+    """Mask: which of ``points_2d`` (N, 2) lie inside the 2D convex ``hull`` grown by ``margin_m`` (m)."""
+    return np.all(points_2d @ hull.equations[:, :2].T + hull.equations[:, 2] <= margin_m, axis=1)
 
 
 def beyond_inner_octagon(points_2d: np.ndarray) -> np.ndarray:
