@@ -54,15 +54,33 @@ class ExecutionResult(Message):
     duration_s: NonNegativeFloat = 0.0
 
 
+MAX_OBSTACLE_POINTS = 8192   # a move's (or a plan's) obstacle points: 96 KB of float32 at most
+
+
+def no_obstacles() -> np.ndarray:
+    return np.zeros((0, 3), np.float32)
+
+
+OBSTACLES = ArrayRule("float32", (2,), (3,), max_bytes=MAX_OBSTACLE_POINTS * 3 * 4)
+"""The array rule of an ``obstacles`` field: (N, 3) world points, metres."""
+
+
 class MoveRequest(Message):
-    """Move the TCP (or the depth sensor, for a next view) to ``target`` in the world frame."""
+    """Move the TCP (or the depth sensor, for a next view) to ``target`` in the world frame.
+
+    ``obstacles`` (N, 3) float32, world frame, m: points the arm, the hand and the camera keep the
+    arm's ``obstacle_margin_m`` from on the way and at the goal (the scene a plan saw: its
+    ``obstacles``); the hand (coupling, palm, fingers) is not checked against them on a move that
+    allows contact. Empty: the table and the arm itself only."""
 
     SCHEMA: ClassVar[str] = "zgrasp/MoveRequest"
+    ARRAYS: ClassVar[dict[str, ArrayRule]] = {"obstacles": OBSTACLES}
     target: Pose
     frame: Literal["tcp", "sensor"] = "tcp"
     motion: Literal["free", "linear"] = "free"
     speed_scale: float = Field(default=1.0, gt=0.0, le=1.0)
     allow_contact: bool = False
+    obstacles: np.ndarray = Field(default_factory=no_obstacles)
 
 
 class MoveResult(Message):

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from typing import ClassVar, Union
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from zgrasp.common.messages.codec import JSON_INF_NAN, Message
+from zgrasp.common.messages.codec import JSON_INF_NAN, ArrayRule, Message
 from zgrasp.common.messages.fields import Pose, Seq
+from zgrasp.common.messages.motion import OBSTACLES, no_obstacles
 
 
 class RankedGrasp(BaseModel):
@@ -41,9 +43,12 @@ class GraspPlan(Message):
     """A grasp: TCP pose (docs/DESIGN.md TCP frame), object width and finger opening (m), balance numbers.
 
     The top-level fields are the best grasp; ``grasps`` is every ranked grasp, best first (the
-    first equals the top-level fields)."""
+    first equals the top-level fields). ``obstacles`` (N, 3) float32, world frame, m: what the cloud
+    showed standing on the table (the object and whatever stands near it), for the arm's moves to
+    keep clear of (``MoveRequest.obstacles``)."""
 
     SCHEMA: ClassVar[str] = "zgrasp/GraspPlan"
+    ARRAYS: ClassVar[dict[str, ArrayRule]] = {"obstacles": OBSTACLES}
     T_world_tcp: Pose
     width: float
     opening: float
@@ -55,15 +60,17 @@ class GraspPlan(Message):
     cloud_stamp: float = 0.0
     timing_ms: dict[str, float] = Field(default_factory=dict)
     grasps: list[RankedGrasp] = Field(default_factory=list)
+    obstacles: np.ndarray = Field(default_factory=no_obstacles)
 
 
 class NextView(Message):
     """No grasp from this view: where to put the sensor next (eq. 4), the angle beta and why.
 
     The top-level fields are the best view; ``candidates`` is every ranked view, best first, so
-    the caller can take the first one the arm reaches."""
+    the caller can take the first one the arm reaches. ``obstacles``: as :class:`GraspPlan`'s."""
 
     SCHEMA: ClassVar[str] = "zgrasp/NextView"
+    ARRAYS: ClassVar[dict[str, ArrayRule]] = {"obstacles": OBSTACLES}
     T_world_sensor: Pose
     beta: float
     reason: str
@@ -72,6 +79,7 @@ class NextView(Message):
     cloud_stamp: float = 0.0
     timing_ms: dict[str, float] = Field(default_factory=dict)
     candidates: list[ViewCandidate] = Field(default_factory=list)
+    obstacles: np.ndarray = Field(default_factory=no_obstacles)
 
 
 class NoGrasp(Message):

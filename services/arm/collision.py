@@ -123,6 +123,7 @@ class CollisionModel:
         self._table = np.array([b.table for b in self.bodies])
         self._finger = np.array([b.finger for b in self.bodies])
         self._arm_link = np.array([b.group <= 5 for b in self.bodies])   # not the hand or the camera
+        self._hand = np.array([b.frame == FRAME_TCP for b in self.bodies])  # coupling, palm, fingers
 
     # ----------------------------------------------------------------------------- geometry
     def capsules(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -152,14 +153,19 @@ class CollisionModel:
         out = {"table": np.minimum(A[..., 2], B[..., 2]) - self.radii}
         i, j = self.pairs[:, 0], self.pairs[:, 1]
         out["self"] = segment_distance(A[:, i], B[:, i], A[:, j], B[:, j]) - self.radii[i] - self.radii[j]
-        if points is not None and len(points):
-            P = np.asarray(points, float).reshape(-1, 3)
-            chunk = max(1, int(2_000_000 // (len(self.bodies) * len(P))))
-            gaps = [point_segment_distance(P, A[k:k + chunk], B[k:k + chunk]).min(axis=-1) for k in range(0, len(A), chunk)]
-            out["points"] = np.concatenate(gaps) - self.radii
-        else:
-            out["points"] = np.full(A.shape[:2], np.inf)
+        out["points"] = (np.full(A.shape[:2], np.inf) if points is None or not len(points)
+                         else points_gaps(np.asarray(points, float).reshape(-1, 3), A, B, self.radii))
         return out
+
+    def outside_arm(self, points: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """``points`` (N, 3, world) less those within ``obstacle_self_filter_m`` of a body of the arm,
+        the hand or the camera at joints ``q``: the robot itself, as its own camera saw it."""
+        P = np.asarray(points, float).reshape(-1, 3)
+        if not len(P):
+            return P
+        A, B = self.capsules(np.asarray(q, float)[None])
+        gaps = point_segment_distance(P, A[0], B[0]) - self.radii[:, None]      # (B, N)
+        return P[np.all(gaps > self.params.obstacle_self_filter_m, axis=0)]
 
     def view_cone_points(self, T_world_sensor: np.ndarray) -> np.ndarray:
         """World points filling the sensor's central view (``view_clear_*``): rays on a 7 x 7 grid
@@ -184,7 +190,7 @@ class CollisionModel:
 
     # ----------------------------------------------------------------------------- checks
     def check(self, Q: np.ndarray, allow_contact: bool = False, points: np.ndarray | None = None,
-              ignore_fingers_for_points: bool = False, relax_from: np.ndarray | None = None) -> CollisionReport:
+              ignore_hand_for_points: bool = False, relax_from: np.ndarray | None = None) -> CollisionReport:
         """Check a batch of configurations; ``relax_from`` (a start configuration already in contact)
         lets each body / pair stay as deep as it is there, but not go deeper."""
         Q = np.atleast_2d(np.asarray(Q, float))
@@ -192,8 +198,8 @@ class CollisionModel:
         t_lim = np.broadcast_to(self.table_margins(allow_contact), c["table"].shape[1:]).copy()
         s_lim = np.full(len(self.pairs), self.params.self_collision_margin_m)
         p_lim = np.full(len(self.bodies), self.params.obstacle_margin_m)
-        if ignore_fingers_for_points:
-            p_lim = np.where(self._finger, -np.inf, p_lim)
+        if ignore_hand_for_points:
+            p_lim = np.where(self._hand, -np.inf, p_lim)
         if relax_from is not None:
             c0 = self.clearances(np.asarray(relax_from, float)[None], points)
             slack = 1e-4
@@ -222,6 +228,26 @@ class CollisionModel:
     def check_path(self, waypoints: np.ndarray, step_rad: float | None = None, **kw) -> CollisionReport:
         """Check a piecewise-linear joint path at a resolution of ``step_rad`` per joint."""
         return self.check(densify(waypoints, step_rad or self.params.collision_check_step_rad), **kw)
+
+
+EXACT_WITHIN_M = 0.05   # bodies whose bound on the gap to the points is above this get the bound, not the exact gap
+
+
+def points_gaps(P: np.ndarray, A: np.ndarray, B: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Gap (m) from each capsule ``A``-``B`` (N, S, 3) of radius ``radii`` (S,) to the nearest of
+    ``P`` (M, 3): (N, S). A capsule farther than ``EXACT_WITHIN_M`` from the points' bounding sphere
+    gets its gap to that sphere (a lower bound, above every margin) instead of the exact value: most
+    of the arm is far from the scene, and M x N x S distances would be most of a move's planning time."""
+    centre = P.mean(axis=0)
+    extent = float(np.max(np.linalg.norm(P - centre, axis=1)))
+    bound = point_segment_distance(centre[None], A, B)[..., 0] - extent - radii
+    out = bound.copy()
+    near = np.argwhere(bound <= EXACT_WITHIN_M)
+    chunk = max(1, int(2_000_000 // len(P)))
+    for k in range(0, len(near), chunk):
+        n, s = near[k:k + chunk, 0], near[k:k + chunk, 1]
+        out[n, s] = point_segment_distance(P, A[n, s], B[n, s]).min(axis=-1) - radii[s]
+    return out
 
 
 def densify(waypoints: np.ndarray, step_rad: float) -> np.ndarray:

@@ -40,6 +40,9 @@ class ArmParams(BaseModel):
         default_factory=lambda: load_gripper_spec().finger_table_clearance_m, ge=0.0)
     self_collision_margin_m: float = Field(default=0.0, ge=0.0)
     obstacle_margin_m: float = Field(default=0.005, ge=0.0)
+    # a move's obstacle points this near a body of the arm where it stands are the arm itself, seen by
+    # its own camera: dropped before the move is planned
+    obstacle_self_filter_m: float = Field(default=0.03, ge=0.0)
     base_radius_m: PositiveFloat = 0.075
     shoulder_radius_m: PositiveFloat = 0.06
     upper_arm_radius_m: PositiveFloat = 0.055

@@ -81,7 +81,12 @@ class ArmService:
         except ValueError as e:
             return _fail("execution_failed", f"bad joint state from the arm backend: {e}")
         # 3. path and timing
-        plan = self.planner.plan(q0, T_goal, T_flange_frame, motion=req.motion, allow_contact=req.allow_contact)
+        if not np.isfinite(req.obstacles).all():
+            return _fail("bad_request", f"obstacles: {int((~np.isfinite(req.obstacles).all(axis=1)).sum())} of "
+                                        f"{len(req.obstacles)} points are not finite")
+        obstacles = self.collision.outside_arm(req.obstacles, q0)
+        plan = self.planner.plan(q0, T_goal, T_flange_frame, motion=req.motion, allow_contact=req.allow_contact,
+                                 points=obstacles)
         if not plan.ok:
             return _fail(plan.code, plan.reason)
         vmax, amax = joint_limits(self.model, p, req.speed_scale)
@@ -92,7 +97,8 @@ class ArmService:
         if self.recorder is not None and self.recorder.active:
             target = T_goal if req.frame == "tcp" else None
             try:
-                self.recorder.with_stream(lambda rec: log_trajectory(rec, traj, self.model, target=target))
+                self.recorder.with_stream(lambda rec: log_trajectory(rec, traj, self.model, target=target,
+                                                                     obstacles=obstacles))
             except Exception:  # a recording problem never fails a move
                 log.exception("logging the trajectory failed")
         # 4. execute
@@ -125,10 +131,12 @@ def _fail(code: str, reason: str, waypoints: int = 0, duration_s: float = 0.0) -
 
 
 def log_trajectory(rec, traj: JointTrajectory, model: RobotModel, entity: str = "/arm/trajectory",
-                   target: np.ndarray | None = None, coordinate_frame: str | None = None) -> None:
+                   target: np.ndarray | None = None, coordinate_frame: str | None = None,
+                   obstacles: np.ndarray | None = None) -> None:
     """Draw a trajectory's TCP path (world frame) as a LineStrips3D at ``{entity}/tcp_path``, its end
-    point, and the target TCP position when given. ``rec`` is a ``rerun.RecordingStream`` (None: no-op);
-    ``coordinate_frame`` names the Rerun transform frame the points are in (e.g. "world")."""
+    point, the target TCP position when given, and the obstacle points the move kept clear of (at
+    ``{entity}/obstacles``, cleared when it had none). ``rec`` is a ``rerun.RecordingStream`` (None:
+    no-op); ``coordinate_frame`` names the Rerun transform frame the points are in (e.g. "world")."""
     if rec is None:
         return
     import rerun as rr
@@ -144,6 +152,9 @@ def log_trajectory(rec, traj: JointTrajectory, model: RobotModel, entity: str = 
     }
     if target is not None:
         items[f"{entity}/target"] = rr.Points3D(np.asarray(target, float)[None, :3, 3], radii=0.008, colors=[[0, 200, 80]])
+    if obstacles is not None:
+        items[f"{entity}/obstacles"] = rr.Points3D(np.asarray(obstacles, np.float32).reshape(-1, 3), radii=0.004,
+                                                   colors=[[200, 60, 200]])
     for path, archetype in items.items():
         rec.log(path, archetype)
         if coordinate_frame:

@@ -54,14 +54,17 @@ class MotionPlanner:
     def plan(self, q0: np.ndarray, T_world_frame: np.ndarray, T_flange_frame: np.ndarray | None = None,
              motion: str = "free", allow_contact: bool = False, points: np.ndarray | None = None) -> PlanResult:
         """Path from joints ``q0`` to the frame pose ``T_world_frame`` (codes: ok, unreachable,
-        ik_failure, collision)."""
+        ik_failure, collision); ``points`` (N, 3, world): obstacles the bodies keep
+        ``obstacle_margin_m`` from, the hand (coupling, palm, fingers) excepted when ``allow_contact``:
+        the planner checked the hand against the cloud on its approach."""
         q0 = np.asarray(q0, float)
         T_flange_frame = self.kin.model.T_flange_tcp if T_flange_frame is None else np.asarray(T_flange_frame, float)
         T_goal = np.asarray(T_world_frame, float)
         ik = self.kin.solve(T_goal, seed=q0, T_flange_frame=T_flange_frame)
         if not ik.ok:
             return PlanResult(ik.code, reason=ik.reason)
-        kw = dict(allow_contact=allow_contact, points=points, relax_from=q0)
+        points = None if points is None or len(points) == 0 else np.asarray(points, float)
+        kw = dict(allow_contact=allow_contact, points=points, ignore_hand_for_points=allow_contact, relax_from=q0)
         if motion == "linear":
             return self._plan_linear(q0, T_goal, T_flange_frame, ik.solutions, kw)
         if motion != "free":

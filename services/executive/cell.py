@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from zgrasp.common.gripper import load_gripper_spec
-from zgrasp.common.messages import GripperCommand, GripperResult, JointState, MoveRequest, MoveResult, Verdict
+from zgrasp.common.messages import GripperCommand, GripperResult, JointState, MoveResult, Verdict
 from zgrasp.common.robot_model import load_robot_model
 from zgrasp.common.transport import Latest, RemoteError, alive_keys, wait_alive
 from zgrasp.services.arm.backends import ArmContext, LimitedBackend
@@ -116,9 +116,8 @@ class DryRunEpisode(CellEpisode):
 
     def _move(self, T: np.ndarray, frame: str, motion: str, speed: float, contact: bool = False,
               raise_on_fail: bool = True) -> MoveResult:
-        msg = MoveRequest(target=T.tolist(), frame=frame, motion=motion, speed_scale=speed, allow_contact=contact)
         try:
-            result = self._checker().move(msg)
+            result = self._checker().move(self._move_request(T, frame, motion, speed, contact))
         except RemoteError as e:
             result = MoveResult(ok=False, code="execution_failed", reason=f"{e.code}: {e.message}")
         self.checked_moves += 1

@@ -36,6 +36,8 @@ from zgrasp.common.messages import (
     Verdict,
     VerdictRequest,
 )
+from zgrasp.common.messages.motion import no_obstacles
+from zgrasp.common.messages.selectors import MAX_ALTERNATIVES
 from zgrasp.common.recording import EpisodeRecorder, merge_parts
 from zgrasp.common.transport import RemoteError, alive_keys, publisher, request, wait_alive
 from zgrasp.services.executive.blueprint import episode_blueprint
@@ -133,6 +135,7 @@ class Episode:
         self.verdict: Verdict | None = None
         self._blocked = False    # an approach of the current view's cloud was blocked (see _reach_grasp)
         self._last_cloud_pose: np.ndarray | None = None   # T_world_sensor of the last cloud planned on
+        self._obstacles = no_obstacles()   # what the last plan saw above the table: free moves keep clear of it
 
     # -- the episode ---------------------------------------------------------------------------
     def run(self) -> EpisodeResult:
@@ -274,7 +277,11 @@ class Episode:
         self._reached = None
         alternative = 0
         for _ in range(p.max_alternatives + 1):
+            if alternative > MAX_ALTERNATIVES:
+                break   # the planner ranks no more answers on one cloud
             reply = self._timed("plan", lambda: self._plan(seq, view, max_views, alternative))
+            if isinstance(reply, (GraspPlan, NextView)):
+                self._obstacles = reply.obstacles
             if isinstance(reply, NoGrasp) or (isinstance(reply, NextView) and view + 1 == max_views):
                 refused = f" (after the arm refused: {'; '.join(refusals)})" if refusals else ""
                 raise EpisodeFailed("plan", reply.reason + refused)
@@ -362,9 +369,17 @@ class Episode:
         self.ground_truth[label] = truth.header_fields()
 
     # -- service calls -------------------------------------------------------------------------
+    def _move_request(self, T: np.ndarray, frame: str, motion: str, speed: float, contact: bool) -> MoveRequest:
+        """A move of ``frame`` to ``T``; a free move (its path is the arm's to choose) keeps clear of
+        what the last plan saw above the table (``free_moves_avoid_obstacles``); a straight-line move
+        follows the line the planner checked."""
+        avoid = motion == "free" and self.ctx.params.free_moves_avoid_obstacles
+        return MoveRequest(target=T.tolist(), frame=frame, motion=motion, speed_scale=speed, allow_contact=contact,
+                           obstacles=self._obstacles if avoid else no_obstacles())
+
     def _move(self, T: np.ndarray, frame: str, motion: str, speed: float, contact: bool = False,
               raise_on_fail: bool = True) -> MoveResult:
-        msg = MoveRequest(target=T.tolist(), frame=frame, motion=motion, speed_scale=speed, allow_contact=contact)
+        msg = self._move_request(T, frame, motion, speed, contact)
         result = request(self.ctx.session, self.ctx.keys.arm_move, msg, MoveResult, timeout_s=self.ctx.params.move_timeout_s)
         if raise_on_fail and not result.ok:
             raise EpisodeFailed(self._phase, f"{result.code}: {result.reason}")

@@ -35,6 +35,10 @@ class ExecutiveParams(BaseModel):
     close_force_n: float = Field(40.0, gt=0)
     approach_speed_scale: float = Field(0.3, gt=0, le=1)
     free_speed_scale: float = Field(1.0, gt=0, le=1)
+    free_moves_avoid_obstacles: bool = Field(
+        True, description="a free move (to a pre-grasp, a next view) sends the arm what the last plan saw above "
+                          "the table (the plan's obstacles), and the arm's path and goal keep clear of it; a "
+                          "straight-line move follows the line the planner checked")
     exclusive_robot: bool = Field(True, description="while an episode runs, the arm, gripper and sim refuse commands "
                                   "from anyone else (false: allow manual jogging during episodes)")
     required_services: list[str] = Field(["sim", "camera", "planner", "arm", "gripper"])

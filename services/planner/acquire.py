@@ -60,6 +60,21 @@ class Acquisition:
         sizes = np.bincount(self.cluster_labels) if len(self.cluster_labels) else np.zeros(0, int)
         return self.scene_voxels[sizes[self.cluster_labels] >= min_points]
 
+    def standing_voxels(self, min_points: int, max_gap_m: float) -> np.ndarray:
+        """Voxels of the object and of every other cluster of at least ``min_points`` voxels whose
+        lowest voxel is within ``max_gap_m`` (m) of the table: what stands on it. A cluster that
+        floats above the table is the robot's own arm seen by its camera (or a hand over the scene)."""
+        labels = self.cluster_labels
+        if not len(labels) or self.table_sensor is None:
+            return self.scene_voxels[:0]
+        sizes = np.bincount(labels)
+        lowest = np.full(len(sizes), np.inf)
+        np.minimum.at(lowest, labels, self.table_sensor.signed_distance(self.scene_voxels))
+        standing = (sizes >= min_points) & (lowest <= max_gap_m)
+        if self.object_label >= 0:
+            standing[self.object_label] = True
+        return self.scene_voxels[standing[labels]]
+
 
 def depth_range_mask(depth: np.ndarray, min_m: float, max_m: float) -> np.ndarray:
     """Paper's distance filter: depth (optical z, m) within [min_m, max_m]; NaN is never kept."""

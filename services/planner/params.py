@@ -319,6 +319,16 @@ class PlannerParams(BaseModel):
     max_friction_mu: PositiveFloat = Field(
         0.45, description="Antipodality: a grasp whose contacts need more friction than this (estimated from the "
                          "cloud's normals) is rejected.")
+    arm_obstacle_support_m: NonNegativeFloat = Field(
+        0.02, description="A plan's obstacles for the arm's moves: the object and the clusters whose lowest voxel is "
+                          "within this of the table (what stands on it; a cluster floating above it is the arm "
+                          "itself, seen by its own camera).")
+    arm_obstacle_voxel_m: PositiveFloat = Field(
+        0.01, description="A plan's obstacles for the arm's moves (the voxels step A found above the table, world "
+                          "frame): one voxel per cube of this side (the arm's bodies are capsules 2-7.5 cm thick).")
+    arm_obstacle_max_points: NonNegativeInt = Field(
+        2048, le=8192, description="A plan's obstacles for the arm's moves: at most this many, evenly strided "
+                                   "(0: none sent).")
     min_points_between_pads: NonNegativeInt = Field(
         5, description="multi_approach: a grasp with fewer object voxels (seen or modelled back) where the pads "
                        "close is rejected: it would close on nothing.")

@@ -130,6 +130,21 @@ class PlanTrace:
         """Fig. 2(e): the object on XOY (a view of ``object_points``)."""
         return None if self.object_points is None else project_xoy(self.object_points)
 
+    def obstacles_world(self, params: PlannerParams) -> np.ndarray:
+        """What step A found standing on the table, for the arm's moves to keep clear of
+        (:meth:`Acquisition.standing_voxels`: the object and the clusters of at least
+        ``obstacle_min_points`` voxels within ``arm_obstacle_support_m`` of the table), one voxel per
+        cube of side ``arm_obstacle_voxel_m``, evenly strided to at most ``arm_obstacle_max_points``;
+        world frame (m, float32); none when step A found no table."""
+        p, acq = params, self.acquisition
+        if acq is None or acq.table_sensor is None or p.arm_obstacle_max_points <= 0:
+            return np.zeros((0, 3), np.float32)
+        world = to_world(acq.standing_voxels(p.obstacle_min_points, p.arm_obstacle_support_m), self.T_world_sensor)
+        cube_m, max_points = p.arm_obstacle_voxel_m, p.arm_obstacle_max_points
+        _, first = np.unique(np.floor(world / cube_m).astype(np.int64), axis=0, return_index=True)
+        world = world[np.sort(first)]
+        return world[::-(-len(world) // max_points) or 1].astype(np.float32)
+
 
 @dataclass
 class PlanResult:

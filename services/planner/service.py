@@ -87,20 +87,21 @@ def cloud_crc32(points: np.ndarray) -> int:
 
 def to_reply(result: PlanResult, cloud: PointCloud, crc32: int | None = None) -> Message:
     """The planner result as a GraspPlan / NextView / NoGrasp message (``crc32``: the cloud's checksum,
-    when already known)."""
+    when already known); a grasp or a next view carries the scene's obstacles for the arm's moves."""
     common = dict(cloud_seq=cloud.seq, cloud_crc32=cloud_crc32(cloud.points) if crc32 is None else crc32,
                   cloud_stamp=cloud.stamp, timing_ms=dict(result.timing_ms))
     data = result.to_dict()
+    if result.kind == "no_grasp":
+        return NoGrasp(reason=result.reason, **common)
+    common["obstacles"] = result.trace.obstacles_world(result.trace.params)
     if result.kind == "grasp":
         g = result.grasp
         return GraspPlan(T_world_tcp=g.T_world_tcp.tolist(), width=g.width_m, opening=g.opening_m,
                          xoy_angle=g.xoy_angle_rad, xoz_diff=g.xoz_diff_m, reason=result.reason,
                          grasps=[RankedGrasp(**r) for r in data["grasps"]], **common)
-    if result.kind == "next_view":
-        v = result.next_view
-        return NextView(T_world_sensor=v.T_world_sensor.tolist(), beta=v.beta_rad, reason=v.reason,
-                        candidates=[ViewCandidate(**c) for c in data["next_views"]], **common)
-    return NoGrasp(reason=result.reason, **common)
+    v = result.next_view
+    return NextView(T_world_sensor=v.T_world_sensor.tolist(), beta=v.beta_rad, reason=v.reason,
+                    candidates=[ViewCandidate(**c) for c in data["next_views"]], **common)
 
 
 class PlannerService:

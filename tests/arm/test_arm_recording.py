@@ -1,4 +1,4 @@
-"""log_trajectory writes the TCP path under /arm/... into an .rrd that reads back."""
+"""log_trajectory writes the TCP path and the move's obstacles under /arm/... into an .rrd that reads back."""
 
 import numpy as np
 import rerun.chunk
@@ -16,7 +16,8 @@ def test_log_trajectory_draws_the_tcp_path(tmp_path):
     traj = JointTrajectory(times=np.arange(25) * 0.01, positions=Q)
     path = tmp_path / "episode.rrd"
     rec = open_recording("zgrasp", "arm-test", path)
-    log_trajectory(rec, traj, model, target=model.tcp_pose(Q[-1]))
+    obstacles = np.array([[0.5, 0.0, 0.1], [0.5, 0.02, 0.1]], np.float32)
+    log_trajectory(rec, traj, model, target=model.tcp_pose(Q[-1]), obstacles=obstacles)
     log_trajectory(None, traj, model)  # no recording: nothing happens
     rec.flush()
     rec.disconnect()
@@ -29,3 +30,6 @@ def test_log_trajectory_draws_the_tcp_path(tmp_path):
     assert pts.shape == (25, 3)
     expected = np.array([model.tcp_pose(qq)[:3, 3] for qq in Q])
     np.testing.assert_allclose(pts, expected, atol=1e-5)
+    obstacle_chunk = next(c for c in chunks if c.entity_path == "/arm/trajectory/obstacles")
+    logged = obstacle_chunk.to_record_batch().column("Points3D:positions").to_pylist()[0]
+    np.testing.assert_array_equal(np.array(logged, np.float32), obstacles)

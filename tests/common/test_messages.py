@@ -13,6 +13,7 @@ from zgrasp.common.messages import (
     JointState,
     MessageError,
     MoveRequest,
+    MoveResult,
     PointCloud,
     decode,
     encode,
@@ -45,9 +46,18 @@ def test_unorganised_and_empty_clouds_round_trip():
 
 
 def test_json_only_message_round_trips():
+    msg = MoveResult(ok=False, code="collision", reason="all 8 IK solutions collide", waypoints=3)
+    assert decode(*encode(msg), MoveResult) == msg
+
+
+def test_a_plan_round_trips_with_and_without_its_obstacles():
     T = np.eye(4).tolist()
-    msg = GraspPlan(T_world_tcp=T, width=0.05, opening=0.06, xoy_angle=0.01, xoz_diff=0.001, timing_ms={"total": 3.0})
-    assert decode(*encode(msg), GraspPlan) == msg
+    for obstacles in (np.zeros((0, 3), np.float32), np.arange(12, dtype=np.float32).reshape(4, 3) / 10):
+        msg = GraspPlan(T_world_tcp=T, width=0.05, opening=0.06, xoy_angle=0.01, xoz_diff=0.001, timing_ms={"total": 3.0},
+                        obstacles=obstacles)
+        back = decode(*encode(msg), GraspPlan)
+        assert back.header_fields() == msg.header_fields()
+        assert back.obstacles.dtype == np.float32 and np.array_equal(back.obstacles, obstacles)
 
 
 @pytest.mark.parametrize("mutate, needle", [

@@ -106,7 +106,10 @@ def test_shared_memory_and_network_paths_give_byte_identical_clouds_and_identica
         shm_plan, net_plan = replies[shm_robot], replies[net_robot]
         assert shm_plan.cloud_crc32 == net_plan.cloud_crc32 == zlib.crc32(sent_bytes)
         assert type(shm_plan) is type(net_plan)
-        assert shm_plan.model_dump(exclude={"timing_ms"}) == net_plan.model_dump(exclude={"timing_ms"})
+        assert shm_plan.model_dump(exclude={"timing_ms", *shm_plan.ARRAYS}) == net_plan.model_dump(
+            exclude={"timing_ms", *net_plan.ARRAYS})
+        for name in shm_plan.ARRAYS:        # a plan's obstacles, bit for bit
+            assert getattr(shm_plan, name).tobytes() == getattr(net_plan, name).tobytes()
     finally:
         for s in (camera, local, remote):
             s.close()

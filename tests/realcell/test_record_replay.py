@@ -104,4 +104,5 @@ def test_replaying_the_mcap_gives_the_same_clouds_poses_and_plans(recorded):
         assert isinstance(a, GraspPlan | NextView), a  # a plan of the bottle, not of an empty table
         assert abs(b.cloud_stamp - a.cloud_stamp) < 1e-9
         same = {"timing_ms", "cloud_stamp"}
-        assert b.model_dump(exclude=same) == a.model_dump(exclude=same)  # bit-identical plans
+        assert b.model_dump(exclude=same | {"obstacles"}) == a.model_dump(exclude=same | {"obstacles"})
+        assert b.obstacles.tobytes() == a.obstacles.tobytes()      # bit-identical plans and obstacles

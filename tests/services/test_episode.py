@@ -103,6 +103,19 @@ def test_recorded_cloud_sizes_and_grasp_match_the_messages(water_bottle):
     np.testing.assert_allclose(np.ravel(translations[-1]), grasp_T[:3, 3], atol=1e-5)
 
 
+def test_the_free_moves_kept_clear_of_what_the_plan_saw(water_bottle):
+    """The executive sent the plan's obstacles with its free moves and the arm planned around them:
+    each move's obstacle points are in the arm's recording, those of the pre-grasp on the bottle."""
+    result, runs_dir, _ = water_bottle
+    moves = column(runs_dir / result.episode_id / "episode.rrd", "/arm/trajectory/obstacles", "positions")
+    seen = [np.asarray(points, float).reshape(-1, 3) for points in moves if len(points)]
+    assert len(moves) >= 4 and seen, "no move carried obstacles"     # survey, pre-grasp, approach, lift at least
+    bottle = np.asarray(result.ground_truth["reset"]["T_world_object"])
+    for points in seen:
+        off_axis = np.linalg.norm(points[:, :2] - bottle[:2, 3], axis=1)
+        assert off_axis.max() < 0.036 + 0.015 and points[:, 2].max() < 0.232 + 0.015
+
+
 def test_cloud_reaches_the_planner_intact(client, stack):
     """Bytes (crc32), seq and stamp the planner reports equal what the camera published."""
     keys = Keys(stack.robot)
