@@ -46,6 +46,7 @@ from zgrasp.services.executive.results import new_episode_id, write_result
 
 FLIP_ABOUT_APPROACH = make_transform(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
 GROUND_TRUTH_TIMEOUT_S = 5.0
+PLANNING_REFUSALS = ("ik_failure", "collision")   # MoveResult codes of a move refused before the arm moved
 
 
 def ranked_plans(reply: GraspPlan) -> list[GraspPlan]:
@@ -177,10 +178,23 @@ class Episode:
             T_grasp = self._look_again_after_empty_close(T_grasp)
             closed = self._close()
         lift = make_transform(np.eye(3), np.array([0.0, 0.0, p.lift_m])) @ T_grasp
-        self._timed("lift", lambda: self._move(lift, "tcp", "linear", p.approach_speed_scale, contact=True))
+        self._timed("lift", lambda: self._lift(lift))
         self.verdict = self._timed("verdict", self._judge)
 
     # -- phases --------------------------------------------------------------------------------
+    def _lift(self, T_lift: np.ndarray) -> None:
+        """Straight up to ``T_lift``; when the arm refuses that line before moving (an IK branch
+        change on the way, or its links meeting each other or the table), the same pose by a free
+        move, whose path the arm chooses clear of the table and itself (``lift_free_when_refused``)."""
+        p = self.ctx.params
+        straight = self._move(T_lift, "tcp", "linear", p.approach_speed_scale, contact=True, raise_on_fail=False)
+        if straight.ok:
+            return
+        if not (p.lift_free_when_refused and straight.code in PLANNING_REFUSALS):
+            raise EpisodeFailed(self._phase, f"{straight.code}: {straight.reason}")
+        self._event("lift", f"the straight lift refused ({straight.code}: {straight.reason}): lifting by a free move")
+        self._move(T_lift, "tcp", "free", p.approach_speed_scale, contact=True)
+
     def _survey_pose(self) -> np.ndarray:
         """The first view's sensor pose: the request's, else the survey view of the parameters."""
         if self.req.survey_pose is not None:

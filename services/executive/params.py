@@ -30,6 +30,9 @@ class ExecutiveParams(BaseModel):
                                 "back along the approach instead (0: none); a pre-grasp on the robot's side of "
                                 "the object can fall inside the arm's inner workspace around its base")
     lift_m: float = Field(0.15, gt=0, description="lift height after closing")
+    lift_free_when_refused: bool = Field(
+        True, description="when the arm refuses the straight lift before moving (an IK branch change on the way, "
+                          "a collision of its links), lift to the same pose by a free move instead")
     hold_s: float = Field(2.0, gt=0, description="hold time for the physics verdict")
     min_lift_m: float = Field(0.10, gt=0, description="the object must rise at least this much to count as held")
     close_force_n: float = Field(40.0, gt=0)

@@ -68,9 +68,8 @@ class Acquisition:
         if not len(labels) or self.table_sensor is None:
             return self.scene_voxels[:0]
         sizes = np.bincount(labels)
-        lowest = np.full(len(sizes), np.inf)
-        np.minimum.at(lowest, labels, self.table_sensor.signed_distance(self.scene_voxels))
-        standing = (sizes >= min_points) & (lowest <= max_gap_m)
+        low = self.table_sensor.signed_distance(self.scene_voxels) <= max_gap_m
+        standing = (sizes >= min_points) & (np.bincount(labels[low], minlength=len(sizes)) > 0)
         if self.object_label >= 0:
             standing[self.object_label] = True
         return self.scene_voxels[standing[labels]]

@@ -42,7 +42,7 @@ from zgrasp.services.planner.plane import Plane
 from zgrasp.services.planner.zone import Zone, graspable_zone
 
 STEPS = ("acquire", "world_transform", "object_frame", "hidden_back", "contour", "graspable_zone",
-         "force_balance_xoy", "force_balance_xoz", "grasp_pose", "antipodality", "next_view")
+         "force_balance_xoy", "force_balance_xoz", "grasp_pose", "antipodality", "next_view", "obstacles")
 
 
 class Stopwatch:
@@ -140,10 +140,12 @@ class PlanTrace:
         if acq is None or acq.table_sensor is None or p.arm_obstacle_max_points <= 0:
             return np.zeros((0, 3), np.float32)
         world = to_world(acq.standing_voxels(p.obstacle_min_points, p.arm_obstacle_support_m), self.T_world_sensor)
-        cube_m, max_points = p.arm_obstacle_voxel_m, p.arm_obstacle_max_points
-        _, first = np.unique(np.floor(world / cube_m).astype(np.int64), axis=0, return_index=True)
+        cube = np.floor(world / p.arm_obstacle_voxel_m).astype(np.int64)
+        cube -= cube.min(axis=0, initial=0)
+        span = cube.max(axis=0, initial=0) + 1
+        _, first = np.unique((cube[:, 0] * span[1] + cube[:, 1]) * span[2] + cube[:, 2], return_index=True)
         world = world[np.sort(first)]
-        return world[::-(-len(world) // max_points) or 1].astype(np.float32)
+        return world[::-(-len(world) // p.arm_obstacle_max_points) or 1].astype(np.float32)
 
 
 @dataclass
@@ -159,6 +161,7 @@ class PlanResult:
     failed_step: str | None = None
     grasps: list[Grasp] = field(default_factory=list)         # ranked, best first (``grasp`` is the first)
     next_views: list[NextView] = field(default_factory=list)  # ranked, best first (``next_view`` is the first)
+    obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32))   # for the arm's moves
 
     @property
     def ranked_grasps(self) -> list[Grasp]:
@@ -209,7 +212,13 @@ class _Planner:
 
     def result(self, kind: str, reason: str, grasp: Grasp | None = None, view: NextView | None = None,
                failed: str | None = None) -> PlanResult:
-        return PlanResult(kind, reason, grasp, view, self.clock.report(), self.trace, failed)
+        """The plan; a grasp or a next view with the scene's obstacles for the arm's moves
+        (:meth:`PlanTrace.obstacles_world`), timed as a step of its own."""
+        obstacles = np.zeros((0, 3), np.float32)
+        if kind != "no_grasp":
+            with self.clock("obstacles"):
+                obstacles = self.trace.obstacles_world(self.params)
+        return PlanResult(kind, reason, grasp, view, self.clock.report(), self.trace, failed, obstacles=obstacles)
 
     def acquire(self) -> Acquisition:
         """Step A as the paper does it."""

@@ -93,7 +93,7 @@ def to_reply(result: PlanResult, cloud: PointCloud, crc32: int | None = None) ->
     data = result.to_dict()
     if result.kind == "no_grasp":
         return NoGrasp(reason=result.reason, **common)
-    common["obstacles"] = result.trace.obstacles_world(result.trace.params)
+    common["obstacles"] = result.obstacles
     if result.kind == "grasp":
         g = result.grasp
         return GraspPlan(T_world_tcp=g.T_world_tcp.tolist(), width=g.width_m, opening=g.opening_m,

@@ -65,6 +65,7 @@ def test_grasps_and_next_views_carry_the_obstacles_over_the_wire(params):
         assert isinstance(reply, (GraspPlan, NextView))
         back = decode_any(*encode(reply), (GraspPlan, NextView))
         assert np.array_equal(back.obstacles, result.trace.obstacles_world(params))
+        assert np.array_equal(result.obstacles, back.obstacles) and "obstacles" in result.timing_ms   # timed as planning
         assert len(back.obstacles) > 0
 
 

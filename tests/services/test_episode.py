@@ -116,6 +116,19 @@ def test_the_free_moves_kept_clear_of_what_the_plan_saw(water_bottle):
         assert off_axis.max() < 0.036 + 0.015 and points[:, 2].max() < 0.232 + 0.015
 
 
+def test_a_lift_the_arm_refuses_as_a_straight_line_is_made_by_a_free_move(client, stack, runs_dir):
+    """A train-split shape from its bench episode's random survey view (``procedural:train:200:3000``,
+    seed 0, ``--cameras random``): grasped, the straight 15 cm lift had the forearm meet the wrist
+    camera on the way and the arm refused it, which failed the episode with the object in the hand.
+    The executive now lifts to the same pose by a free move, and the object is held."""
+    seed = 1235690334
+    survey = random_survey_pose(RandomSurveyParams(), [0.22, 0.0, 0.58], [0.5, 0.0, 0.0], seed, arm_reaches_sensor_pose())
+    result = run(client, stack, runs_dir, object="proc-train-3060", seed=seed, survey_pose=survey.tolist())
+    events = [str(e) for e in column(runs_dir / result.episode_id / "episode.rrd", "/executive/events", "text")]
+    assert any("the straight lift refused (collision" in e and "lifting by a free move" in e for e in events), events
+    assert result.success, f"{result.failure_phase}: {result.failure_reason}"
+
+
 def test_cloud_reaches_the_planner_intact(client, stack):
     """Bytes (crc32), seq and stamp the planner reports equal what the camera published."""
     keys = Keys(stack.robot)
