@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from zgrasp.common.messages import GraspPlan, NextView
+from zgrasp.common.messages import GraspPlan, NextView, PointCloud
 from zgrasp.common.messages.codec import decode_any, encode
 from zgrasp.services.planner.multi_approach import MultiApproachPlanner
 from zgrasp.services.planner.pipeline import plan as paper_plan
@@ -56,8 +56,6 @@ def test_the_obstacles_are_what_stands_on_the_table_not_what_floats_above_it(par
 
 def test_grasps_and_next_views_carry_the_obstacles_over_the_wire(params):
     _, points, T = scene_with_a_floating_bar()
-    from zgrasp.common.messages import PointCloud
-
     cloud = PointCloud(points=points.astype(np.float32), T_world_sensor=T.tolist(), seq=7)
     for result in (MultiApproachPlanner(points, T, params, 0, 0).run(),
                    paper_plan(points, T, params.model_copy(update={"max_views": 2}), view_index=0)):
