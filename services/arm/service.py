@@ -81,9 +81,9 @@ class ArmService:
         except ValueError as e:
             return _fail("execution_failed", f"bad joint state from the arm backend: {e}")
         # 3. path and timing
-        if not np.isfinite(req.obstacles).all():
-            return _fail("bad_request", f"obstacles: {int((~np.isfinite(req.obstacles).all(axis=1)).sum())} of "
-                                        f"{len(req.obstacles)} points are not finite")
+        not_finite = int((~np.isfinite(req.obstacles).all(axis=1)).sum())
+        if not_finite:
+            return _fail("bad_request", f"obstacles: {not_finite} of {len(req.obstacles)} points are not finite")
         obstacles = self.collision.outside_arm(req.obstacles, q0)
         plan = self.planner.plan(q0, T_goal, T_flange_frame, motion=req.motion, allow_contact=req.allow_contact,
                                  points=obstacles)

@@ -55,10 +55,14 @@ class Acquisition:
         """Flat indices into the raw cloud of the object's raw points (for the contour, step D)."""
         return self.above_index[self.cluster_labels[self.voxel_of_point] == self.object_label]
 
+    def large_clusters(self, min_points: int) -> np.ndarray:
+        """(K,) per cluster id: whether it has at least ``min_points`` voxels."""
+        sizes = np.bincount(self.cluster_labels) if len(self.cluster_labels) else np.zeros(0, int)
+        return sizes >= min_points
+
     def obstacle_voxels(self, min_points: int) -> np.ndarray:
         """Voxels of every cluster with at least ``min_points`` voxels (object included)."""
-        sizes = np.bincount(self.cluster_labels) if len(self.cluster_labels) else np.zeros(0, int)
-        return self.scene_voxels[sizes[self.cluster_labels] >= min_points]
+        return self.scene_voxels[self.large_clusters(min_points)[self.cluster_labels]]
 
     def standing_voxels(self, min_points: int, max_gap_m: float) -> np.ndarray:
         """Voxels of the object and of every other cluster of at least ``min_points`` voxels whose
@@ -67,9 +71,9 @@ class Acquisition:
         labels = self.cluster_labels
         if not len(labels) or self.table_sensor is None:
             return self.scene_voxels[:0]
-        sizes = np.bincount(labels)
+        large = self.large_clusters(min_points)
         low = self.table_sensor.signed_distance(self.scene_voxels) <= max_gap_m
-        standing = (sizes >= min_points) & (np.bincount(labels[low], minlength=len(sizes)) > 0)
+        standing = large & (np.bincount(labels[low], minlength=len(large)) > 0)
         if self.object_label >= 0:
             standing[self.object_label] = True
         return self.scene_voxels[standing[labels]]

@@ -249,8 +249,7 @@ class MultiApproachPlanner(_Planner):
         if self._obstacles_with_back is not None:
             return self._obstacles_with_back
         p, acq, t = self.params, self.trace.acquisition, self.trace
-        sizes = np.bincount(acq.cluster_labels) if len(acq.cluster_labels) else np.zeros(0, int)
-        big = sizes[acq.cluster_labels] >= p.obstacle_min_points
+        big = acq.large_clusters(p.obstacle_min_points)[acq.cluster_labels]
         others = to_world(acq.scene_voxels[big & (acq.cluster_labels != acq.object_label)], self.T)
         extent = float(np.max(np.linalg.norm(t.object_world - t.frame.origin, axis=1)))
         reach = extent + hand_reach_m(p.gripper, p.max_opening_m, p.approach_distance_m)

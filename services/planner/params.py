@@ -328,7 +328,8 @@ class PlannerParams(BaseModel):
                           "frame): one voxel per cube of this side (the arm's bodies are capsules 2-7.5 cm thick).")
     arm_obstacle_max_points: NonNegativeInt = Field(
         2048, le=8192, description="A plan's obstacles for the arm's moves: at most this many, evenly strided "
-                                   "(0: none sent).")
+                                   "(0: none sent; 8192 is the messages' cap, MAX_OBSTACLE_POINTS, not imported "
+                                   "here so that `grasp plan` loads no message code).")
     min_points_between_pads: NonNegativeInt = Field(
         5, description="multi_approach: a grasp with fewer object voxels (seen or modelled back) where the pads "
                        "close is rejected: it would close on nothing.")

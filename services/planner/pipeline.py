@@ -17,7 +17,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from zgrasp.common.geometry import invert_transform
-from zgrasp.services.planner.acquire import Acquisition, acquire
+from zgrasp.services.planner.acquire import Acquisition, acquire, grid_keys
 from zgrasp.services.planner.balance import (
     SearchCurve,
     XozBalance,
@@ -140,10 +140,10 @@ class PlanTrace:
         if acq is None or acq.table_sensor is None or p.arm_obstacle_max_points <= 0:
             return np.zeros((0, 3), np.float32)
         world = to_world(acq.standing_voxels(p.obstacle_min_points, p.arm_obstacle_support_m), self.T_world_sensor)
-        cube = np.floor(world / p.arm_obstacle_voxel_m).astype(np.int64)
-        cube -= cube.min(axis=0, initial=0)
-        span = cube.max(axis=0, initial=0) + 1
-        _, first = np.unique((cube[:, 0] * span[1] + cube[:, 1]) * span[2] + cube[:, 2], return_index=True)
+        if not len(world):
+            return world.astype(np.float32)
+        keys, _ = grid_keys(np.floor(world / p.arm_obstacle_voxel_m), 1.0)    # cubes anchored at the world origin
+        _, first = np.unique(keys, return_index=True)
         world = world[np.sort(first)]
         return world[::-(-len(world) // p.arm_obstacle_max_points) or 1].astype(np.float32)
 
