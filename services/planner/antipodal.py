@@ -222,6 +222,62 @@ def contour_friction(segments: np.ndarray, centre: np.ndarray, closing: np.ndarr
     return float(contour_frictions(segments, centre, closing[None], np.array([opening_m]), params)[0])
 
 
+
+def surface_slopes(across_along: np.ndarray, height: np.ndarray, min_spread_m: float) -> np.ndarray:
+    """(a, b) of the plane height = a * across + b * along + c fitted by least squares to (N, 2)
+    points ``across_along`` (m) and their ``height`` (N,) (m): the tangents of its tilt along each
+    axis. A direction the points spread over by less than ``min_spread_m`` (standard deviation, m)
+    tells nothing of the slope along it and counts as level (a pad on a rod's line of contact)."""
+    centred = across_along - across_along.mean(axis=0)
+    rise = height - height.mean()
+    spread, axes = np.linalg.eigh(centred.T @ centred / len(centred))
+    rise_along_axes = axes.T @ (centred.T @ rise / len(centred))
+    known = spread >= min_spread_m ** 2
+    return axes[:, known] @ (rise_along_axes[known] / spread[known])
+
+
+def pad_patch_tan(points_tcp: np.ndarray, side: float, opening_m: float, params: PlannerParams) -> float:
+    """Friction the pad at ``side`` (-1 or +1 along the TCP's closing axis y) needs on the modelled
+    surface (step G's antipodality in 3D): tan of the tilt of the surface the pad first touches,
+    sqrt(a^2 + b^2) of its :func:`surface_slopes`, seen from the pad as a height map: over a grid of
+    ``voxel_size_m`` cells on the pad's face grown by ``contact_patch_margin_m`` (x across the pad's
+    width, z along its length), each cell's point nearest the pad among those between the open
+    pads, kept when within ``contact_patch_depth_m`` of the first touch along the closing.
+    ``points_tcp`` (N, 3) are in the TCP frame (m), ``opening_m`` the pads' open distance (m).
+    Unlike the XOY estimates it sees the surface tilting along the approach (a dome, a bottle's
+    shoulder), and the modelled back; a face turned away from the pad (a box's top beyond its rim)
+    hides behind the rim. NaN when fewer than ``contact_patch_min_points`` points lie under the pad
+    or cells hold one."""
+    g, grow, cell = params.gripper, params.contact_patch_margin_m, params.voxel_size_m
+    half_width, half_length = 0.5 * g.pad_width_m, 0.5 * g.pad_length_m
+    across, along = points_tcp[:, 0], points_tcp[:, 2]
+    outward = side * points_tcp[:, 1]
+    near = (np.abs(points_tcp[:, 1]) <= 0.5 * opening_m) & (np.abs(across) <= half_width + grow) \
+        & (np.abs(along) <= half_length + grow)
+    under = near & (np.abs(across) <= half_width) & (np.abs(along) <= half_length)
+    if np.count_nonzero(under) < params.contact_patch_min_points:
+        return float("nan")
+    near &= outward >= float(outward[under].max()) - params.contact_patch_depth_m
+    cells = np.floor(np.column_stack([across[near], along[near]]) / cell).astype(np.int64)
+    order = np.lexsort((outward[near], cells[:, 1], cells[:, 0]))
+    last = np.r_[np.any(np.diff(cells[order], axis=0) != 0, axis=1), True]   # each cell's nearest point
+    nearest = order[last]
+    if len(nearest) < params.contact_patch_min_points:
+        return float("nan")
+    across_along = np.column_stack([across[near][nearest], along[near][nearest]])
+    return float(np.linalg.norm(surface_slopes(across_along, outward[near][nearest], cell)))
+
+
+def patch_friction(points_world: np.ndarray, T_world_tcp: np.ndarray, opening_m: float,
+                   params: PlannerParams) -> float:
+    """The larger of the two pads' :func:`pad_patch_tan` on ``points_world`` (N, 3, m: the modelled
+    object, seen voxels and hidden back) for the hand at ``T_world_tcp`` (4x4) opened ``opening_m``
+    (m); 0 when neither pad has a patch."""
+    points_tcp = (points_world - T_world_tcp[:3, 3]) @ T_world_tcp[:3, :3]
+    tans = [pad_patch_tan(points_tcp, side, opening_m, params) for side in (-1.0, 1.0)]
+    return max((t for t in tans if not np.isnan(t)), default=0.0)
+
+
 @dataclass(frozen=True)
 class HandTurns:
     """The hand turned about its approach by 0 and each of ``contact_yaw_offsets_rad``, in that

@@ -19,7 +19,10 @@ boundary points within the pads' length along the approach (:func:`within_pads_l
 they turn toward the camera, and alone they would refuse most grasps of a bottle from the side), and
 the pads closed onto the concave hull of the observed points alone on the approach's XOY
 (:func:`zgrasp.services.planner.antipodal.contour_friction`: the corner a pad rests on, which step
-F's fitted side lines average away).
+F's fitted side lines average away). To it is added, weighted by ``friction_patch_weight``, the tilt
+of the modelled surface (seen voxels and hidden back) under each pad
+(:func:`zgrasp.services.planner.antipodal.patch_friction`): the XOY estimates do not see a surface that
+slopes along the approach, a dome or a bottle's shoulder, which the pads squeeze out of their grip.
 Off the paper's frame the pad on the far side from the camera then takes the opening's slack
 (``far_pad_slack_share``, :func:`zgrasp.services.planner.grasp_pose.opened_toward_far_side`): the far
 side is the modelled one, and from a low view it ends beyond the model.
@@ -46,6 +49,7 @@ from zgrasp.services.planner.antipodal import (
     NormalField,
     grasp_friction,
     hand_turns,
+    patch_friction,
     score,
     score_parts,
 )
@@ -207,6 +211,7 @@ class MultiApproachPlanner(_Planner):
             self.support = unseen_support(sources, self.T[:3, 3], t.table_world, p.hidden_back_depth_m,
                                           p.hidden_back_samples, p.hidden_back_support_gap_m,
                                           p.hidden_back_support_max_depth_m)
+            self.model_points = np.concatenate([t.object_world, self.back])
             self.com = centre_of_mass_estimate(t.object_world, self.back, t.table_world.normal)
             self.away = horizontal_view_direction(self.T[:3, 3], t.object_world.mean(axis=0), t.table_world.normal)
             self.raw_world = self.raw_object_world()
@@ -433,14 +438,18 @@ class MultiApproachPlanner(_Planner):
     def friction_needed(self, approach: Approach, grasp: Grasp, xoz: XozBalance, delta: float, mu_seen: float
                         ) -> tuple[float, str]:
         """(mu, how): the larger of the cloud normals' estimate, weighted by ``friction_normals_weight``,
-        and ``mu_seen``, the pads' on the seen hull."""
+        and ``mu_seen``, the pads' on the seen hull; plus the pads' patch on the modelled object
+        (:func:`zgrasp.services.planner.antipodal.patch_friction`), weighted by ``friction_patch_weight``."""
         frame, p = approach.frame, self.params
         mu, how = 0.0, ""
         if p.friction_normals_weight > 0:
             sides = [within_pads_length(frame.to_world(s), grasp.T_world_tcp, p) for s in (xoz.left_points, xoz.right_points)]
             mu, how = grasp_friction(self.normals, *sides, grasp.T_world_tcp[:3, 1], delta, p)
             mu *= p.friction_normals_weight
-        return (mu_seen, "the pads' contacts on the contour of the seen points") if mu_seen > mu else (mu, how)
+        mu, how = (mu_seen, "the pads' contacts on the contour of the seen points") if mu_seen > mu else (mu, how)
+        patch = 0.0 if p.friction_patch_weight == 0 else \
+            p.friction_patch_weight * patch_friction(self.model_points, grasp.T_world_tcp, grasp.opening_m, p)
+        return (mu + patch, f"{how}, plus {patch:.2f} for the slope under the pads") if patch > 0 else (mu, how)
 
     def far_pad_opened(self, approach: Approach, rectangle: tuple, grasp: Grasp, xoz: XozBalance) -> Grasp:
         """``grasp`` with its far pad opened wider (:func:`zgrasp.services.planner.grasp_pose.opened_toward_far_side`),

@@ -312,6 +312,24 @@ class PlannerParams(BaseModel):
                          "silhouette seen at a grazing angle the normals turn toward the camera (tuned on the "
                          "procedural train split and the paper's objects at bench seed 3: 1.0 refused most side "
                          "grasps of bottles; 0.6 and 0 alike, 0.6 keeps more lifts sound).")
+    friction_patch_weight: NonNegativeFloat = Field(
+        1.0, description="Antipodality: this times the pads' patch estimate on the modelled object (seen voxels and "
+                         "hidden back; the tilt of the surface under each pad, along the approach too) is added to "
+                         "the friction a grasp needs (0: off). Procedural train split, 1000 first plans sound with "
+                         "random cameras / the survey view: 0 863/909, 1.0 875/924, 1.5 882/918; first view 801/882, "
+                         "788/880, 764/837. A plane fitted to every point under the pad (not its height map) gave "
+                         "885/919 but refused a box's top taken 11 mm below its rim; the tilt along the approach "
+                         "alone 870/916; the larger of it and the other estimates instead of the sum gained nothing.")
+    contact_patch_depth_m: PositiveFloat = Field(
+        0.008, description="Antipodality on the modelled object: what lies within this of a pad's first touch along "
+                           "the closing is its contact patch (m; train split, random cameras: 4 mm 868, 8 mm 875, "
+                           "12 mm 879 of 1000, first view 796, 788, 778).")
+    contact_patch_margin_m: NonNegativeFloat = Field(
+        0.005, description="Antipodality on the modelled object: the pad's face grown by this on each edge bounds its "
+                           "contact patch (m).")
+    contact_patch_min_points: int = Field(
+        6, ge=3, description="Antipodality on the modelled object: a pad with fewer points under it, or fewer "
+                             "cells of its height map (voxel_size_m) holding one, has no patch estimate.")
     contact_within_pad_length: bool = Field(
         True, description="Antipodality from the cloud's normals: a side's contact points are its boundary points "
                           "within the pads' length along the approach (false: at every depth step G saw; procedural "

@@ -125,7 +125,9 @@ def plan_with(ev: Evaluator, points, T, **update):
 def test_a_standing_slab_is_grasped_level_and_soundly(evaluator, name):
     points, T, truth = first_view(evaluator, name)
     limit = evaluator.planner_params.max_level_closing_tilt_rad
-    before = plan_with(evaluator, points, T, max_level_closing_tilt_rad=ANY_TILT, normal_neighbours=8)   # 16: level anyway
+    # 16-voxel normals, or the pads' patch on the modelled surface (which came later): level anyway
+    before = plan_with(evaluator, points, T, max_level_closing_tilt_rad=ANY_TILT, normal_neighbours=8,
+                       friction_patch_weight=0.0)
     assert before.kind == "grasp" and closing_tilt_rad(before.ranked_grasps[0]) > limit
     assert _judge(evaluator, before.ranked_grasps[0], truth).mu_needed > 0.6
 

@@ -102,6 +102,7 @@ def test_the_back_of_an_egg_seen_from_above_reaches_toward_its_far_side(params, 
 @pytest.mark.parametrize("azimuth_deg", [0, 60, 90])
 def test_an_egg_seen_from_above_is_grasped_without_the_hand_entering_it(params, spec, azimuth_deg):
     scene, points, T = egg_view(azimuth_deg)
-    # before: neither the turned bound nor the far pad's slack (which came later and clears the bulge too)
+    # before: neither the turned bound nor the far pad's slack nor the pads' patch on the modelled
+    # surface (which came later and avoid the bulge too)
     P.assert_the_hand_no_longer_enters(scene, spec, points, T, params, params.model_copy(
-        update={"hidden_back_turned_top_band_m": None, "far_pad_slack_share": 0.0}))
+        update={"hidden_back_turned_top_band_m": None, "far_pad_slack_share": 0.0, "friction_patch_weight": 0.0}))

@@ -46,5 +46,7 @@ def test_the_first_view_grasps_the_top_of_a_bottle_soundly(evaluator, name, pose
 def test_over_the_whole_object_the_same_first_view_gives_no_sound_grasp(evaluator, name, pose):
     """Without the top slab (and without what came later: the straight-down approaches' turned axes,
     which find a spray bottle's head at pose 1 over the whole object too, and 16-voxel normals, with
-    which the beer bottle at pose 5 is grasped soundly by its body)."""
-    assert first_view_verdict(evaluator, name, pose, 0.0, approach_down_turns_rad=(), normal_neighbours=8)[1] != "sound"
+    which the beer bottle at pose 5 is grasped soundly by its body, and the pads' patch on the modelled
+    surface, with which the spray bottle at pose 4 is)."""
+    assert first_view_verdict(evaluator, name, pose, 0.0, approach_down_turns_rad=(), normal_neighbours=8,
+                              friction_patch_weight=0.0)[1] != "sound"
