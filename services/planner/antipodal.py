@@ -222,7 +222,6 @@ def contour_friction(segments: np.ndarray, centre: np.ndarray, closing: np.ndarr
     return float(contour_frictions(segments, centre, closing[None], np.array([opening_m]), params)[0])
 
 
-
 def surface_slopes(across_along: np.ndarray, height: np.ndarray, min_spread_m: float) -> np.ndarray:
     """(a, b) of the plane height = a * across + b * along + c fitted by least squares to (N, 2)
     points ``across_along`` (m) and their ``height`` (N,) (m): the tangents of its tilt along each
@@ -258,14 +257,14 @@ def pad_patch_tan(points_tcp: np.ndarray, side: float, opening_m: float, params:
     if np.count_nonzero(under) < params.contact_patch_min_points:
         return float("nan")
     near &= outward >= float(outward[under].max()) - params.contact_patch_depth_m
-    cells = np.floor(np.column_stack([across[near], along[near]]) / cell).astype(np.int64)
-    order = np.lexsort((outward[near], cells[:, 1], cells[:, 0]))
+    patch = np.column_stack([across, along, outward])[near]                    # across, along, height (m)
+    cells = np.floor(patch[:, :2] / cell).astype(np.int64)
+    order = np.lexsort((patch[:, 2], cells[:, 1], cells[:, 0]))
     last = np.r_[np.any(np.diff(cells[order], axis=0) != 0, axis=1), True]   # each cell's nearest point
-    nearest = order[last]
+    nearest = patch[order[last]]
     if len(nearest) < params.contact_patch_min_points:
         return float("nan")
-    across_along = np.column_stack([across[near][nearest], along[near][nearest]])
-    return float(np.linalg.norm(surface_slopes(across_along, outward[near][nearest], cell)))
+    return float(np.linalg.norm(surface_slopes(nearest[:, :2], nearest[:, 2], cell)))
 
 
 def patch_friction(points_world: np.ndarray, T_world_tcp: np.ndarray, opening_m: float,

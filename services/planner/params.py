@@ -308,7 +308,8 @@ class PlannerParams(BaseModel):
                                      "finger's outward direction (points on faces turned to the camera do not).")
     friction_normals_weight: NonNegativeFloat = Field(
         0.6, description="Antipodality: the friction a grasp needs is the larger of this times the cloud normals' "
-                         "estimate and the pads' contacts on the seen contour (0: the contour's alone). Near a "
+                         "estimate and the pads' contacts on the seen contour (0: the contour's alone), plus "
+                         "friction_patch_weight's term. Near a "
                          "silhouette seen at a grazing angle the normals turn toward the camera (tuned on the "
                          "procedural train split and the paper's objects at bench seed 3: 1.0 refused most side "
                          "grasps of bottles; 0.6 and 0 alike, 0.6 keeps more lifts sound).")
@@ -336,7 +337,7 @@ class PlannerParams(BaseModel):
                           "train split 266 -> 268 of 300 sound, none lost; the paper's objects at seed 7 alike).")
     max_friction_mu: PositiveFloat = Field(
         0.45, description="Antipodality: a grasp whose contacts need more friction than this (estimated from the "
-                         "cloud's normals) is rejected.")
+                         "cloud's normals, the seen contour and the slope under the pads) is rejected.")
     arm_obstacle_support_m: NonNegativeFloat = Field(
         0.02, description="A plan's obstacles for the arm's moves: the object and the clusters whose lowest voxel is "
                           "within this of the table (what stands on it; a cluster floating above it is the arm "
