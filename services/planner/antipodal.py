@@ -18,6 +18,7 @@ from scipy.spatial import cKDTree
 
 from zgrasp.common.geometry import point_segment_distance
 from zgrasp.services.planner.arrays import column_median
+from zgrasp.services.planner.collision import tcp_rows
 from zgrasp.services.planner.params import PlannerParams
 
 ORDER_TOLERANCE = 1e-9   # rounding slack of a quantile's position, in order-statistic steps
@@ -222,17 +223,34 @@ def contour_friction(segments: np.ndarray, centre: np.ndarray, closing: np.ndarr
     return float(contour_frictions(segments, centre, closing[None], np.array([opening_m]), params)[0])
 
 
-def surface_slopes(across_along: np.ndarray, height: np.ndarray, min_spread_m: float) -> np.ndarray:
-    """(a, b) of the plane height = a * across + b * along + c fitted by least squares to (N, 2)
-    points ``across_along`` (m) and their ``height`` (N,) (m): the tangents of its tilt along each
+def surface_slopes(across: np.ndarray, along: np.ndarray, height: np.ndarray, min_spread_m: float) -> np.ndarray:
+    """(a, b) of the plane height = a * across + b * along + c fitted by least squares to points at
+    ``across``, ``along`` (N,) (m) of ``height`` (N,) (m): the tangents of its tilt along each
     axis. A direction the points spread over by less than ``min_spread_m`` (standard deviation, m)
-    tells nothing of the slope along it and counts as level (a pad on a rod's line of contact)."""
-    centred = across_along - across_along.mean(axis=0)
-    rise = height - height.mean()
-    spread, axes = np.linalg.eigh(centred.T @ centred / len(centred))
-    rise_along_axes = axes.T @ (centred.T @ rise / len(centred))
-    known = spread >= min_spread_m ** 2
-    return axes[:, known] @ (rise_along_axes[known] / spread[known])
+    tells nothing of the slope along it and counts as level (a pad on a rod's line of contact).
+    The fit is done along the principal axes of the points' 2x2 covariance, in closed form."""
+    n = len(height)
+    u, v, h = across - across.mean(), along - along.mean(), height - height.mean()
+    suu, svv, suv = float(u @ u) / n, float(v @ v) / n, float(u @ v) / n
+    rise_u, rise_v = float(h @ u) / n, float(h @ v) / n
+    mean, half_gap = 0.5 * (suu + svv), float(np.hypot(0.5 * (suu - svv), suv))
+    turn = 0.5 * float(np.arctan2(2.0 * suv, suu - svv))            # the axis of the larger spread
+    c, s = np.cos(turn), np.sin(turn)
+    slopes = np.zeros(2)
+    for spread, axis in ((mean + half_gap, (c, s)), (mean - half_gap, (-s, c))):
+        if spread >= min_spread_m ** 2:
+            slopes += (rise_u * axis[0] + rise_v * axis[1]) / spread * np.array(axis)
+    return slopes
+
+
+def pad_box(x: np.ndarray, y: np.ndarray, z: np.ndarray, opening_m: float, grow_m: float,
+            params: PlannerParams) -> np.ndarray:
+    """Mask of the points at ``x``, ``y``, ``z`` (TCP frame, m) between the open pads (``opening_m``
+    apart along y) and within their face grown by ``grow_m`` on every side (x across the pads'
+    width, z along their length)."""
+    g = params.gripper
+    return ((np.abs(y) <= 0.5 * opening_m) & (np.abs(x) <= 0.5 * g.pad_width_m + grow_m)
+            & (np.abs(z) <= 0.5 * g.pad_length_m + grow_m))
 
 
 def pad_patch_tan(points_tcp: np.ndarray, side: float, opening_m: float, params: PlannerParams) -> float:
@@ -242,39 +260,54 @@ def pad_patch_tan(points_tcp: np.ndarray, side: float, opening_m: float, params:
     ``voxel_size_m`` cells on the pad's face grown by ``contact_patch_margin_m`` (x across the pad's
     width, z along its length), each cell's point nearest the pad among those between the open
     pads, kept when within ``contact_patch_depth_m`` of the first touch along the closing.
-    ``points_tcp`` (N, 3) are in the TCP frame (m), ``opening_m`` the pads' open distance (m).
+    ``points_tcp`` (N, 3) are in the TCP frame (m; fastest as the transpose of (3, N) rows),
+    ``opening_m`` the pads' open distance (m).
     Unlike the XOY estimates it sees the surface tilting along the approach (a dome, a bottle's
     shoulder), and the modelled back; a face turned away from the pad (a box's top beyond its rim)
     hides behind the rim. NaN when fewer than ``contact_patch_min_points`` points lie under the pad
     or cells hold one."""
-    g, grow, cell = params.gripper, params.contact_patch_margin_m, params.voxel_size_m
-    half_width, half_length = 0.5 * g.pad_width_m, 0.5 * g.pad_length_m
-    across, along = points_tcp[:, 0], points_tcp[:, 2]
-    outward = side * points_tcp[:, 1]
-    near = (np.abs(points_tcp[:, 1]) <= 0.5 * opening_m) & (np.abs(across) <= half_width + grow) \
-        & (np.abs(along) <= half_length + grow)
-    under = near & (np.abs(across) <= half_width) & (np.abs(along) <= half_length)
+    x, y, z = points_tcp.T
+    near = pad_box(x, y, z, opening_m, params.contact_patch_margin_m, params)
+    across, along, outward = x[near], z[near], side * y[near]
+    under = pad_box(across, outward, along, opening_m, 0.0, params)
     if np.count_nonzero(under) < params.contact_patch_min_points:
         return float("nan")
-    near &= outward >= float(outward[under].max()) - params.contact_patch_depth_m
-    patch = np.column_stack([across, along, outward])[near]                    # across, along, height (m)
-    cells = np.floor(patch[:, :2] / cell).astype(np.int64)
-    order = np.lexsort((patch[:, 2], cells[:, 1], cells[:, 0]))
-    last = np.r_[np.any(np.diff(cells[order], axis=0) != 0, axis=1), True]   # each cell's nearest point
-    nearest = patch[order[last]]
+    kept = outward >= float(outward[under].max()) - params.contact_patch_depth_m
+    across, along, outward = across[kept], along[kept], outward[kept]                # m
+    cell = params.voxel_size_m
+    cell_x, cell_z = np.floor(across / cell).astype(np.int64), np.floor(along / cell).astype(np.int64)
+    order = np.lexsort((outward, cell_z, cell_x))
+    cell_x, cell_z = cell_x[order], cell_z[order]
+    last = np.ones(len(order), bool)                                             # each cell's nearest point
+    last[:-1] = (cell_x[1:] != cell_x[:-1]) | (cell_z[1:] != cell_z[:-1])
+    nearest = order[last]
     if len(nearest) < params.contact_patch_min_points:
         return float("nan")
-    return float(np.linalg.norm(surface_slopes(nearest[:, :2], nearest[:, 2], cell)))
+    return float(np.linalg.norm(surface_slopes(across[nearest], along[nearest], outward[nearest], cell)))
+
+
+class ModelledSurface:
+    """The modelled object's points (world, m: seen voxels and hidden back) kept as rows x, y, z, so
+    that a hand pose's view of them (:func:`zgrasp.services.planner.collision.tcp_rows`) is one 3x3
+    by 3xN matrix product on contiguous rows, for :meth:`patch_friction` at every hand pose of a plan."""
+
+    def __init__(self, points_world: np.ndarray):
+        self.rows = np.ascontiguousarray(np.asarray(points_world, float).reshape(-1, 3).T)
+
+    def patch_friction(self, T_world_tcp: np.ndarray, opening_m: float, params: PlannerParams) -> float:
+        """The larger of the two pads' :func:`pad_patch_tan` for the hand at ``T_world_tcp`` (4x4)
+        opened ``opening_m`` (m); 0 when neither pad has a patch. Only the points within both pads'
+        grown faces (the same box for either pad) go on to each pad."""
+        rows_tcp = tcp_rows(T_world_tcp, self.rows.T)
+        rows_tcp = rows_tcp[:, pad_box(*rows_tcp, opening_m, params.contact_patch_margin_m, params)]
+        tans = [pad_patch_tan(rows_tcp.T, side, opening_m, params) for side in (-1.0, 1.0)]
+        return max((t for t in tans if not np.isnan(t)), default=0.0)
 
 
 def patch_friction(points_world: np.ndarray, T_world_tcp: np.ndarray, opening_m: float,
                    params: PlannerParams) -> float:
-    """The larger of the two pads' :func:`pad_patch_tan` on ``points_world`` (N, 3, m: the modelled
-    object, seen voxels and hidden back) for the hand at ``T_world_tcp`` (4x4) opened ``opening_m``
-    (m); 0 when neither pad has a patch."""
-    points_tcp = (points_world - T_world_tcp[:3, 3]) @ T_world_tcp[:3, :3]
-    tans = [pad_patch_tan(points_tcp, side, opening_m, params) for side in (-1.0, 1.0)]
-    return max((t for t in tans if not np.isnan(t)), default=0.0)
+    """:meth:`ModelledSurface.patch_friction` on ``points_world`` (N, 3, m: the modelled object)."""
+    return ModelledSurface(points_world).patch_friction(T_world_tcp, opening_m, params)
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from zgrasp.common.geometry import invert_transform, transform_points
 from zgrasp.common.gripper import GripperSpec
 from zgrasp.services.planner.plane import Plane
 
@@ -67,7 +66,7 @@ def points_between_pads(points_world: np.ndarray, T_world_tcp: np.ndarray, spec:
     pads close (:func:`closing_box`). A projection along a tilted approach merges heights: its
     contour can show width at the TCP where, in 3D, a neck leaves the pads nothing to close on."""
     box = closing_box(spec, opening_m)
-    return int(_inside(transform_points(invert_transform(T_world_tcp), points_world), box[0], box[1]).sum())
+    return int(_inside(tcp_rows(T_world_tcp, points_world).T, box[0], box[1]).sum())
 
 
 def swept_boxes(boxes: np.ndarray, approach_m: float) -> np.ndarray:
@@ -105,6 +104,13 @@ def _inside(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
 
 
+def tcp_rows(T_world_tcp: np.ndarray, points_world: np.ndarray) -> np.ndarray:
+    """(3, N) rows x, y, z of ``points_world`` ((N, 3), m) in the TCP frame of ``T_world_tcp``: one
+    3x3 by 3xN product (half the time of the N x 3 one), each coordinate a contiguous row."""
+    R = T_world_tcp[:3, :3]
+    return R.T @ points_world.T - (T_world_tcp[:3, 3] @ R)[:, None]
+
+
 def hand_collisions(T_world_tcp: np.ndarray, backoffs_m: np.ndarray, obstacles_world: np.ndarray,
                     table_world: Plane, spec: GripperSpec, opening_m: float, approach_m: float,
                     point_margin_m: float, table_clearance_m: float) -> list[CollisionReport]:
@@ -116,8 +122,7 @@ def hand_collisions(T_world_tcp: np.ndarray, backoffs_m: np.ndarray, obstacles_w
     """
     boxes = swept_boxes(gripper_boxes(spec, opening_m), approach_m)
     backoffs = np.asarray(backoffs_m, float)
-    local = transform_points(invert_transform(T_world_tcp), obstacles_world)
-    x, y, z = (np.ascontiguousarray(local[:, k]) for k in range(3))   # compared three times each
+    x, y, z = tcp_rows(T_world_tcp, obstacles_world)
     hits = np.zeros(len(backoffs), np.int64)
     for (x0, y0, z0), (x1, y1, z1) in (boxes + np.array([-point_margin_m, point_margin_m])[:, None]).tolist():
         shifted = z[(x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)][None, :] + backoffs[:, None]
@@ -138,11 +143,13 @@ def lowest_above_table(T_world_tcp: np.ndarray, boxes: np.ndarray, spec: Gripper
                        table_world: Plane) -> float:
     """Least height (m) above the table of the hand at ``T_world_tcp``: the corners of its boxes
     and the fingers as the arm checks them (capsules at the widest opening), so a grasp the planner
-    keeps clear of the table is one the arm does not refuse for the same clearance."""
-    corners = transform_points(T_world_tcp, box_corners(boxes).reshape(-1, 3))
-    capsule = transform_points(T_world_tcp, finger_capsule_points(spec, approach_m))
-    return min(float(np.min(table_world.signed_distance(corners))),
-               float(np.min(table_world.signed_distance(capsule))) - spec.finger_capsule_radius_m)
+    keeps clear of the table is one the arm does not refuse for the same clearance. Heights are
+    taken along the table's normal turned into the TCP frame (one product per point set)."""
+    up_tcp = T_world_tcp[:3, :3].T @ table_world.normal
+    tcp_height = float(table_world.normal @ T_world_tcp[:3, 3]) + table_world.offset
+    corners = float(np.min(box_corners(boxes).reshape(-1, 3) @ up_tcp))
+    capsule = float(np.min(finger_capsule_points(spec, approach_m) @ up_tcp)) - spec.finger_capsule_radius_m
+    return tcp_height + min(corners, capsule)
 
 
 def check_grasp(T_world_tcp: np.ndarray, obstacles_world: np.ndarray, table_world: Plane, spec: GripperSpec,

@@ -46,10 +46,10 @@ import numpy as np
 from zgrasp.services.planner.acquire import Acquisition, acquire, with_stacked_clusters_merged
 from zgrasp.services.planner.antipodal import (
     HandTurns,
+    ModelledSurface,
     NormalField,
     grasp_friction,
     hand_turns,
-    patch_friction,
     score,
     score_parts,
 )
@@ -211,7 +211,7 @@ class MultiApproachPlanner(_Planner):
             self.support = unseen_support(sources, self.T[:3, 3], t.table_world, p.hidden_back_depth_m,
                                           p.hidden_back_samples, p.hidden_back_support_gap_m,
                                           p.hidden_back_support_max_depth_m)
-            self.model_points = np.concatenate([t.object_world, self.back])
+            self.surface = ModelledSurface(np.concatenate([t.object_world, self.back]))
             self.com = centre_of_mass_estimate(t.object_world, self.back, t.table_world.normal)
             self.away = horizontal_view_direction(self.T[:3, 3], t.object_world.mean(axis=0), t.table_world.normal)
             self.raw_world = self.raw_object_world()
@@ -439,7 +439,7 @@ class MultiApproachPlanner(_Planner):
                         ) -> tuple[float, str]:
         """(mu, how): the larger of the cloud normals' estimate, weighted by ``friction_normals_weight``,
         and ``mu_seen``, the pads' on the seen hull; plus the pads' patch on the modelled object
-        (:func:`zgrasp.services.planner.antipodal.patch_friction`), weighted by ``friction_patch_weight``."""
+        (:meth:`zgrasp.services.planner.antipodal.ModelledSurface.patch_friction`), weighted by ``friction_patch_weight``."""
         frame, p = approach.frame, self.params
         mu, how = 0.0, ""
         if p.friction_normals_weight > 0:
@@ -448,7 +448,7 @@ class MultiApproachPlanner(_Planner):
             mu *= p.friction_normals_weight
         mu, how = (mu_seen, "the pads' contacts on the contour of the seen points") if mu_seen > mu else (mu, how)
         patch = 0.0 if p.friction_patch_weight == 0 else \
-            p.friction_patch_weight * patch_friction(self.model_points, grasp.T_world_tcp, grasp.opening_m, p)
+            p.friction_patch_weight * self.surface.patch_friction(grasp.T_world_tcp, grasp.opening_m, p)
         return (mu + patch, f"{how}, plus {patch:.2f} for the slope under the pads") if patch > 0 else (mu, how)
 
     def far_pad_opened(self, approach: Approach, rectangle: tuple, grasp: Grasp, xoz: XozBalance) -> Grasp:
