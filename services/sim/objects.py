@@ -247,7 +247,8 @@ def _build_named(name: str, params: SimParams) -> ObjectSpec:
     if mesh_object.is_mesh_name(name):
         return mesh_object.registered_object(name, params)
     raise KeyError(f"unknown object {name!r}; the library has: {', '.join(sorted(library()))}; "
-                   f"or a procedural name (proc-train-NNNN, proc-heldout-NNNN), or a mesh file given to grasp run")
+                   f"or a procedural name (proc-train-NNNN, proc-heldout-NNNN, house-train-NNNN, house-heldout-NNNN), or a mesh "
+                   f"file given to grasp run")
 
 
 def seeded_object_pose(spec: ObjectSpec, seed: int, p: SimParams) -> np.ndarray:

@@ -27,7 +27,8 @@ from zgrasp.services.sim.objects import GraspHint, ObjectSpec, Part, d_handle, r
 
 HELDOUT_MODULUS = 5
 SPLITS = ("train", "heldout")
-NAME = re.compile(r"^proc-(train|heldout)-(\d{4,6})$")
+NAME = re.compile(r"^(proc|house)-(train|heldout)-(\d{4,6})$")
+FAMILIES = ("proc", "house")   # proc: this module's categories; house: zgrasp.services.sim.household's
 MAX_INDEX = 99999
 CATEGORIES = ("superquadric", "extrusion", "revolved", "handle", "thin", "short", "blob")
 GRASPABLE_WIDTH_M = 0.084      # the widest a shape may be across its narrowest horizontal direction
@@ -61,11 +62,14 @@ def split_seed(split: str, index: int) -> int:
     return _split_seeds(split, 1 << max(8, int(index).bit_length()))[index]
 
 
-def procedural_names(split: str, count: int, start: int = 0) -> list[str]:
-    """``proc-<split>-<start>`` ... ``proc-<split>-<start + count - 1>``."""
+def procedural_names(split: str, count: int, start: int = 0, family: str = "proc") -> list[str]:
+    """``<family>-<split>-<start>`` ... ``<family>-<split>-<start + count - 1>`` (family ``proc`` or
+    ``house``, the household family of :mod:`zgrasp.services.sim.household`)."""
     if split not in SPLITS:
         raise ValueError(f"unknown procedural split {split!r} (one of {', '.join(SPLITS)})")
-    return [f"proc-{split}-{i:04d}" for i in range(start, start + count)]
+    if family not in FAMILIES:
+        raise ValueError(f"unknown procedural family {family!r} (one of {', '.join(FAMILIES)})")
+    return [f"{family}-{split}-{i:04d}" for i in range(start, start + count)]
 
 
 def is_procedural(name: str) -> bool:
@@ -73,17 +77,19 @@ def is_procedural(name: str) -> bool:
 
 
 def procedural_object(name: str, density_kg_m3: float) -> ObjectSpec:
-    """The object called ``name`` (``proc-train-0042``); KeyError when the name is not one."""
+    """The object called ``name`` (``proc-train-0042``, ``house-heldout-0007``); KeyError when the name is not one."""
     m = NAME.match(name)
     if m is None:
-        raise KeyError(f"{name!r} is not a procedural object name (proc-train-NNNN or proc-heldout-NNNN)")
-    seed = split_seed(m.group(1), int(m.group(2)))
-    category, parts, concave = generate(seed)
+        raise KeyError(f"{name!r} is not a procedural object name (proc-train-NNNN or proc-heldout-NNNN, "
+                       f"house-train-NNNN or house-heldout-NNNN)")
+    family, seed = m.group(1), split_seed(m.group(2), int(m.group(3)))
+    category, parts, concave = generate(seed) if family == "proc" else generate_household(seed)
     rng = np.random.default_rng([seed, 1])
     volume = float(sum(p.volume for p in parts))
     height = float(max(p.bounds[1, 2] for p in parts))
+    label = "procedural" if family == "proc" else "household"
     return ObjectSpec(
-        name=name, description=f"procedural {category} (seed {seed})", mass_kg=volume * density_kg_m3,
+        name=name, description=f"{label} {category} (seed {seed})", mass_kg=volume * density_kg_m3,
         friction=float(rng.uniform(*FRICTION_RANGE)), color=tuple(float(c) for c in rng.uniform(0.2, 0.9, 3)),
         grasp_hint=GraspHint(tcp_z_m=max(0.5 * height, height - 0.02)),
         parts=[Part(p, concave=concave) for p in parts], category=category)
@@ -95,11 +101,26 @@ def generate(seed: int) -> tuple[str, list[trimesh.Trimesh], bool]:
     category = CATEGORIES[int(rng.integers(len(CATEGORIES)))]
     hard = bool(rng.random() < HARD_SHARE)
     parts, concave = BUILDERS[category](rng, hard)
+    return category, on_table_centred(parts), concave
+
+
+def generate_household(seed: int) -> tuple[str, list[trimesh.Trimesh], bool]:
+    """:func:`generate` for the household family (:mod:`zgrasp.services.sim.household`)."""
+    from zgrasp.services.sim import household
+
+    rng = np.random.default_rng([seed, 7])
+    category = household.CATEGORIES[int(rng.integers(len(household.CATEGORIES)))]
+    parts, concave = household.BUILDERS[category](rng)
+    return category, on_table_centred(parts), concave
+
+
+def on_table_centred(parts: list[trimesh.Trimesh]) -> list[trimesh.Trimesh]:
+    """``parts`` moved so the lowest point is at z = 0 and the footprint's box is centred on the origin."""
     lift = min(p.bounds[0, 2] for p in parts)
     centre = 0.5 * (np.min([p.bounds[0, :2] for p in parts], axis=0) + np.max([p.bounds[1, :2] for p in parts], axis=0))
     for p in parts:
         p.apply_translation([-centre[0], -centre[1], -lift])
-    return category, parts, concave
+    return parts
 
 
 # --- geometry helpers ---------------------------------------------------------------------------

@@ -48,7 +48,8 @@ DEFAULTS = {"objects": "paper", "poses": 20, "seed": 0, "planner": DEFAULT_PLANN
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="grasp bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--objects", help="'paper' (the paper's six), 'all' (the library), procedural:train:N, "
-                                      "procedural:heldout:N, a mesh file or directory, or a,b,... (default: paper)")
+                                      "procedural:heldout:N, household:train:N, household:heldout:N, a mesh file or "
+                                      "directory, or a,b,... (default: paper)")
     ap.add_argument("--poses", type=int, help="seeded random poses per object (default: 20)")
     ap.add_argument("--seed", type=int, help="bench seed: the pose seeds derive from it (default: 0)")
     ap.add_argument("--planner", help=f"planner(s), comma-separated: {', '.join(PLANNERS)} (default: {DEFAULT_PLANNER})")

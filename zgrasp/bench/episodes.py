@@ -34,7 +34,8 @@ def episode_seed(bench_seed: int, object_name: str, pose_index: int) -> int:
 def resolve_objects(spec: str, library: list[str], sim_params=None) -> list[str]:
     """Object names from a comma-separated spec (checked, order kept, no repeats). Each item is
     ``paper``, ``all`` (the library), ``procedural:<train|heldout>:<N>[:<start>]`` (N procedural
-    objects of that split), a library or procedural name, a mesh file, or a directory of mesh files
+    objects of that split; ``household:...`` the same of the household family), a library or procedural
+    name, a mesh file, or a directory of mesh files
     (each checked and registered with the sim by content hash: ``mesh-<hash>``)."""
     names: list[str] = []
     for item in (s.strip() for s in spec.split(",")):
@@ -52,14 +53,15 @@ def _expand(item: str, library: list[str], sim_params) -> list[str]:
         return list(library)
     if item == "paper":
         return list(PAPER_OBJECTS)
-    if item.startswith("procedural:"):
+    if item.startswith(("procedural:", "household:")):
         return _procedural(item, procedural)
     if item in library or procedural.is_procedural(item) or mesh_object.is_mesh_name(item):
         return [item]
     if mesh_object.looks_like_mesh_path(item) or Path(item).is_dir():
         return _register_meshes(Path(item), sim_params, mesh_object)
     raise ValueError(f"unknown object {item}; the library has: {', '.join(library)} "
-                     f"(or procedural:train:N, procedural:heldout:N, a mesh file or a directory of them)")
+                     f"(or procedural:train:N, procedural:heldout:N, household:train:N, household:heldout:N, a mesh file "
+                     f"or a directory of them)")
 
 
 def _procedural(item: str, procedural) -> list[str]:
@@ -68,10 +70,10 @@ def _procedural(item: str, procedural) -> list[str]:
         split, count, start = parts[1], int(parts[2]), int(parts[3]) if len(parts) > 3 else 0
         if len(parts) > 4 or count < 1 or start < 0:
             raise ValueError
-        return procedural.procedural_names(split, count, start)
+        return procedural.procedural_names(split, count, start, "proc" if parts[0] == "procedural" else "house")
     except (IndexError, ValueError):
         raise ValueError(f"bad procedural objects {item!r}: use procedural:train:N or procedural:heldout:N[:START] "
-                         f"(N >= 1)") from None
+                         f"(household:... for the household family; N >= 1)") from None
 
 
 def _register_meshes(path: Path, sim_params, mesh_object) -> list[str]:

@@ -362,7 +362,8 @@ def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="grasp bench --offline", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--objects", default="procedural:heldout:200",
-                    help="paper, all, procedural:train:N, procedural:heldout:N[:START], names, mesh files or a directory")
+                    help="paper, all, procedural:train:N, procedural:heldout:N[:START], household:train:N, "
+                         "household:heldout:N[:START], names, mesh files or a directory")
     ap.add_argument("--planner", default=None,
                     help="planner name(s) of the planner registry, comma-separated (default: the registry's default)")
     ap.add_argument("--poses", type=int, default=1, help="seeded poses per object (default 1)")
