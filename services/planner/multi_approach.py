@@ -55,7 +55,14 @@ from zgrasp.services.planner.antipodal import (
 )
 from zgrasp.services.planner.approaches import PAPER_APPROACH, Approach, approach_family
 from zgrasp.services.planner.arrays import median
-from zgrasp.services.planner.balance import XozBalance, force_balance_xoy, force_balance_xoz, rank_rectangles
+from zgrasp.services.planner.balance import (
+    SearchCurve,
+    XozBalance,
+    force_balance_xoy,
+    force_balance_xoz,
+    lines_per_rectangle,
+    rank_rectangles,
+)
 from zgrasp.services.planner.collision import (
     hand_reach_m,
     near_points,
@@ -84,7 +91,7 @@ from zgrasp.services.planner.pipeline import (
 )
 from zgrasp.services.planner.view_cuts import view_cuts
 from zgrasp.services.planner.views import backed_off_view, ranked_next_views
-from zgrasp.services.planner.zone import graspable_zone
+from zgrasp.services.planner.zone import Zone, graspable_zone
 
 
 def shared_xoz(xoz: XozBalance) -> XozBalance:
@@ -116,6 +123,20 @@ def sliding_depths(xoz: XozBalance, params: PlannerParams) -> np.ndarray:
     if deepest <= shallowest:
         return np.array([deepest])
     return np.linspace(deepest, shallowest, 2 * params.depth_samples)
+
+
+def narrow_object_curve(zone: Zone, params: PlannerParams) -> SearchCurve:
+    """Step F for an object narrower along Y than the hand is wide (``hand_width_m``), at least
+    ``narrow_object_min_width_m`` wide: one rectangle over every scan line of the zone, its side
+    lines fitted to all of them (the pads overhang the object at both ends, covering it whole).
+    The paper's rectangle spans ``w_hand`` of graspable lines, so such an object, a die or a pen
+    seen along its length, has none. Empty when the object is not narrower, too narrow, or some
+    line of it is not graspable."""
+    lines = len(zone.y)
+    if not lines_per_rectangle(params.narrow_object_min_width_m, params.scan_step_m) <= lines \
+            < lines_per_rectangle(float(params.hand_width_m), params.scan_step_m):
+        return force_balance_xoy(zone, float(params.hand_width_m), params.scan_step_m)   # empty: as step F has it
+    return force_balance_xoy(zone, (lines - 1 + 1e-6) * params.scan_step_m, params.scan_step_m)
 
 
 def within_pads_length(points_world: np.ndarray, T_world_tcp: np.ndarray, params: PlannerParams) -> np.ndarray:
@@ -275,6 +296,8 @@ class MultiApproachPlanner(_Planner):
             zone = graspable_zone(contour.segments, p.scan_step_m, p.max_graspable_width_m)
         with self.clock("force_balance_xoy"):
             curve = force_balance_xoy(zone, float(p.hand_width_m), p.scan_step_m)
+            if len(curve) == 0 and approach.name != PAPER_APPROACH:
+                curve = narrow_object_curve(zone, p)
             tries = p.max_grasp_candidates if approach.name == PAPER_APPROACH else p.approach_max_candidates
             ranking = rank_rectangles(curve, p.xoy_angle_tie_rad, tries)
         if len(curve) == 0:

@@ -185,6 +185,10 @@ class PlannerParams(BaseModel):
     approach_max_xoy_angle_rad: PositiveFloat = Field(
         0.35, description="multi_approach: off the paper's own frame, a rectangle whose fitted sides meet at more "
                           "than this (step F's delta) is rejected (the sides converge: the pads would slip).")
+    narrow_object_min_width_m: PositiveFloat = Field(
+        0.006, description="multi_approach, step F off the paper's frame: an object narrower along Y than the hand "
+                           "is wide, but at least this wide (m), gets one rectangle over all its scan lines (the "
+                           "pads overhang it at both ends) instead of none.")
     enough_sound_grasps: PositiveInt = Field(
         8, description="multi_approach: stop trying further approaches once this many sound grasps are found "
                        "(more than top_k: the score then picks among several approaches).")
