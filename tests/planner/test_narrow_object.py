@@ -2,8 +2,8 @@
 puck 13 mm across, 20 mm tall, each turned three ways on the table and seen from three elevations,
 ray-cast and judged on the true mesh. Step F's rectangle spans the pad's width (22 mm) of graspable
 scan lines, so an object narrower than that along Y has none in any frame: every view asks for
-another. With one rectangle over all its lines (the pads overhang it at both ends) two thirds of the
-first views give a grasp, and at least two of them are sound (5 and 6 of 9 on this machine: the
+another. With one rectangle over all its lines (the pads overhang it at both ends) most first views
+give a grasp (7 and 6 of 9), and at least two of them are sound (4 and 6 on this machine: the
 friction estimates are coarse on so small an object)."""
 
 from __future__ import annotations
