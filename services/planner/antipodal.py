@@ -286,28 +286,17 @@ def pad_patch_tan(points_tcp: np.ndarray, side: float, opening_m: float, params:
     return float(np.linalg.norm(surface_slopes(across[nearest], along[nearest], outward[nearest], cell)))
 
 
-class ModelledSurface:
-    """The modelled object's points (world, m: seen voxels and hidden back) kept as rows x, y, z, so
-    that a hand pose's view of them (:func:`zgrasp.services.planner.collision.tcp_rows`) is one 3x3
-    by 3xN matrix product on contiguous rows, for :meth:`patch_friction` at every hand pose of a plan."""
-
-    def __init__(self, points_world: np.ndarray):
-        self.rows = np.ascontiguousarray(np.asarray(points_world, float).reshape(-1, 3).T)
-
-    def patch_friction(self, T_world_tcp: np.ndarray, opening_m: float, params: PlannerParams) -> float:
-        """The larger of the two pads' :func:`pad_patch_tan` for the hand at ``T_world_tcp`` (4x4)
-        opened ``opening_m`` (m); 0 when neither pad has a patch. Only the points within both pads'
-        grown faces (the same box for either pad) go on to each pad."""
-        rows_tcp = tcp_rows(T_world_tcp, self.rows.T)
-        rows_tcp = rows_tcp[:, pad_box(*rows_tcp, opening_m, params.contact_patch_margin_m, params)]
-        tans = [pad_patch_tan(rows_tcp.T, side, opening_m, params) for side in (-1.0, 1.0)]
-        return max((t for t in tans if not np.isnan(t)), default=0.0)
-
-
 def patch_friction(points_world: np.ndarray, T_world_tcp: np.ndarray, opening_m: float,
                    params: PlannerParams) -> float:
-    """:meth:`ModelledSurface.patch_friction` on ``points_world`` (N, 3, m: the modelled object)."""
-    return ModelledSurface(points_world).patch_friction(T_world_tcp, opening_m, params)
+    """The larger of the two pads' :func:`pad_patch_tan` on ``points_world`` (N, 3, m: the modelled
+    object, seen voxels and hidden back) for the hand at ``T_world_tcp`` (4x4) opened ``opening_m``
+    (m); 0 when neither pad has a patch. The points go into the hand's frame as contiguous rows
+    (:func:`zgrasp.services.planner.collision.tcp_rows`), and only those within both pads' grown
+    faces (the same box for either pad) go on to each pad."""
+    rows_tcp = tcp_rows(T_world_tcp, points_world)
+    rows_tcp = rows_tcp[:, pad_box(*rows_tcp, opening_m, params.contact_patch_margin_m, params)]
+    tans = [pad_patch_tan(rows_tcp.T, side, opening_m, params) for side in (-1.0, 1.0)]
+    return max((t for t in tans if not np.isnan(t)), default=0.0)
 
 
 @dataclass(frozen=True)

@@ -46,17 +46,16 @@ import numpy as np
 from zgrasp.services.planner.acquire import Acquisition, acquire, with_stacked_clusters_merged
 from zgrasp.services.planner.antipodal import (
     HandTurns,
-    ModelledSurface,
     NormalField,
     grasp_friction,
     hand_turns,
+    patch_friction,
     score,
     score_parts,
 )
 from zgrasp.services.planner.approaches import PAPER_APPROACH, Approach, approach_family
 from zgrasp.services.planner.arrays import median
 from zgrasp.services.planner.balance import (
-    SearchCurve,
     XozBalance,
     force_balance_xoy,
     force_balance_xoz,
@@ -125,18 +124,17 @@ def sliding_depths(xoz: XozBalance, params: PlannerParams) -> np.ndarray:
     return np.linspace(deepest, shallowest, 2 * params.depth_samples)
 
 
-def narrow_object_curve(zone: Zone, params: PlannerParams) -> SearchCurve:
-    """Step F for an object narrower along Y than the hand is wide (``hand_width_m``), at least
-    ``narrow_object_min_width_m`` wide: one rectangle over every scan line of the zone, its side
-    lines fitted to all of them (the pads overhang the object at both ends, covering it whole).
-    The paper's rectangle spans ``w_hand`` of graspable lines, so such an object, a die or a pen
-    seen along its length, has none. Empty when the object is not narrower, too narrow, or some
-    line of it is not graspable."""
-    lines = len(zone.y)
-    if not lines_per_rectangle(params.narrow_object_min_width_m, params.scan_step_m) <= lines \
-            < lines_per_rectangle(float(params.hand_width_m), params.scan_step_m):
-        return force_balance_xoy(zone, float(params.hand_width_m), params.scan_step_m)   # empty: as step F has it
-    return force_balance_xoy(zone, (lines - 1 + 1e-6) * params.scan_step_m, params.scan_step_m)
+def rectangle_width_m(zone: Zone, params: PlannerParams) -> float:
+    """Step F's rectangle width (m) off the paper's frame: the hand's (``hand_width_m``), or for an
+    object narrower along Y than that but at least ``narrow_object_min_width_m`` wide, the span of
+    all its scan lines: one rectangle over every line, its side lines fitted to all of them (the
+    pads overhang the object at both ends). The paper's rectangle spans ``w_hand`` of graspable
+    lines, so such an object, a die or a pen seen along its length, has none."""
+    lines, step = len(zone.y), params.scan_step_m
+    if lines_per_rectangle(params.narrow_object_min_width_m, step) <= lines \
+            < lines_per_rectangle(float(params.hand_width_m), step):
+        return (lines - 1 + 1e-6) * step
+    return float(params.hand_width_m)
 
 
 def within_pads_length(points_world: np.ndarray, T_world_tcp: np.ndarray, params: PlannerParams) -> np.ndarray:
@@ -232,7 +230,7 @@ class MultiApproachPlanner(_Planner):
             self.support = unseen_support(sources, self.T[:3, 3], t.table_world, p.hidden_back_depth_m,
                                           p.hidden_back_samples, p.hidden_back_support_gap_m,
                                           p.hidden_back_support_max_depth_m)
-            self.surface = ModelledSurface(np.concatenate([t.object_world, self.back]))
+            self.model_points = np.concatenate([t.object_world, self.back])
             self.com = centre_of_mass_estimate(t.object_world, self.back, t.table_world.normal)
             self.away = horizontal_view_direction(self.T[:3, 3], t.object_world.mean(axis=0), t.table_world.normal)
             self.raw_world = self.raw_object_world()
@@ -295,9 +293,8 @@ class MultiApproachPlanner(_Planner):
         with self.clock("graspable_zone"):
             zone = graspable_zone(contour.segments, p.scan_step_m, p.max_graspable_width_m)
         with self.clock("force_balance_xoy"):
-            curve = force_balance_xoy(zone, float(p.hand_width_m), p.scan_step_m)
-            if len(curve) == 0 and approach.name != PAPER_APPROACH:
-                curve = narrow_object_curve(zone, p)
+            width = float(p.hand_width_m) if approach.name == PAPER_APPROACH else rectangle_width_m(zone, p)
+            curve = force_balance_xoy(zone, width, p.scan_step_m)
             tries = p.max_grasp_candidates if approach.name == PAPER_APPROACH else p.approach_max_candidates
             ranking = rank_rectangles(curve, p.xoy_angle_tie_rad, tries)
         if len(curve) == 0:
@@ -462,7 +459,7 @@ class MultiApproachPlanner(_Planner):
                         ) -> tuple[float, str]:
         """(mu, how): the larger of the cloud normals' estimate, weighted by ``friction_normals_weight``,
         and ``mu_seen``, the pads' on the seen hull; plus the pads' patch on the modelled object
-        (:meth:`zgrasp.services.planner.antipodal.ModelledSurface.patch_friction`), weighted by ``friction_patch_weight``."""
+        (:func:`zgrasp.services.planner.antipodal.patch_friction`), weighted by ``friction_patch_weight``."""
         frame, p = approach.frame, self.params
         mu, how = 0.0, ""
         if p.friction_normals_weight > 0:
@@ -471,7 +468,7 @@ class MultiApproachPlanner(_Planner):
             mu *= p.friction_normals_weight
         mu, how = (mu_seen, "the pads' contacts on the contour of the seen points") if mu_seen > mu else (mu, how)
         patch = 0.0 if p.friction_patch_weight == 0 else \
-            p.friction_patch_weight * self.surface.patch_friction(grasp.T_world_tcp, grasp.opening_m, p)
+            p.friction_patch_weight * patch_friction(self.model_points, grasp.T_world_tcp, grasp.opening_m, p)
         return (mu + patch, f"{how}, plus {patch:.2f} for the slope under the pads") if patch > 0 else (mu, how)
 
     def far_pad_opened(self, approach: Approach, rectangle: tuple, grasp: Grasp, xoz: XozBalance) -> Grasp:

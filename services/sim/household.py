@@ -14,6 +14,7 @@ import numpy as np
 import trimesh
 
 from zgrasp.services.sim.objects import revolve_profile
+from zgrasp.services.sim.procedural import min_width_m, star_prism
 
 CATEGORIES = ("open_cup", "cone", "lying", "polyprism", "small", "profile", "ring", "bent")
 MAX_SPAN_M = 0.08              # the widest a shape is across its narrowest horizontal direction here
@@ -28,8 +29,6 @@ def _lying(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
 def _prism(polygon_xy: np.ndarray, depth: float, kernel_xy: np.ndarray | None = None) -> trimesh.Trimesh:
     """The procedural family's prism of ``polygon_xy``, star-shaped about ``kernel_xy`` (default:
     its vertices' mean), extruded ``depth`` (m)."""
-    from zgrasp.services.sim.procedural import _prism as star_prism
-
     return star_prism(polygon_xy - (polygon_xy.mean(axis=0) if kernel_xy is None else kernel_xy), depth)
 
 
@@ -72,8 +71,6 @@ def _polyprism(rng: np.random.Generator) -> tuple[list[trimesh.Trimesh], bool]:
     a = np.linspace(0, 2 * np.pi, n, endpoint=False) + rng.uniform(-0.25, 0.25, n) * (2 * np.pi / n)
     r = rng.uniform(0.85, 1.15, n)
     polygon = np.column_stack([r * np.cos(a), r * np.sin(a)])
-    from zgrasp.services.sim.procedural import min_width_m
-
     polygon *= rng.uniform(0.03, MAX_SPAN_M) / min_width_m(polygon)
     return [_prism(polygon, rng.uniform(0.04, 0.12))], False
 

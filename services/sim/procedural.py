@@ -152,7 +152,7 @@ def _star_mesh(radius_fn, subdivisions: int = SPHERE_SUBDIVISIONS) -> trimesh.Tr
     return mesh
 
 
-def _prism(polygon_xy: np.ndarray, height: float) -> trimesh.Trimesh:
+def star_prism(polygon_xy: np.ndarray, height: float) -> trimesh.Trimesh:
     """A straight extrusion of a polygon star-shaped about the origin (fans from the origin)."""
     n = len(polygon_xy)
     bottom = np.column_stack([polygon_xy, np.zeros(n)])
@@ -191,7 +191,7 @@ def _extrusion(rng: np.random.Generator, hard: bool) -> tuple[list[trimesh.Trime
     angles = np.sort(np.mod(angles, 2 * np.pi))
     r = rng.uniform(0.55, 1.0, n)
     polygon = np.column_stack([r * np.cos(angles), r * np.sin(angles)])
-    mesh = _prism(polygon, float(rng.uniform(0.04, 0.2)))
+    mesh = star_prism(polygon, float(rng.uniform(0.04, 0.2)))
     return [_fit_width(mesh, _target_width(rng, hard))], True
 
 
@@ -251,7 +251,7 @@ def _short(rng: np.random.Generator, hard: bool) -> tuple[list[trimesh.Trimesh],
     else:
         n = int(rng.integers(3, 7))
         a = np.linspace(0, 2 * np.pi, n, endpoint=False) + rng.uniform(0, np.pi)
-        mesh = _fit_width(_prism(np.column_stack([np.cos(a), np.sin(a)]), height), width)
+        mesh = _fit_width(star_prism(np.column_stack([np.cos(a), np.sin(a)]), height), width)
     return [mesh], False
 
 

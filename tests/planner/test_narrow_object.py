@@ -1,4 +1,4 @@
-"""Objects narrower than the pad (``multi_approach.narrow_object_curve``): a box 13 x 12 mm and a
+"""Objects narrower than the pad (``multi_approach.rectangle_width_m``): a box 13 x 12 mm and a
 puck 13 mm across, 20 mm tall, each turned three ways on the table and seen from three elevations,
 ray-cast and judged on the true mesh. Step F's rectangle spans the pad's width (22 mm) of graspable
 scan lines, so an object narrower than that along Y has none in any frame: every view asks for
