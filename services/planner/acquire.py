@@ -268,6 +268,17 @@ def stacked_clusters(voxels: np.ndarray, labels: np.ndarray, label: int, up: np.
     return stacked
 
 
+def with_small_object_picked(acq: Acquisition, params: PlannerParams) -> Acquisition:
+    """``acq`` with, when no cluster reaches ``cluster_min_points``, the central cluster of at least
+    ``small_object_min_points`` voxels as the object (:func:`central_cluster`): a box 15 mm across
+    seen from 0.8 m fills fewer voxels than a larger object's threshold, and stray points fill
+    fewer still; unchanged when an object was found or the fallback is None."""
+    if params.small_object_min_points is None or acq.object_label >= 0 or acq.table_sensor is None:
+        return acq
+    label = central_cluster(acq.scene_voxels, acq.cluster_labels, params.small_object_min_points)
+    return acq if label < 0 else replace(acq, object_label=label)
+
+
 def with_stacked_clusters_merged(acq: Acquisition, params: PlannerParams) -> Acquisition:
     """``acq`` with the clusters stacked on or under the object (:func:`stacked_clusters`) relabelled
     as the object; unchanged when there are none or ``params.stacked_cluster_min_share`` is None."""

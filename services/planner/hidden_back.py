@@ -23,6 +23,10 @@ straight above, a tall box shows its top and hardly any side), what holds it up 
 collision check keeps the hand out of each observed point's shadow on down to the table too
 (:func:`unseen_support`).
 
+A tip a few pixels wide (a cone's apex) is all depth edge and grazing incidence, which the sensor
+drops: the top's narrowing, carried on above the highest observed point, gives a column the
+collision check keeps the hand out of (:func:`lost_tip`).
+
 Seen from no higher than its top the object shows no top face, and its front alone says nothing of
 its depth: the symmetry bounds are then dropped, and the shadow alone models the back.
 
@@ -241,3 +245,77 @@ def footprint_centroid(points_2d: np.ndarray) -> np.ndarray | None:
     if abs(area) < AREA_EPS_M2:
         return None
     return ((corners + following) * cross[:, None]).sum(axis=0) / (6 * area)
+
+
+def across_table(points_world: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """(N, 4) coordinates (m) of ``points_world`` across the table (normal ``up``) along the four
+    distinct axes of :data:`OCTAGON_DIRECTIONS`: a point set's width is their largest spread."""
+    axes = OCTAGON_DIRECTIONS[:4] / np.linalg.norm(OCTAGON_DIRECTIONS[:4], axis=1, keepdims=True)
+    return (points_world @ table_plane_axes(up)) @ axes.T
+
+
+def trimmed_top(height: np.ndarray, outliers: int) -> float:
+    """The highest of ``height`` once its ``outliers`` highest are set aside (a stray point or two
+    of depth noise above a top)."""
+    return float(np.partition(height, len(height) - 1 - outliers)[len(height) - 1 - outliers]) \
+        if len(height) > outliers else float(height.max())
+
+
+def band_widths(points_world: np.ndarray, up: np.ndarray, top_m: float, band_m: float, bands: int
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(depths, widths) in m: for each of ``bands`` slabs ``band_m`` deep below the height
+    ``top_m`` (along the table normal ``up``) that holds two points or more of ``points_world``,
+    its middle's depth below that top and the points' width across the table there (their largest
+    spread along the axes of :func:`across_table`)."""
+    slab = np.floor((top_m - points_world @ up) / band_m).astype(np.int64)
+    inside = (slab >= 0) & (slab < bands)
+    if not inside.any():
+        return np.zeros(0), np.zeros(0)
+    order = np.argsort(slab[inside], kind="stable")
+    slab, along = slab[inside][order], across_table(points_world[inside][order], up)
+    starts = np.flatnonzero(np.r_[True, slab[1:] != slab[:-1]])
+    spread = np.maximum.reduceat(along, starts, axis=0) - np.minimum.reduceat(along, starts, axis=0)
+    kept = np.diff(np.r_[starts, len(slab)]) >= 2
+    return (slab[starts][kept] + 0.5) * band_m, spread.max(axis=1)[kept]
+
+
+def line_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """(slope, intercept) of the least-squares line y = slope x + intercept (x not all equal)."""
+    dx = x - x.mean()
+    slope = float(dx @ (y - y.mean()) / (dx @ dx))
+    return slope, float(y.mean() - slope * x.mean())
+
+
+def lost_tip(points_world: np.ndarray, up: np.ndarray, band_m: float, bands: int, top_outliers: int,
+             max_width_m: float, narrowing_range: tuple[float, float], edge_loss_m: float, max_height_m: float,
+             step_m: float) -> np.ndarray:
+    """Points standing for the top of a narrowing object that the sensor lost (world, m): a column
+    above the observed top's centre, as tall as the top's narrowing, carried on, takes to run out
+    of width (at most ``max_height_m``), one point every ``step_m``.
+
+    A depth sensor drops the pixels at depth edges and at grazing incidence; a tip a few pixels
+    wide (a cone's apex, a spike) is all edge and grazing, so it is not seen, and the highest
+    observed point lies below the true top (1-8 mm on cones of 60-100 mm seen from 0.3-0.9 m). The
+    widths of the top ``bands`` slabs (:func:`band_widths`, ``band_m`` deep) get a least-squares
+    line in the depth below the top (the highest point once ``top_outliers`` stray ones above it are
+    set aside: :func:`trimmed_top`). The same edges narrow every seen width by ``edge_loss_m``, so
+    the true width at the top is the line's there (at most ``max_width_m``) plus that, and over the
+    line's narrowing (m of width per m of height, within ``narrowing_range``) it gives the height
+    lost. Empty for a top that does not narrow (a box's, a can's: seen whole), narrows fast (a
+    dome's, whose top is wide enough to be seen: the line's width at its top is its curve's chord)
+    or is wide where it ends (a ball's, a bottle's cap), and for a band of 0."""
+    if band_m <= 0 or max_height_m <= 0 or len(points_world) == 0:
+        return np.zeros((0, 3))
+    height = points_world @ up
+    top = trimmed_top(height, top_outliers)
+    depths, widths = band_widths(points_world, up, top, band_m, bands)
+    if len(depths) < 3:
+        return np.zeros((0, 3))
+    narrowing, width_at_top = line_fit(depths, widths)
+    if not narrowing_range[0] <= narrowing <= narrowing_range[1] or width_at_top > max_width_m \
+            or width_at_top + edge_loss_m <= 0:
+        return np.zeros((0, 3))
+    reach = min((width_at_top + edge_loss_m) / narrowing, max_height_m)
+    centre = points_world[(height >= top - band_m) & (height <= top)].mean(axis=0)
+    lifts = np.arange(step_m, reach + 1e-12, step_m) if reach >= step_m else np.array([reach])
+    return centre + (top - float(centre @ up) + lifts)[:, None] * up

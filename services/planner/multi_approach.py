@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from zgrasp.services.planner.acquire import Acquisition, acquire, with_stacked_clusters_merged
+from zgrasp.services.planner.acquire import Acquisition, acquire, with_small_object_picked, with_stacked_clusters_merged
 from zgrasp.services.planner.antipodal import (
     HandTurns,
     NormalField,
@@ -76,6 +76,8 @@ from zgrasp.services.planner.hidden_back import (
     centre_of_mass_estimate,
     hidden_back,
     horizontal_view_direction,
+    lost_tip,
+    trimmed_top,
     unseen_support,
 )
 from zgrasp.services.planner.params import PlannerParams
@@ -213,8 +215,10 @@ class MultiApproachPlanner(_Planner):
     """One run of the multi-approach planner (module docstring)."""
 
     def acquire(self) -> Acquisition:
-        """Step A, with the pieces stacked on or under the object merged into it."""
-        return with_stacked_clusters_merged(acquire(self.points, self.T, self.params), self.params)
+        """Step A, a small object picked when no cluster reaches the threshold, and the pieces
+        stacked on or under the object merged into it."""
+        return with_stacked_clusters_merged(with_small_object_picked(acquire(self.points, self.T, self.params),
+                                                                     self.params), self.params)
 
     def run(self) -> PlanResult:
         failed = self.segment()
@@ -233,7 +237,8 @@ class MultiApproachPlanner(_Planner):
             self.model_points = np.concatenate([t.object_world, self.back])
             self.com = centre_of_mass_estimate(t.object_world, self.back, t.table_world.normal)
             self.away = horizontal_view_direction(self.T[:3, 3], t.object_world.mean(axis=0), t.table_world.normal)
-            self.raw_world = self.raw_object_world()
+            self.raw_world = self.raw_object_world(p.approach_hull_max_points)
+            self.tip = self.lost_tip()
             self.outline = np.concatenate([self.raw_world, self.back])
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
@@ -260,16 +265,34 @@ class MultiApproachPlanner(_Planner):
         return self.no_sound_grasp(len(sound))
 
     # -- shared inputs ---------------------------------------------------------------------------
-    def raw_object_world(self) -> np.ndarray:
-        """The object's raw points (evenly strided to ``approach_hull_max_points``) in the world."""
+    def raw_object_world(self, max_points: int) -> np.ndarray:
+        """The object's raw points (evenly strided to ``max_points``) in the world."""
         index = self.trace.acquisition.object_point_index
-        index = index[::max(1, len(index) // self.params.approach_hull_max_points)]
+        index = index[::max(1, len(index) // max_points)]
         return to_world(self.points.reshape(-1, 3)[index].astype(float), self.T)
+
+    def lost_tip(self) -> np.ndarray:
+        """:func:`zgrasp.services.planner.hidden_back.lost_tip` of the object's raw points near its top."""
+        p = self.params
+        near_top = self.raw_object_top_world(p.hidden_tip_band_m * p.hidden_tip_bands, p.hidden_tip_top_outliers)
+        return lost_tip(near_top, self.trace.table_world.normal, p.hidden_tip_band_m, p.hidden_tip_bands,
+                        p.hidden_tip_top_outliers, p.hidden_tip_max_width_m, p.hidden_tip_narrowing,
+                        p.hidden_tip_edge_loss_m, p.hidden_tip_max_height_m, p.voxel_size_m)
+
+    def raw_object_top_world(self, depth_m: float, outliers: int) -> np.ndarray:
+        """Every raw point of the object above ``depth_m`` below its top (along the table's normal;
+        :func:`zgrasp.services.planner.hidden_back.trimmed_top` of ``outliers``) in the world; the
+        heights come from one product in the sensor frame."""
+        raw = self.points.reshape(-1, 3)[self.trace.acquisition.object_point_index].astype(float)
+        if len(raw) == 0:
+            return raw
+        height = raw @ (self.T[:3, :3].T @ self.trace.table_world.normal)
+        return to_world(raw[height >= trimmed_top(height, outliers) - depth_m], self.T)
 
     def obstacles_with_back(self) -> np.ndarray:
         """What the hand must not touch (world): the observed voxels near the object, the unseen
-        space behind other objects (the occlusion shadow), the object's modelled back and its unseen
-        support, if any (made once)."""
+        space behind other objects (the occlusion shadow), the object's modelled back, a tip the
+        sensor lost above its top and its unseen support, if any (made once)."""
         if self._obstacles_with_back is not None:
             return self._obstacles_with_back
         p, acq, t = self.params, self.trace.acquisition, self.trace
@@ -279,7 +302,7 @@ class MultiApproachPlanner(_Planner):
         reach = extent + hand_reach_m(p.gripper, p.max_opening_m, p.approach_distance_m)
         others = near_points(others, t.frame.origin, reach)
         shadow = occlusion_shadow(others, self.T[:3, 3], p.occlusion_depth_m, p.occlusion_samples)
-        self._obstacles_with_back = np.concatenate([t.object_world, self.back, self.support, others, shadow])
+        self._obstacles_with_back = np.concatenate([t.object_world, self.back, self.tip, self.support, others, shadow])
         return self._obstacles_with_back
 
     # -- one approach: steps D-G and the pose -------------------------------------------------

@@ -72,6 +72,9 @@ class PlannerParams(BaseModel):
     voxel_min_neighbours: int = Field(
         2, ge=0, le=26, description="Step A: voxels with fewer occupied neighbours (of 26) are stray points, dropped.")
     cluster_min_points: PositiveInt = Field(30, description="Step A: least voxels for a cluster to be an object.")
+    small_object_min_points: PositiveInt | None = Field(
+        15, description="multi_approach step A: when no cluster reaches cluster_min_points, the central one of at "
+                        "least this many voxels is the object (a box 15 mm across seen from 0.8 m); None: none.")
     obstacle_min_points: PositiveInt = Field(3, description="Collision: least voxels for a cluster to count as an obstacle.")
     stacked_cluster_min_share: float | None = Field(
         0.5, gt=0, le=1, description="multi_approach step A: a cluster (>= obstacle_min_points voxels) whose "
@@ -238,6 +241,29 @@ class PlannerParams(BaseModel):
     hidden_back_support_max_depth_m: NonNegativeFloat = Field(
         0.3, description="multi_approach hidden back: the shadow down to the table ends this far behind its point.")
     hidden_back_samples: int = Field(5, ge=0, description="multi_approach hidden back: samples along each ray.")
+    hidden_tip_band_m: NonNegativeFloat = Field(
+        0.003, description="multi_approach lost tip: the observed object's top is cut into slabs this deep (m), each "
+                           "one's width across the table fitted with a line in the depth below the top; where that "
+                           "line narrows to nothing above the top is where a tip the sensor lost ends (a tip a few "
+                           "pixels wide is all depth edge: a cone's apex); 0: none.")
+    hidden_tip_bands: int = Field(6, ge=3, description="multi_approach lost tip: slabs the line is fitted to.")
+    hidden_tip_top_outliers: NonNegativeInt = Field(
+        2, description="multi_approach lost tip: the highest observed points set aside as depth noise above the top "
+                       "before the slabs are cut.")
+    hidden_tip_max_width_m: NonNegativeFloat = Field(
+        0.012, description="multi_approach lost tip: the line's width at the observed top is at most this (m): a top "
+                           "that ends wider (a ball's dome, a bottle's cap) is seen whole.")
+    hidden_tip_narrowing: tuple[NonNegativeFloat, NonNegativeFloat] = Field(
+        (0.2, 1.5), description="multi_approach lost tip: the line narrows by this much width per height (least, "
+                                "most): a wall standing straight up, a rod's end, narrows by none; a dome's top, seen "
+                                "whole, by more than a cone of 37 degrees half-angle (train split: the two superquadrics "
+                                "whose seen tops got a column, at 2.4 and 2.5, all the cones at 0.3-0.8).")
+    hidden_tip_edge_loss_m: NonNegativeFloat = Field(
+        0.003, description="multi_approach lost tip: the width (m) the sensor's dropout at a thin part's two depth "
+                           "edges takes off every seen width (an edge pixel or two each side at 0.4-0.9 m).")
+    hidden_tip_max_height_m: NonNegativeFloat = Field(
+        0.015, description="multi_approach lost tip: the extrapolated tip reaches at most this far above the highest "
+                           "observed point (m).")
     hidden_back_max_points: PositiveInt = Field(
         800, description="multi_approach hidden back: object voxels (evenly strided) whose rays are sampled.")
     view_border_margin_px: PositiveInt = Field(
