@@ -220,6 +220,12 @@ class MultiApproachPlanner(_Planner):
         return with_stacked_clusters_merged(with_small_object_picked(acquire(self.points, self.T, self.params),
                                                                      self.params), self.params)
 
+    def least_object_voxels(self) -> int:
+        """The fewest voxels step A takes as an object: the small object's, when there is one."""
+        p = self.params
+        return p.cluster_min_points if p.small_object_min_points is None else min(p.cluster_min_points,
+                                                                                  p.small_object_min_points)
+
     def run(self) -> PlanResult:
         failed = self.segment()
         if failed is not None:

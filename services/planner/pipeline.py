@@ -224,6 +224,10 @@ class _Planner:
         """Step A as the paper does it."""
         return acquire(self.points, self.T, self.params)
 
+    def least_object_voxels(self) -> int:
+        """The fewest voxels step A takes as an object."""
+        return self.params.cluster_min_points
+
     def segment(self) -> PlanResult | None:
         """Steps A-C: the object isolated, in the world and in its own frame; the no-grasp result
         when step A finds no table or no object (else None)."""
@@ -233,7 +237,7 @@ class _Planner:
         if acq.table_sensor is None:
             return self.result("no_grasp", f"A: no table plane among {acq.valid_points} valid points", failed="A")
         if acq.object_label < 0:
-            return self.result("no_grasp", f"A: no object of >= {p.cluster_min_points} voxels above the table",
+            return self.result("no_grasp", f"A: no object of >= {self.least_object_voxels()} voxels above the table",
                                failed="A")
         with self.clock("world_transform"):
             t.object_world = to_world(acq.object_voxels, self.T)
