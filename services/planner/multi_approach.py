@@ -243,8 +243,7 @@ class MultiApproachPlanner(_Planner):
             self.model_points = np.concatenate([t.object_world, self.back])
             self.com = centre_of_mass_estimate(t.object_world, self.back, t.table_world.normal)
             self.away = horizontal_view_direction(self.T[:3, 3], t.object_world.mean(axis=0), t.table_world.normal)
-            self.raw_world = self.raw_object_world(p.approach_hull_max_points)
-            self.tip = self.lost_tip()
+            self.raw_world = to_world(self.raw_object_sensor(p.approach_hull_max_points), self.T)
             self.outline = np.concatenate([self.raw_world, self.back])
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
@@ -271,11 +270,12 @@ class MultiApproachPlanner(_Planner):
         return self.no_sound_grasp(len(sound))
 
     # -- shared inputs ---------------------------------------------------------------------------
-    def raw_object_world(self, max_points: int) -> np.ndarray:
-        """The object's raw points (evenly strided to ``max_points``) in the world."""
+    def raw_object_sensor(self, max_points: int | None = None) -> np.ndarray:
+        """The object's raw points in the sensor frame (evenly strided to ``max_points``; None: all)."""
         index = self.trace.acquisition.object_point_index
-        index = index[::max(1, len(index) // max_points)]
-        return to_world(self.points.reshape(-1, 3)[index].astype(float), self.T)
+        if max_points is not None:
+            index = index[::max(1, len(index) // max_points)]
+        return self.points.reshape(-1, 3)[index].astype(float)
 
     def lost_tip(self) -> np.ndarray:
         """:func:`zgrasp.services.planner.hidden_back.lost_tip` of the object's raw points near its top."""
@@ -289,7 +289,7 @@ class MultiApproachPlanner(_Planner):
         """Every raw point of the object above ``depth_m`` below its top (along the table's normal;
         :func:`zgrasp.services.planner.hidden_back.trimmed_top` of ``outliers``) in the world; the
         heights come from one product in the sensor frame."""
-        raw = self.points.reshape(-1, 3)[self.trace.acquisition.object_point_index].astype(float)
+        raw = self.raw_object_sensor()
         if len(raw) == 0:
             return raw
         height = raw @ (self.T[:3, :3].T @ self.trace.table_world.normal)
@@ -308,7 +308,8 @@ class MultiApproachPlanner(_Planner):
         reach = extent + hand_reach_m(p.gripper, p.max_opening_m, p.approach_distance_m)
         others = near_points(others, t.frame.origin, reach)
         shadow = occlusion_shadow(others, self.T[:3, 3], p.occlusion_depth_m, p.occlusion_samples)
-        self._obstacles_with_back = np.concatenate([t.object_world, self.back, self.tip, self.support, others, shadow])
+        self._obstacles_with_back = np.concatenate([t.object_world, self.back, self.lost_tip(), self.support, others,
+                                                    shadow])
         return self._obstacles_with_back
 
     # -- one approach: steps D-G and the pose -------------------------------------------------
