@@ -118,6 +118,7 @@ class SimParams(BaseModel):
     gripper_body_radius_m: PositiveFloat = 0.035  # coupling cylinder between flange and palm
     camera_mass_kg: PositiveFloat = 0.1
     pad_friction: NonNegativeFloat = 1.0
+    pad_torsional_patch_radius_m: NonNegativeFloat = 0.002  # pads: PhysX torsional friction patch (0: point contacts)
     gripper_stall_velocity_m_s: PositiveFloat = 0.025  # closing stops only once the fingers have stalled ...
     gripper_settle_velocity_m_s: PositiveFloat = 0.002  # fingers count as stopped below this
     gripper_settle_min_s: NonNegativeFloat = 0.05

@@ -23,6 +23,7 @@ class SimRobot:
         self.articulation = self._load(scene, p, rm)
         self.links = {link.get_name(): link for link in self.articulation.get_links()}
         self._set_collision_groups()
+        self._set_pad_patches(p.pad_torsional_patch_radius_m)
         joints = {j.get_name(): j for j in self.articulation.get_active_joints()}
         self.arm_joints = [joints[n] for n in rm.joint_names]
         self.finger_joints = [joints[n] for n in FINGER_JOINTS]
@@ -45,6 +46,13 @@ class SimRobot:
         articulation.set_solver_position_iterations(p.solver_position_iterations)
         articulation.set_solver_velocity_iterations(p.solver_velocity_iterations)
         return articulation
+
+    def _set_pad_patches(self, radius_m: float) -> None:
+        """Torsional friction on the fingers' contacts over a patch of ``radius_m`` (0: PhysX's default, none)."""
+        for finger in FINGERS:
+            for shape in self.links[finger].get_collision_shapes():
+                shape.set_patch_radius(radius_m)
+                shape.set_min_patch_radius(radius_m)
 
     def _set_collision_groups(self) -> None:
         for name, link in self.links.items():

@@ -81,3 +81,44 @@ def test_verdict_needs_an_object(world):
     world._remove_object()
     with pytest.raises(NoObject):
         world.verdict()
+
+
+def _rings_held_across(params, names: list[str]) -> set[str]:
+    """Which of the rings ``names`` a hand-placed grasp holds: from above across the ring's centre,
+    the TCP 26 mm above the table (the planner's fingertips just clear it, so the pads meet the
+    ring's outer wall near their lower ends)."""
+    from zgrasp.services.sim.world import SimWorld
+
+    world = SimWorld(params, render=False)
+    held = set()
+    for name in names:
+        world.reset(name, seed=1)
+        T_obj, mesh = world.object_pose(), world.object_spec.visual_mesh()
+        centre = T_obj[:3, :3] @ mesh.center_mass + T_obj[:3, 3]
+        closing, approach = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0])
+        T = np.eye(4)
+        T[:3, :3] = np.column_stack([np.cross(closing, approach), closing, approach])
+        T[:3, 3] = (centre[0], centre[1], 0.026)
+        if scripted_grasp(world, T_grasp=T).verdict.held:
+            held.add(name)
+    return held
+
+
+def test_the_pads_patch_holds_rings_that_point_contacts_let_turn():
+    """A ring lying flat, held across its diameter, touches each flat pad at one point of its outer
+    wall, and the line between the two passes through its centre of mass: nothing but friction
+    about that line keeps it from turning in the hand. With point contacts (patch radius 0) most
+    of these rings turn tens of degrees during the hold; with the pads' torsional friction over
+    ``pad_torsional_patch_radius_m`` (a rubber pad pressed onto the wall) more hold, and every
+    ring point contacts held still holds."""
+    from zgrasp.services.sim.objects import get_object
+    from zgrasp.services.sim.params import load_sim_params
+
+    rings = [n for n in (f"house-train-{i:04d}" for i in range(60)) if get_object(n).category == "ring"][:8]
+    params = load_sim_params()
+    assert params.pad_torsional_patch_radius_m > 0
+    with_patch = _rings_held_across(params, rings)
+    points = _rings_held_across(params.model_copy(update={"pad_torsional_patch_radius_m": 0.0}), rings)
+    assert points <= with_patch
+    assert len(with_patch) >= len(points) + 2, (sorted(points), sorted(with_patch))
+    assert len(points) <= len(rings) - 3
