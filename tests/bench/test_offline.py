@@ -14,6 +14,7 @@ import pytest
 import trimesh
 
 from zgrasp.bench.cameras import RandomCameraParams, delivered, random_camera
+from zgrasp.bench.force_closure import PAD_GRID
 from zgrasp.bench.grasp_check import VERDICTS, TrueObject, score_grasp
 from zgrasp.bench.offline import Evaluator, run, summarize
 from zgrasp.common.gripper import load_gripper_spec
@@ -41,8 +42,8 @@ def standing(mesh: trimesh.Trimesh) -> TrueObject:
     return TrueObject.from_mesh(mesh, np.eye(4), samples=20000)
 
 
-def judge(obj: TrueObject, T: np.ndarray, opening_m: float = 0.08):
-    return score_grasp(T, opening_m, obj, 0.0, SPEC, APPROACH_M, MU_MAX)
+def judge(obj: TrueObject, T: np.ndarray, opening_m: float = 0.08, pad_rays: int = PAD_GRID):
+    return score_grasp(T, opening_m, obj, 0.0, SPEC, APPROACH_M, MU_MAX, pad_rays=pad_rays)
 
 
 @pytest.fixture(scope="module")
@@ -88,6 +89,21 @@ def test_pads_on_a_steep_cone_need_the_slope_as_friction():
     score = judge(cone, top_down(0.0, 0.0, 0.045), opening_m=0.085)
     assert score.verdict == "needs more friction"
     assert score.mu_needed == pytest.approx(0.03 / 0.05, abs=0.05)
+
+
+def test_a_pad_on_a_sharp_edge_needs_the_judges_finer_rays():
+    """A triangular prism held by a face and the opposite edge: a flat pad on the edge pushes along
+    its own normal, inside the edge's cone of normals, so the grasp is sound (and the 2 mm contact
+    band, symmetric about the edge, says so once it is sampled finely). The default 9 rays across
+    the 22 mm pad are 2.75 mm apart, wider than the band's reach on faces 60 deg off the pad: the
+    patch is then one ray on one face, and the verdict turns on where the edge falls between rays.
+    With ``pad_rays`` = 65 it does not."""
+    r = 0.05 / np.sqrt(3)                                      # circumradius of a 50 mm triangle, m
+    prism = standing(trimesh.creation.cylinder(radius=r, height=0.08, sections=3))   # an edge at +x
+    verdicts = {rays: [judge(prism, top_down(r / 4, offset_m, 0.06), pad_rays=rays).sound
+                       for offset_m in (0.0, 0.0003, 0.001, 0.002)] for rays in (9, 65)}
+    assert verdicts[65] == [True] * 4
+    assert not all(verdicts[9]) and any(verdicts[9])
 
 
 def test_closing_on_nothing_is_unsound(can):

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from zgrasp.bench.force_closure import required_friction
+from zgrasp.bench.force_closure import PAD_GRID, required_friction
 from zgrasp.common.geometry import invert_transform, transform_points
 from zgrasp.common.gripper import GripperSpec
 from zgrasp.services.planner.collision import (
@@ -65,9 +65,10 @@ class GraspScore:
 
 
 def score_grasp(T_world_tcp: np.ndarray, opening_m: float, obj: TrueObject, table_z_m: float, spec: GripperSpec,
-                approach_m: float, mu_max: float, table_margin_m: float = 0.0) -> GraspScore:
+                approach_m: float, mu_max: float, table_margin_m: float = 0.0, pad_rays: int = PAD_GRID) -> GraspScore:
     """The checks of the module doc in order; the first that fails is the verdict. ``table_margin_m``:
-    how far above the table top the hand must stay (0: touching it is allowed)."""
+    how far above the table top the hand must stay (0: touching it is allowed); ``pad_rays``: the
+    force-closure check's rays per pad side."""
     T = np.asarray(T_world_tcp, float)
     boxes = gripper_boxes(spec, opening_m)
     swept = swept_boxes(boxes, approach_m)
@@ -79,7 +80,7 @@ def score_grasp(T_world_tcp: np.ndarray, opening_m: float, obj: TrueObject, tabl
         return GraspScore(VERDICTS[3], "the open hand at the grasp pose overlaps the true object")
     if points_inside_boxes(in_tcp, swept, 0.0).any():
         return GraspScore(VERDICTS[2], f"the hand's sweep over the last {approach_m * 1000:.0f} mm meets the true object")
-    closure = required_friction(obj.vertices, obj.faces, T, opening_m, spec)
+    closure = required_friction(obj.vertices, obj.faces, T, opening_m, spec, grid=pad_rays)
     if closure.contacts is None:
         verdict = VERDICTS[5] if "inside" in closure.reason else VERDICTS[4]
         return GraspScore(verdict, closure.reason)

@@ -48,6 +48,7 @@ from zgrasp.bench.episodes import (
     new_bench_id,
     resolve_objects,
 )
+from zgrasp.bench.force_closure import PAD_GRID
 from zgrasp.bench.grasp_check import SOUND, VERDICTS, TrueObject, score_grasp
 from zgrasp.bench.ranking import first_sound_ranks, part_separations
 from zgrasp.common.config import parse_override
@@ -64,6 +65,11 @@ class OfflineParams(BaseModel):
     mu_max: PositiveFloat = Field(0.4, description="a sound grasp needs at most this friction coefficient")
     surface_samples: PositiveInt = Field(20000, description="points sampled on the true surface for the hand's overlap test")
     table_z_m: float = Field(0.0, description="world height of the table top (the sim's world z = 0)")
+    pad_rays: int = Field(
+        PAD_GRID, ge=3, description="the judge's rays per pad side (pad_rays x pad_rays over each pad's face, odd: "
+                                    "the centre ray is one). 9 rays put 2.75 mm between rays across a 22 mm pad, "
+                                    "wider than the 2 mm contact band on a tilted face: at a corner the patch can be "
+                                    "one ray and one face's normal (README: the judge's resolution)")
 
 
 # --- the world of one episode -------------------------------------------------------------------
@@ -186,7 +192,7 @@ def _episode(ev: Evaluator, plan_fn, params, first_cloud, shoot, truth: TrueObje
 
 def _judge(ev: Evaluator, g, truth: TrueObject):
     return score_grasp(g.T_world_tcp, g.opening_m, truth, ev.params.table_z_m, ev.gripper,
-                       ev.executive.pregrasp_offset_m, ev.params.mu_max)
+                       ev.executive.pregrasp_offset_m, ev.params.mu_max, pad_rays=ev.params.pad_rays)
 
 
 def _record(verdict: str, detail: str, views: list[dict], plan_ms: list[float], mu: float | None = None,
@@ -376,7 +382,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--id", default=None, help="output directory name offline-<id> (default: a timestamp)")
     ap.add_argument("--runs-dir", default="runs")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
-                    help="evaluator parameter override (mu_max, surface_samples, ...)")
+                    help="evaluator parameter override (mu_max, surface_samples, pad_rays, ...)")
     ap.add_argument("--planner-set", dest="planner_overrides", action="append", default=[], metavar="NAME=VALUE",
                     help="planner parameter override (config/planner.toml names), for tuning on the train split")
     return ap
