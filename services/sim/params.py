@@ -137,6 +137,8 @@ class SimParams(BaseModel):
     settle_still_s: NonNegativeFloat = 0.5   # ... still this long without a break (not one still instant)
     settle_linear_velocity_m_s: PositiveFloat = 0.002
     settle_angular_velocity_rad_s: PositiveFloat = 0.02
+    settle_linear_damping: NonNegativeFloat = 5.0   # the object's damping while a reset settles it (then
+    settle_angular_damping: NonNegativeFloat = 5.0  # object_*_damping again): PhysX has no rolling resistance
     off_table_height_m: float = -0.05  # object below this z: it fell off the table
     cache_dir: str = ""  # generated URDF and coacd hulls; "" = $ZGRASP_STATE_DIR or ~/.cache/zgrasp
 

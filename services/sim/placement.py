@@ -78,6 +78,17 @@ def settle(entity: sapien.Entity, name: str, p: SimParams, step: Callable[[], No
     most ``settle_max_s``); the time it took. One still step is not enough: a rocking or rolling
     object is still for an instant at each turn, then rolls on under the camera."""
     body = entity.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
+    body.set_linear_damping(p.settle_linear_damping)
+    body.set_angular_damping(p.settle_angular_damping)
+    try:
+        return _steps_until_still(body, name, p, step)
+    finally:
+        body.set_linear_damping(p.object_linear_damping)
+        body.set_angular_damping(p.object_angular_damping)
+
+
+def _steps_until_still(body: sapien.physx.PhysxRigidDynamicComponent, name: str, p: SimParams,
+                       step: Callable[[], None]) -> float:
     n_min, n_max = int(round(p.settle_min_s / p.dt_s)), int(round(p.settle_max_s / p.dt_s))
     n_still, still = max(1, int(round(p.settle_still_s / p.dt_s))), 0
     for i in range(1, n_max + 1):

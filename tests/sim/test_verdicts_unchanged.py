@@ -15,26 +15,28 @@ from zgrasp.services.sim.params import SimParams
 # measured again when the reset's settle rule changed (still for settle_still_s, not one instant): the
 # same verdicts, heights within 0.6 mm; and when the arm's home was raised (the hand 0.28 -> 0.46 m above the
 # table: the scripted grasp comes down from there): the same, but the weak grip on the Ikea cup, which had
-# slipped 19 mm, holds
+# slipped 19 mm, holds; and when the reset came to settle the object under damping (settle_*_damping) and
+# the pads got their torsional patch: the same verdicts, heights within 0.9 mm, the weak grip on the mayo
+# jar slipping 3.6 mm instead of 2.5
 REFERENCE = [
-    ('spray_bottle', 1, None, True, 0.14985819160938263, 8.69553318329857e-07),
-    ('spray_bottle', 2, None, True, 0.1498735100030899, 6.26105446677986e-07),
-    ('spray_bottle', 3, 4.0, True, 0.1474016010761261, 0.00168117152591279),
-    ('ikea_cup', 1, None, True, 0.14994022250175476, 4.139783120067901e-07),
-    ('ikea_cup', 2, None, True, 0.14995462447404861, 2.995405821566252e-07),
-    ('ikea_cup', 3, 4.0, True, 0.1499563753604889, 2.2172279117277361e-07),
-    ('water_bottle', 1, None, True, 0.1477019339799881, 1.2950257871353539e-06),
-    ('water_bottle', 2, None, True, 0.1479843556880951, 4.887205669611221e-07),
-    ('water_bottle', 3, 4.0, True, 0.1461629644036293, 0.000531309910748963),
-    ('oatmeal_box', 1, None, True, 0.149782195687294, 6.370892887066246e-07),
-    ('oatmeal_box', 2, None, True, 0.14987342059612274, 5.29890916924886e-07),
-    ('oatmeal_box', 3, 4.0, True, 0.14740656316280365, 0.00113129712027289),
-    ('beer_bottle', 1, None, True, 0.1494879350066185, 4.410916626401894e-07),
-    ('beer_bottle', 2, None, True, 0.14950646460056305, 4.1325589377188213e-07),
-    ('beer_bottle', 3, 4.0, True, 0.14189407974481583, 0.004319448532106897),
-    ('mayo_jar', 1, None, True, 0.14985450357198715, 6.608394859867024e-07),
-    ('mayo_jar', 2, None, True, 0.14987927675247192, 3.7571264650062086e-07),
-    ('mayo_jar', 3, 4.0, True, 0.1456412374973297, 0.0024917638763468997),
+    ('spray_bottle', 1, None, True, 0.14985906332731247, 8.534137295302002e-07),
+    ('spray_bottle', 2, None, True, 0.1498747393488884, 7.246487539951953e-07),
+    ('spray_bottle', 3, 4.0, True, 0.14757328480482101, 0.0013696600224281257),
+    ('ikea_cup', 1, None, True, 0.14993729814887047, 4.9138764071131e-07),
+    ('ikea_cup', 2, None, True, 0.1499507650732994, 5.873868091614917e-07),
+    ('ikea_cup', 3, 4.0, True, 0.14956661313772202, 0.0002023110309085414),
+    ('water_bottle', 1, None, True, 0.14767000079154968, 1.4700816681215085e-06),
+    ('water_bottle', 2, None, True, 0.14792362600564957, 3.502773413054904e-06),
+    ('water_bottle', 3, 4.0, True, 0.14618578553199768, 0.00047896844254572036),
+    ('oatmeal_box', 1, None, True, 0.14986129105091095, 4.6534781328868024e-07),
+    ('oatmeal_box', 2, None, True, 0.14987412095069885, 4.926417397638766e-07),
+    ('oatmeal_box', 3, 4.0, True, 0.147379070520401, 0.0011824827566356217),
+    ('beer_bottle', 1, None, True, 0.1494419425725937, 6.943669738682905e-07),
+    ('beer_bottle', 2, None, True, 0.14981937408447266, 4.595054334663264e-05),
+    ('beer_bottle', 3, 4.0, True, 0.14194439351558685, 0.004248378523047435),
+    ('mayo_jar', 1, None, True, 0.14985468983650208, 7.97364133711486e-07),
+    ('mayo_jar', 2, None, True, 0.1498766988515854, 9.993095045705439e-07),
+    ('mayo_jar', 3, 4.0, True, 0.14473846554756165, 0.0035845630044185205),
 ]
 # Across machines: PhysX and numpy take other float paths on another CPU (an AMD EPYC gave heights and
 # slips within 0.34 mm of these, measured on an earlier machine, with every verdict the same)
