@@ -87,6 +87,7 @@ def _rings_held_across(params, names: list[str]) -> set[str]:
     """Which of the rings ``names`` a hand-placed grasp holds: from above across the ring's centre,
     the TCP 26 mm above the table (the planner's fingertips just clear it, so the pads meet the
     ring's outer wall near their lower ends)."""
+    from zgrasp.services.sim.kinematics import top_down_tcp
     from zgrasp.services.sim.world import SimWorld
 
     world = SimWorld(params, render=False)
@@ -95,10 +96,7 @@ def _rings_held_across(params, names: list[str]) -> set[str]:
         world.reset(name, seed=1)
         T_obj, mesh = world.object_pose(), world.object_spec.visual_mesh()
         centre = T_obj[:3, :3] @ mesh.center_mass + T_obj[:3, 3]
-        closing, approach = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0])
-        T = np.eye(4)
-        T[:3, :3] = np.column_stack([np.cross(closing, approach), closing, approach])
-        T[:3, 3] = (centre[0], centre[1], 0.026)
+        T = top_down_tcp(np.array([centre[0], centre[1], 0.026]), closing_yaw_rad=0.0)
         if scripted_grasp(world, T_grasp=T).verdict.held:
             held.add(name)
     return held

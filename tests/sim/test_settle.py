@@ -24,7 +24,6 @@ def test_a_reset_object_stays_where_it_settled(world, name):
     assert info.settle_s >= world.params.settle_still_s
 
 
-
 def _distances_from_placement(params, name: str, seeds: range) -> list[float]:
     """How far (m, across the table) the reset leaves the object from its seeded placement."""
     from zgrasp.services.sim.objects import get_object

@@ -66,8 +66,8 @@ class OfflineParams(BaseModel):
     surface_samples: PositiveInt = Field(20000, description="points sampled on the true surface for the hand's overlap test")
     table_z_m: float = Field(0.0, description="world height of the table top (the sim's world z = 0)")
     pad_rays: int = Field(
-        PAD_GRID, ge=3, description="the judge's rays per pad side (pad_rays x pad_rays over each pad's face, odd: "
-                                    "the centre ray is one). 9 rays put 2.75 mm between rays across a 22 mm pad, "
+        PAD_GRID, ge=3, description="the judge's rays per pad side (pad_rays x pad_rays over each pad's face; an odd "
+                                    "count puts one on the centre). 9 rays put 2.75 mm between rays across a 22 mm pad, "
                                     "wider than the 2 mm contact band on a tilted face: at a corner the patch can be "
                                     "one ray and one face's normal (README: the judge's resolution)")
 
