@@ -39,10 +39,17 @@ def pinhole(points: np.ndarray, max_fit_points: int = 2000) -> np.ndarray:
     """(2, 2) pinhole of the organised cloud ``points`` ((H, W, 3), sensor frame, m), fitted by least
     squares to its valid pixels: rows (a, b), (c, d) with x / z = a * column + b, y / z = c * row + d
     (a = 1 / fx, b = -cx / fx; c = 1 / fy, d = -cy / fy)."""
+    flat = points.reshape(-1, 3)
+    return pinhole_of_pixels(points, np.flatnonzero(has_return(flat)), max_fit_points)
+
+
+def pinhole_of_pixels(points: np.ndarray, pixel_index: np.ndarray, max_fit_points: int = 2000) -> np.ndarray:
+    """:func:`pinhole` of the organised cloud ``points`` fitted to the valid pixels ``pixel_index``
+    (flat indices; evenly strided to ``max_fit_points``) alone: an object's pixels need no pass
+    over the whole image."""
     width = points.shape[1]
     flat = points.reshape(-1, 3)
-    valid = np.flatnonzero(has_return(flat))
-    valid = valid[::max(1, len(valid) // max_fit_points)]
+    valid = pixel_index[::max(1, len(pixel_index) // max_fit_points)]
     rows, cols = np.divmod(valid, width)
     ones = np.ones(len(valid))
     fit = lambda pixel, ratio: np.linalg.lstsq(np.column_stack([pixel, ones]), ratio, rcond=None)[0]  # noqa: E731

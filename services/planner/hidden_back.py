@@ -36,6 +36,8 @@ opens around the back too), in the centre-of-mass estimate and in the collision 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
@@ -158,17 +160,60 @@ def hidden_back(points_world: np.ndarray, sensor_position: np.ndarray, table: Pl
         return np.zeros((0, 3))
     shadow = occlusion_shadow(points_world, sensor_position, depth_m, samples)
     shadow = shadow[table.signed_distance(shadow) >= 0.0]
+    bounds = symmetry_bounds(points_world, sensor_position, table, margin_share, footprint_margin_m,
+                             turned_top_band_m, top_trim_share, top_unseen_margin_m)
+    return shadow if bounds is None else shadow[bounds.contains(shadow)]
+
+
+@dataclass(frozen=True)
+class SymmetryBounds:
+    """Where the symmetry bounds of :func:`hidden_back` say the back ends: no farther than ``far_m``
+    along ``away`` (across the table, away from the sensor), and with ``footprint`` (the observed
+    footprint's hull on the table's ``axes``; None: degenerate) within ``footprint_margin_m`` of it
+    (None: no footprint bound)."""
+
+    away: np.ndarray
+    far_m: float
+    axes: np.ndarray
+    footprint: ConvexHull | None
+    footprint_margin_m: float | None
+
+    def contains(self, points_world: np.ndarray) -> np.ndarray:
+        """Mask: which of ``points_world`` (world, m) the bounds keep as the object's back."""
+        within = points_world @ self.away <= self.far_m
+        if self.footprint_margin_m is not None and self.footprint is not None and within.any():
+            within[within] = within_hull(points_world[within] @ self.axes, self.footprint, self.footprint_margin_m)
+        return within
+
+
+def symmetry_bounds(points_world: np.ndarray, sensor_position: np.ndarray, table: Plane, margin_share: float,
+                    footprint_margin_m: float | None = None, turned_top_band_m: float | None = None,
+                    top_trim_share: float | None = None, top_unseen_margin_m: float | None = None
+                    ) -> SymmetryBounds | None:
+    """The :class:`SymmetryBounds` of the object's observed ``points_world`` seen from
+    ``sensor_position``: the farthest observed point (or the same turned half a turn about the
+    top's centre, :func:`turned_about_top`, with ``turned_top_band_m``) plus ``margin_share`` of the
+    observed extent that way, and with ``footprint_margin_m`` the footprint of both. None when no
+    bound holds (:func:`symmetry_bounds_hold`)."""
+    if not symmetry_bounds_hold(points_world, sensor_position, table, top_unseen_margin_m):
+        return None
     away = horizontal_view_direction(sensor_position, points_world.mean(axis=0), table.normal)
-    if away is None or sensor_below_top(points_world, sensor_position, table, top_unseen_margin_m):
-        return shadow
     bound = points_world
     if turned_top_band_m is not None:
         bound = np.concatenate([points_world, turned_about_top(points_world, table.normal, turned_top_band_m,
                                                                   top_trim_share)])
-    margin = margin_share * float(np.ptp(points_world @ away))
-    if footprint_margin_m is not None:
-        shadow = shadow[inside_footprint(shadow, bound, table.normal, footprint_margin_m)]
-    return shadow[shadow @ away <= float((bound @ away).max()) + margin]
+    far = float((bound @ away).max()) + margin_share * float(np.ptp(points_world @ away))
+    axes = table_plane_axes(table.normal)
+    footprint = None if footprint_margin_m is None else footprint_hull(bound @ axes)
+    return SymmetryBounds(away, far, axes, footprint, footprint_margin_m)
+
+
+def symmetry_bounds_hold(points_world: np.ndarray, sensor_position: np.ndarray, table: Plane,
+                         top_unseen_margin_m: float | None) -> bool:
+    """Whether the back's symmetry bounds hold for the observed ``points_world``: the sensor does not
+    look straight down on them and sees a top face (:func:`sensor_below_top`)."""
+    return horizontal_view_direction(sensor_position, points_world.mean(axis=0), table.normal) is not None and \
+        not sensor_below_top(points_world, sensor_position, table, top_unseen_margin_m)
 
 
 def shadow_down_to_table(points_world: np.ndarray, sensor_position: np.ndarray, table: Plane, from_m: float,

@@ -43,7 +43,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from zgrasp.services.planner.acquire import Acquisition, acquire, with_small_object_picked, with_stacked_clusters_merged
+from zgrasp.services.planner.acquire import (
+    Acquisition,
+    acquire,
+    depth_noise_sigma,
+    with_small_object_picked,
+    with_stacked_clusters_merged,
+)
 from zgrasp.services.planner.antipodal import (
     HandTurns,
     NormalField,
@@ -63,6 +69,8 @@ from zgrasp.services.planner.balance import (
     rank_rectangles,
 )
 from zgrasp.services.planner.collision import (
+    box_grid,
+    gripper_boxes,
     hand_reach_m,
     near_points,
     occlusion_shadow,
@@ -73,13 +81,17 @@ from zgrasp.services.planner.field_of_view import largest_unseen_table_hole, org
 from zgrasp.services.planner.frames import to_world
 from zgrasp.services.planner.grasp_pose import GraspGeometry, depth_candidates, opened_toward_far_side
 from zgrasp.services.planner.hidden_back import (
+    SymmetryBounds,
     centre_of_mass_estimate,
     hidden_back,
     horizontal_view_direction,
     lost_tip,
+    symmetry_bounds,
+    symmetry_bounds_hold,
     trimmed_top,
     unseen_support,
 )
+from zgrasp.services.planner.next_view import NextView
 from zgrasp.services.planner.params import PlannerParams
 from zgrasp.services.planner.pipeline import (
     Candidate,
@@ -90,8 +102,9 @@ from zgrasp.services.planner.pipeline import (
     collision_free_grasp,
     y_sorted,
 )
+from zgrasp.services.planner.shadow import ShadowImage, in_object_shadow, shadow_image
 from zgrasp.services.planner.view_cuts import view_cuts
-from zgrasp.services.planner.views import backed_off_view, ranked_next_views
+from zgrasp.services.planner.views import backed_off_view, closer_view, ranked_next_views
 from zgrasp.services.planner.zone import Zone, graspable_zone
 
 
@@ -246,6 +259,10 @@ class MultiApproachPlanner(_Planner):
             self.raw_world = to_world(self.raw_object_sensor(p.approach_hull_max_points), self.T)
             self.outline = np.concatenate([self.raw_world, self.back])
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
+            self._shadow: tuple[ShadowImage | None] | None = None   # made when a grasp first reaches its check
+            self._shadow_bounds: tuple[SymmetryBounds | None] | None = None   # likewise
+            self._hand_grids: tuple[np.ndarray, np.ndarray] | None = None   # likewise
+            self._bounds_hold: bool | None = None   # likewise
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
             self.cuts = view_cuts(self.points, t.acquisition.object_point_index, self.T, self.normals.normals_at,
@@ -311,6 +328,66 @@ class MultiApproachPlanner(_Planner):
         self._obstacles_with_back = np.concatenate([t.object_world, self.back, self.lost_tip(), self.support, others,
                                                     shadow])
         return self._obstacles_with_back
+
+    def shadow_image(self) -> ShadowImage | None:
+        """:func:`zgrasp.services.planner.shadow.shadow_image` of this view (made once)."""
+        if self._shadow is None:
+            p = self.params
+            pad = int(np.ceil(p.hand_shadow_gap_px)) + p.view_border_margin_px
+            self._shadow = (shadow_image(self.points, self.trace.acquisition.object_point_index, p.hand_shadow_gap_px,
+                                         pad, p.near_range_hole_grid_tolerance_px, p.near_range_hole_grid_min_share),)
+        return self._shadow[0]
+
+    def hand_in_shadow(self, T_world_tcp: np.ndarray, opening_m: float) -> bool:
+        """Whether ``hand_shadow_min_samples`` or more samples of the open fingers at ``T_world_tcp`` lie in
+        the object's shadow (:func:`zgrasp.services.planner.shadow.in_object_shadow`), above the table
+        and where the back's symmetry bounds keep them (:meth:`shadow_bounds`)."""
+        p, t = self.params, self.trace
+        if p.hand_shadow_min_samples == 0 or (image := self.shadow_image()) is None:
+            return False
+        hand_tcp = self.hand_samples(opening_m)
+        hand_world = hand_tcp @ T_world_tcp[:3, :3].T + T_world_tcp[:3, 3]
+        hand_sensor = (hand_world - self.T[:3, 3]) @ self.T[:3, :3]
+        tolerance = np.maximum(p.point_clearance_m, 3.0 * depth_noise_sigma(hand_sensor[:, 2], p.depth_noise_at_1m_m))
+        bounded = self.bounds_hold()
+        depth = p.hidden_back_bounded_depth_m if bounded else p.hidden_back_depth_m
+        shadowed = hand_world[in_object_shadow(image, hand_sensor, tolerance, depth)]
+        shadowed = shadowed[t.table_world.signed_distance(shadowed) >= 0.0]
+        if bounded and len(shadowed) >= p.hand_shadow_min_samples:
+            shadowed = shadowed[self.shadow_bounds().contains(shadowed)]
+        return len(shadowed) >= p.hand_shadow_min_samples
+
+    def bounds_hold(self) -> bool:
+        """:func:`zgrasp.services.planner.hidden_back.symmetry_bounds_hold` for this view (found once)."""
+        if self._bounds_hold is None:
+            t = self.trace
+            self._bounds_hold = symmetry_bounds_hold(t.object_world, self.T[:3, 3], t.table_world,
+                                                     self.params.hidden_back_top_unseen_margin_m)
+        return self._bounds_hold
+
+    def hand_samples(self, opening_m: float) -> np.ndarray:
+        """(N, 3) TCP-frame samples, ``hand_shadow_spacing_m`` apart, of the open fingers at
+        ``opening_m`` (what closes around the object; the palm stays behind them): the grids at no
+        opening (made once), each moved out by half of it."""
+        if self._hand_grids is None:
+            p = self.params
+            grids = [box_grid(box, p.hand_shadow_spacing_m) for box in gripper_boxes(p.gripper, 0.0)[:2]]
+            self._hand_grids = (np.concatenate(grids), np.repeat([-1.0, 1.0], [len(g) for g in grids]))
+        grid, side = self._hand_grids
+        return grid + np.outer(side * 0.5 * opening_m, [0.0, 1.0, 0.0])
+
+    def shadow_bounds(self) -> SymmetryBounds | None:
+        """:func:`zgrasp.services.planner.hidden_back.symmetry_bounds` of every observed voxel, with
+        ``hand_shadow_footprint_margin_m`` (made once, when a grasp first has fingers in the shadow;
+        None: no bound holds): a top seen at a grazing angle is a few sparse returns, which the hidden
+        back's strided points may leave out."""
+        if self._shadow_bounds is None:
+            p, t = self.params, self.trace
+            self._shadow_bounds = (symmetry_bounds(t.object_world, self.T[:3, 3], t.table_world,
+                                                   p.hidden_back_margin_share, p.hand_shadow_footprint_margin_m,
+                                                   p.hidden_back_turned_top_band_m, p.hidden_back_top_trim_share,
+                                                   p.hidden_back_top_unseen_margin_m),)
+        return self._shadow_bounds[0]
 
     # -- one approach: steps D-G and the pose -------------------------------------------------
     def scan(self, approach: Approach, wanted: int) -> list[Grasp]:
@@ -446,6 +523,11 @@ class MultiApproachPlanner(_Planner):
         if self.cuts.hand_nearer_than_range(found.T_world_tcp, found.opening_m, p):
             return reject("view: the open hand nearer than the sensor's minimum range next to where the object "
                           "reaches it, where the object may run on unseen", found.depth_z_m)
+        with self.clock("hidden_back"):     # the hidden back, checked pixel by pixel
+            in_shadow = self.hand_in_shadow(found.T_world_tcp, found.opening_m)
+        if in_shadow:
+            return reject("collision: the open hand reaches into the object's shadow (the hidden back, pixel by "
+                          "pixel)", found.depth_z_m)
         limit = p.paper_frame_max_friction_mu if approach.name == PAPER_APPROACH else p.max_friction_mu
         com = horizontal_offset(self.com, found.T_world_tcp[:3, 3], closing, self.trace.table_world.normal)
         found.approach = approach.name
@@ -567,23 +649,41 @@ class MultiApproachPlanner(_Planner):
         """Step A found the table and no object on it (``failed``): when a hole where the table should
         be seen returns nothing (:func:`zgrasp.services.planner.field_of_view.largest_unseen_table_hole`:
         something nearer than the sensor's minimum range), the same view ``near_range_back_off_m``
-        farther back, or on the last view no grasp saying so; ``failed`` itself otherwise."""
+        farther back, or on the last view no grasp saying so; otherwise the view moved closer
+        (:meth:`look_closer`)."""
         p, acq = self.params, self.trace.acquisition
-        if (acq.table_sensor is None or acq.object_label >= 0
-                or p.near_range_hole_min_share <= 0 or p.near_range_back_off_m <= 0):
+        if acq.table_sensor is None or acq.object_label >= 0:
             return failed
+        if p.near_range_hole_min_share <= 0 or p.near_range_back_off_m <= 0:
+            return self.look_closer(failed)
         image = self.image()
         if image is None:
-            return failed
+            return self.look_closer(failed)
         hole, expected = largest_unseen_table_hole(*image, acq.table_sensor, p.sensor_min_range_m, p.sensor_max_range_m,
                                                    p.near_range_hole_min_incidence_cos, p.table_inlier_threshold_m)
         if hole == 0 or hole < p.near_range_hole_min_share * expected:
-            return failed
+            return self.look_closer(failed)
         why = (f"{failed.reason}, but {hole} pixels where the table should be seen return nothing: something is "
                f"nearer than the sensor's minimum range ({p.sensor_min_range_m:.2f} m)")
         if self.trace.view_index + 1 >= p.max_views:
             return self.result("no_grasp", f"{why} (view {self.trace.view_index + 1} of {p.max_views})", failed="A")
-        view = backed_off_view(self.T, acq.table_sensor, p.near_range_back_off_m, why)
+        return self.one_view_after_step_a(backed_off_view(self.T, acq.table_sensor, p.near_range_back_off_m, why))
+
+    def look_closer(self, failed: PlanResult) -> PlanResult:
+        """Step A found the table and nothing on it from afar: the same view moved in along its optical
+        axis to ``closer_view_distance_m`` from the table (:func:`zgrasp.services.planner.views.
+        closer_view`; the table's noise band, 3 sigma of the depth noise, is 16 mm deep at 0.95 m and
+        4.5 mm at 0.5 m, and a small object lower than it is not seen); ``failed`` itself on the last
+        view, or when the view is that close already."""
+        p, t = self.params, self.trace
+        if p.closer_view_distance_m <= 0 or t.view_index + 1 >= p.max_views:
+            return failed
+        view = closer_view(self.T, t.acquisition.table_sensor, p.closer_view_distance_m,
+                           f"{failed.reason} from this far")
+        return failed if view is None else self.one_view_after_step_a(view)
+
+    def one_view_after_step_a(self, view: NextView) -> PlanResult:
+        """The plan asking for ``view`` alone, step A having found no object in this one."""
         self.trace.next_view = view
         result = self.result("next_view", view.reason, view=view, failed="A")
         result.next_views = [view]

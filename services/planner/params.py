@@ -241,6 +241,20 @@ class PlannerParams(BaseModel):
     hidden_back_support_max_depth_m: NonNegativeFloat = Field(
         0.3, description="multi_approach hidden back: the shadow down to the table ends this far behind its point.")
     hidden_back_samples: int = Field(5, ge=0, description="multi_approach hidden back: samples along each ray.")
+    hand_shadow_min_samples: NonNegativeInt = Field(
+        3, description="multi_approach hand in the shadow: a grasp is refused when this many samples of its open fingers "
+                       "lie in the object's shadow, pixel by pixel (services/planner/shadow.py; 0: never checked).")
+    hand_shadow_spacing_m: PositiveFloat = Field(
+        0.005, description="multi_approach hand in the shadow: the open fingers' boxes are sampled this far apart (m).")
+    hand_shadow_gap_px: NonNegativeInt = Field(
+        2, description="multi_approach hand in the shadow: an object return within this many pixels of a sample's "
+                       "pixel stands for one the sensor dropped there (grazing incidence returns one pixel in ten).")
+    hand_shadow_footprint_margin_m: NonNegativeFloat | None = Field(
+        0.0, description="multi_approach hand in the shadow: a sample counts only within this of the observed "
+                         "footprint (the hidden back's symmetry bound, with its own hidden_back_footprint_margin_m).")
+    hidden_back_bounded_depth_m: NonNegativeFloat = Field(
+        0.2, description="multi_approach hand in the shadow: how deep the back may run behind the observed surface "
+                         "where the symmetry bounds hold (a top seen says where it ends; else hidden_back_depth_m).")
     hidden_tip_band_m: NonNegativeFloat = Field(
         0.003, description="multi_approach lost tip: the observed object's top is cut into slabs this deep (m), each "
                            "one's width across the table fitted with a line in the depth below the top; where that "
@@ -308,6 +322,11 @@ class PlannerParams(BaseModel):
     near_range_hole_grid_min_share: float = Field(
         0.95, gt=0.0, le=1.0, description="multi_approach field of view: an unorganised cloud is put back on its "
                                           "image only when this share of its rays lie on the grid.")
+    closer_view_distance_m: NonNegativeFloat = Field(
+        0.5, description="multi_approach step A: with the table found and no object on it, seen from farther than "
+                         "this along the optical axis, the plan asks for the same view moved in to this distance from "
+                         "the table (m): a small object lower than the table's noise band, 3 sigma of the depth "
+                         "noise (16 mm at 0.95 m, 4.5 mm at 0.5 m), stands out of it closer; 0: never.")
     near_range_back_off_m: NonNegativeFloat = Field(
         0.2, description="Next views (multi_approach): when the object ran nearer than the sensor's minimum range, the "
                          "first candidate looks at Oc from the same side this much farther away; when it is wholly "

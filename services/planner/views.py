@@ -81,16 +81,37 @@ def recentred_view(frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane,
     return NextView(T, 0.0, 0.0, "recentred", None, distance, reason)
 
 
+def axis_to_table_m(table_sensor: Plane) -> float | None:
+    """How far (m) the sensor's optical axis runs to the table (``table_sensor``, sensor frame);
+    None when it does not meet it ahead."""
+    along = float(table_sensor.normal[2])
+    depth = -table_sensor.offset / along if along != 0 else -1.0
+    return depth if depth > 0 else None
+
+
 def backed_off_view(T_world_sensor: np.ndarray, table_sensor: Plane, back_off_m: float, why: str) -> NextView:
     """The sensor moved ``back_off_m`` (m) back along its optical axis, turned no way: the view for a
     scene whose object is wholly nearer than the sensor's minimum range (no object to look at).
     Its distance is to where the optical axis meets the table (``table_sensor``, sensor frame)."""
     T = np.array(T_world_sensor, float)
     T[:3, 3] -= back_off_m * T[:3, 2]
-    along = float(table_sensor.normal[2])
-    distance = (-table_sensor.offset / along if along < 0 else 0.0) + back_off_m
+    distance = (axis_to_table_m(table_sensor) or 0.0) + back_off_m
     reason = f"{why}; the same view {back_off_m:.2f} m farther back along the optical axis"
     return NextView(T, 0.0, 0.0, "backed_off", None, distance, reason)
+
+
+def closer_view(T_world_sensor: np.ndarray, table_sensor: Plane, distance_m: float, why: str) -> NextView | None:
+    """The sensor moved in along its optical axis, turned no way, until the axis meets the table
+    (``table_sensor``, sensor frame) ``distance_m`` (m) away: the view for a scene where nothing
+    stood out of the table's noise band, which narrows with the square of the range. None when the
+    axis meets the table no farther than that already."""
+    depth = axis_to_table_m(table_sensor)
+    if depth is None or depth <= distance_m:
+        return None
+    T = np.array(T_world_sensor, float)
+    T[:3, 3] += (depth - distance_m) * T[:3, 2]
+    reason = f"{why}; the same view {depth - distance_m:.2f} m closer along the optical axis, {distance_m:.2f} m from the table"
+    return NextView(T, 0.0, 0.0, "closer", None, distance_m, reason)
 
 
 def ranked_next_views(points_object: np.ndarray, frame: ObjectFrame, T_world_sensor: np.ndarray, table: Plane,

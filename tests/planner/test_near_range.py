@@ -204,6 +204,9 @@ def test_a_bare_table_with_infinite_returns_here_and_there_is_no_grasp_not_a_vie
     table = np.stack([u, v, np.ones_like(u)], axis=-1) * 0.6
     table[np.random.default_rng(0).random(table.shape[:2]) < 0.1] = np.inf    # a driver's "no return" as inf
     T = evaluator.survey_pose()
-    result = evaluator.planners["multi_approach"](table.astype(np.float32), T, evaluator.planner_params, 0, 0)
+    plan = lambda params: evaluator.planners["multi_approach"](table.astype(np.float32), T, params, 0, 0)  # noqa: E731
+    result = plan(evaluator.planner_params.model_copy(update={"closer_view_distance_m": 0.0}))
     assert result.kind == "no_grasp" and result.reason.startswith("A: no object"), result.reason
+    closer = plan(evaluator.planner_params)    # nothing on a table 0.6 m away: the same view closer, never farther back
+    assert closer.kind == "next_view" and closer.next_view.rule == "closer", closer.reason
     assert pinhole(table)[0, 0] == pytest.approx(1.0 / 63.0, rel=1e-6)   # fitted on the finite pixels only

@@ -36,8 +36,14 @@ def hand_samples_inside_the_box(params, size, elevation_deg: float, azimuth_deg:
 @pytest.mark.parametrize("size, elevation_deg, azimuth_deg", [
     ((0.10, 0.095, 0.16), 85, 0), ((0.10, 0.095, 0.16), 85, 30), ((0.10, 0.10, 0.12), 80, 30)])
 def test_no_hand_into_a_tall_box_seen_from_above(params, size, elevation_deg, azimuth_deg):
-    unbounded = params.model_copy(update={"hidden_back_support_gap_m": None})
-    assert hand_samples_inside_the_box(unbounded, size, elevation_deg, azimuth_deg) > 100   # a level grasp into it
+    """The support alone keeps the hand out; so, alone, does the pixel check of the shadow
+    (``services/planner/shadow.py``, ``hand_shadow_min_samples``): both are off for the "before"."""
+    neither = params.model_copy(update={"hidden_back_support_gap_m": None, "hand_shadow_min_samples": 0})
+    assert hand_samples_inside_the_box(neither, size, elevation_deg, azimuth_deg) > 100   # a level grasp into it
+    support_alone = params.model_copy(update={"hand_shadow_min_samples": 0})
+    assert hand_samples_inside_the_box(support_alone, size, elevation_deg, azimuth_deg) == 0
+    shadow_alone = params.model_copy(update={"hidden_back_support_gap_m": None})
+    assert hand_samples_inside_the_box(shadow_alone, size, elevation_deg, azimuth_deg) == 0
     assert hand_samples_inside_the_box(params, size, elevation_deg, azimuth_deg) == 0
 
 
