@@ -21,7 +21,7 @@ the open hand is *in the object's shadow* when
   ``bounded_depth_m`` rather than the fixed ``hidden_back_depth_m`` that stands for a back nothing
   bounds.
 
-Pure numpy (scipy's minimum filter for the nearby pixels).
+Pure numpy.
 """
 
 from __future__ import annotations
@@ -112,10 +112,21 @@ def shadow_image(points: np.ndarray, object_index: np.ndarray, gap_px: int, pad_
         object_depth[obj_pixels[:, 0] - origin[0], obj_pixels[:, 1] - origin[1]] = obj[:, 2]
     else:
         object_depth = nearest_per_pixel(obj_pixels - origin, obj[:, 2], shape)
-    from scipy.ndimage import minimum_filter  # here, not at the top: importing it costs `grasp plan` start-up
+    return ShadowImage(camera, origin, depth, least_within(object_depth, gap_px))
 
-    return ShadowImage(camera, origin, depth, minimum_filter(object_depth, size=2 * gap_px + 1, mode="constant",
-                                                             cval=np.inf))
+
+def least_within(image: np.ndarray, radius_px: int) -> np.ndarray:
+    """(H, W) least of ``image`` over the square of ``radius_px`` pixels round each pixel (``inf``
+    beyond the border), in two passes of shifted minima (scipy's image filters cost ``grasp plan``
+    their import)."""
+    out = image
+    for axis in (0, 1):
+        padded = np.pad(out, [(radius_px, radius_px) if k == axis else (0, 0) for k in (0, 1)],
+                        constant_values=np.inf)
+        size = image.shape[axis]
+        out = np.min([np.take(padded, np.arange(shift, shift + size), axis=axis)
+                      for shift in range(2 * radius_px + 1)], axis=0)
+    return out
 
 
 def in_object_shadow(image: ShadowImage, points_sensor: np.ndarray, tolerance_m: np.ndarray | float,

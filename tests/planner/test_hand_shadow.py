@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from zgrasp.bench.raycast import orbit_pose, render_sim_like
-from zgrasp.services.planner.shadow import in_object_shadow, shadow_image
+from zgrasp.services.planner.shadow import in_object_shadow, least_within, shadow_image
 from zgrasp.services.sim.params import load_sim_params
 
 from . import scenes as S
@@ -100,3 +100,15 @@ def test_a_finger_no_longer_comes_down_into_a_tall_boxs_grazing_top(params, spec
     assert after.count(True) <= 1, f"{after.count(True)} of 12 grasps still put the hand into the box"
     kept = [a is False for b, a in zip(before, after) if b is False]
     assert all(kept), "a grasp clear of the box without the check was lost with it"
+
+
+def test_the_nearby_pixels_least_depth_is_scipys_minimum_filter():
+    from scipy.ndimage import minimum_filter
+
+    rng = np.random.default_rng(0)
+    for shape in [(7, 9), (40, 33), (1, 5), (120, 200)]:
+        image = rng.random(shape)
+        image[rng.random(shape) < 0.5] = np.inf
+        for radius in (0, 1, 2, 3):
+            expected = minimum_filter(image, size=2 * radius + 1, mode="constant", cval=np.inf)
+            assert np.array_equal(least_within(image, radius), expected), (shape, radius)
