@@ -168,6 +168,14 @@ def grid_axis(ratios: np.ndarray, on_grid_tolerance: float, min_on_grid_share: f
     return (pitch, least) if on_grid.mean() >= min_on_grid_share else None
 
 
+def grid_camera(ratios: np.ndarray, on_grid_tolerance: float, min_on_grid_share: float) -> np.ndarray | None:
+    """(2, 2) :func:`pinhole` of a sensor from the rays ``ratios`` ((N, 2) x / z, y / z) of some of its
+    pixels, which keep its grid (:func:`grid_axis` of each): rows (pitch, least), x / z = pitch *
+    column + least; None when they keep none."""
+    axes = [grid_axis(ratios[:, k], on_grid_tolerance, min_on_grid_share) for k in (0, 1)]
+    return None if None in axes else np.array(axes)
+
+
 def organised_from_rays(points: np.ndarray, max_pixels: int, on_grid_tolerance: float,
                         min_on_grid_share: float) -> tuple[np.ndarray, np.ndarray] | None:
     """An unorganised cloud ``points`` ((N, 3), sensor frame, the valid pixels of a pinhole sensor
@@ -177,11 +185,10 @@ def organised_from_rays(points: np.ndarray, max_pixels: int, on_grid_tolerance: 
     valid = points[has_return(points)]
     if len(valid) < 3:
         return None
-    ratios = valid[:, :2] / valid[:, 2:3]
-    axes = [grid_axis(ratios[:, k], on_grid_tolerance, min_on_grid_share) for k in (0, 1)]
-    if None in axes:
+    ratios = rays(valid)
+    camera = grid_camera(ratios, on_grid_tolerance, min_on_grid_share)
+    if camera is None:
         return None
-    camera = np.array(axes)                                       # rows (pitch, least): x / z = pitch * column + least
     index = np.round((ratios - camera[:, 1]) / camera[:, 0]).astype(np.int64)   # (column, row)
     width, height = (int(v) + 1 for v in index.max(axis=0))
     if width * height > max_pixels:

@@ -41,6 +41,8 @@ Pure numpy: no I/O.
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from zgrasp.services.planner.acquire import (
@@ -259,10 +261,6 @@ class MultiApproachPlanner(_Planner):
             self.raw_world = to_world(self.raw_object_sensor(p.approach_hull_max_points), self.T)
             self.outline = np.concatenate([self.raw_world, self.back])
             self._obstacles_with_back: np.ndarray | None = None   # made when an approach off the paper's needs it
-            self._shadow: tuple[ShadowImage | None] | None = None   # made when a grasp first reaches its check
-            self._shadow_bounds: tuple[SymmetryBounds | None] | None = None   # likewise
-            self._hand_grids: tuple[np.ndarray, np.ndarray] | None = None   # likewise
-            self._bounds_hold: bool | None = None   # likewise
             self.paper_obstacles = self.obstacles()   # the paper's frame: the paper's own obstacle set
             self.normals = NormalField(t.object_world, p.normal_neighbours)
             self.cuts = view_cuts(self.points, t.acquisition.object_point_index, self.T, self.normals.normals_at,
@@ -329,65 +327,61 @@ class MultiApproachPlanner(_Planner):
                                                     shadow])
         return self._obstacles_with_back
 
+    @cached_property
     def shadow_image(self) -> ShadowImage | None:
-        """:func:`zgrasp.services.planner.shadow.shadow_image` of this view (made once)."""
-        if self._shadow is None:
-            p = self.params
-            pad = int(np.ceil(p.hand_shadow_gap_px)) + p.view_border_margin_px
-            self._shadow = (shadow_image(self.points, self.trace.acquisition.object_point_index, p.hand_shadow_gap_px,
-                                         pad, p.near_range_hole_grid_tolerance_px, p.near_range_hole_grid_min_share),)
-        return self._shadow[0]
+        """:func:`zgrasp.services.planner.shadow.shadow_image` of this view (made when a grasp first
+        reaches the check)."""
+        p = self.params
+        return shadow_image(self.points, self.trace.acquisition.object_point_index, p.hand_shadow_gap_px,
+                            p.near_range_hole_grid_tolerance_px, p.near_range_hole_grid_min_share)
 
     def hand_in_shadow(self, T_world_tcp: np.ndarray, opening_m: float) -> bool:
         """Whether ``hand_shadow_min_samples`` or more samples of the open fingers at ``T_world_tcp`` lie in
         the object's shadow (:func:`zgrasp.services.planner.shadow.in_object_shadow`), above the table
-        and where the back's symmetry bounds keep them (:meth:`shadow_bounds`)."""
+        and where the back's symmetry bounds keep them (:attr:`shadow_bounds`)."""
         p, t = self.params, self.trace
-        if p.hand_shadow_min_samples == 0 or (image := self.shadow_image()) is None:
+        if p.hand_shadow_min_samples == 0 or (image := self.shadow_image) is None:
             return False
-        hand_tcp = self.hand_samples(opening_m)
-        hand_world = hand_tcp @ T_world_tcp[:3, :3].T + T_world_tcp[:3, 3]
+        hand_world = self.hand_samples(opening_m) @ T_world_tcp[:3, :3].T + T_world_tcp[:3, 3]
         hand_sensor = (hand_world - self.T[:3, 3]) @ self.T[:3, :3]
         tolerance = np.maximum(p.point_clearance_m, 3.0 * depth_noise_sigma(hand_sensor[:, 2], p.depth_noise_at_1m_m))
-        bounded = self.bounds_hold()
-        depth = p.hidden_back_bounded_depth_m if bounded else p.hidden_back_depth_m
+        depth = p.hidden_back_bounded_depth_m if self.bounds_hold else p.hidden_back_depth_m
         shadowed = hand_world[in_object_shadow(image, hand_sensor, tolerance, depth)]
         shadowed = shadowed[t.table_world.signed_distance(shadowed) >= 0.0]
-        if bounded and len(shadowed) >= p.hand_shadow_min_samples:
-            shadowed = shadowed[self.shadow_bounds().contains(shadowed)]
+        if self.bounds_hold and len(shadowed) >= p.hand_shadow_min_samples:
+            shadowed = shadowed[self.shadow_bounds.contains(shadowed)]
         return len(shadowed) >= p.hand_shadow_min_samples
 
+    @cached_property
     def bounds_hold(self) -> bool:
-        """:func:`zgrasp.services.planner.hidden_back.symmetry_bounds_hold` for this view (found once)."""
-        if self._bounds_hold is None:
-            t = self.trace
-            self._bounds_hold = symmetry_bounds_hold(t.object_world, self.T[:3, 3], t.table_world,
-                                                     self.params.hidden_back_top_unseen_margin_m)
-        return self._bounds_hold
+        """:func:`zgrasp.services.planner.hidden_back.symmetry_bounds_hold` for this view."""
+        t = self.trace
+        return symmetry_bounds_hold(t.object_world, self.T[:3, 3], t.table_world, self.params.hidden_back_top_unseen_margin_m)
+
+    @cached_property
+    def finger_grids(self) -> tuple[np.ndarray, np.ndarray]:
+        """(TCP-frame samples of both fingers at no opening, ``hand_shadow_spacing_m`` apart; each
+        sample's side, -1 or +1 along y)."""
+        p = self.params
+        grids = [box_grid(box, p.hand_shadow_spacing_m) for box in gripper_boxes(p.gripper, 0.0)[:2]]
+        return np.concatenate(grids), np.repeat([-1.0, 1.0], [len(g) for g in grids])
 
     def hand_samples(self, opening_m: float) -> np.ndarray:
-        """(N, 3) TCP-frame samples, ``hand_shadow_spacing_m`` apart, of the open fingers at
-        ``opening_m`` (what closes around the object; the palm stays behind them): the grids at no
-        opening (made once), each moved out by half of it."""
-        if self._hand_grids is None:
-            p = self.params
-            grids = [box_grid(box, p.hand_shadow_spacing_m) for box in gripper_boxes(p.gripper, 0.0)[:2]]
-            self._hand_grids = (np.concatenate(grids), np.repeat([-1.0, 1.0], [len(g) for g in grids]))
-        grid, side = self._hand_grids
+        """(N, 3) TCP-frame samples of the open fingers at ``opening_m`` (what closes around the object;
+        the palm stays behind them): :attr:`finger_grids`, each moved out by half the opening."""
+        grid, side = self.finger_grids
         return grid + np.outer(side * 0.5 * opening_m, [0.0, 1.0, 0.0])
 
+    @cached_property
     def shadow_bounds(self) -> SymmetryBounds | None:
         """:func:`zgrasp.services.planner.hidden_back.symmetry_bounds` of every observed voxel, with
-        ``hand_shadow_footprint_margin_m`` (made once, when a grasp first has fingers in the shadow;
-        None: no bound holds): a top seen at a grazing angle is a few sparse returns, which the hidden
-        back's strided points may leave out."""
-        if self._shadow_bounds is None:
-            p, t = self.params, self.trace
-            self._shadow_bounds = (symmetry_bounds(t.object_world, self.T[:3, 3], t.table_world,
-                                                   p.hidden_back_margin_share, p.hand_shadow_footprint_margin_m,
-                                                   p.hidden_back_turned_top_band_m, p.hidden_back_top_trim_share,
-                                                   p.hidden_back_top_unseen_margin_m),)
-        return self._shadow_bounds[0]
+        ``hand_shadow_footprint_margin_m`` (made when a grasp first has fingers in the shadow; None: no
+        bound holds): a top seen at a grazing angle is a few sparse returns, which the hidden back's
+        strided points may leave out."""
+        p, t = self.params, self.trace
+        return symmetry_bounds(t.object_world, self.T[:3, 3], t.table_world, p.hidden_back_margin_share,
+                               p.hand_shadow_footprint_margin_m, p.hidden_back_turned_top_band_m,
+                               p.hidden_back_top_trim_share, p.hidden_back_top_unseen_margin_m)
 
     # -- one approach: steps D-G and the pose -------------------------------------------------
     def scan(self, approach: Approach, wanted: int) -> list[Grasp]:

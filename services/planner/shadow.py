@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from zgrasp.services.planner.field_of_view import grid_axis, pinhole_of_pixels, project
+from zgrasp.services.planner.field_of_view import grid_camera, pinhole_of_pixels, project, rays
 
 
 @dataclass(frozen=True)
@@ -44,16 +44,6 @@ class ShadowImage:
     origin: np.ndarray
     depth: np.ndarray
     object_depth: np.ndarray
-
-
-def unorganised_camera(object_points_sensor: np.ndarray, on_grid_tolerance: float,
-                       min_on_grid_share: float) -> np.ndarray | None:
-    """(2, 2) pinhole of an unorganised cloud from its object's rays (the valid pixels of a pinhole
-    sensor keep its grid: :func:`zgrasp.services.planner.field_of_view.grid_axis`); None when they
-    keep none."""
-    ratios = object_points_sensor[:, :2] / object_points_sensor[:, 2:3]
-    axes = [grid_axis(ratios[:, k], on_grid_tolerance, min_on_grid_share) for k in (0, 1)]
-    return None if None in axes else np.array(axes)
 
 
 def nearest_per_pixel(pixels: np.ndarray, depth: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -78,41 +68,60 @@ def within_rays(flat: np.ndarray, camera: np.ndarray, origin: np.ndarray, shape:
     return mask
 
 
-def shadow_image(points: np.ndarray, object_index: np.ndarray, gap_px: int, pad_px: int, on_grid_tolerance: float,
+def shadow_image(points: np.ndarray, object_index: np.ndarray, gap_px: int, on_grid_tolerance: float,
                  min_on_grid_share: float) -> ShadowImage | None:
     """The :class:`ShadowImage` of a cloud (sensor frame, m; organised (H, W, 3) or unorganised
     (N, 3)) whose object is ``object_index`` (flat rows), cropped to the object's pixels grown by
-    ``pad_px``; None when an unorganised cloud keeps no pixel grid."""
-    flat = points.reshape(-1, 3)
-    obj = flat[object_index].astype(float)
-    if points.ndim == 3:
-        camera = pinhole_of_pixels(points, object_index)
-    else:
-        camera = unorganised_camera(obj, on_grid_tolerance, min_on_grid_share)
-        if camera is None:
-            return None
-    obj_pixels = np.column_stack(np.divmod(object_index, points.shape[1])) if points.ndim == 3 else \
-        np.rint(project(camera, obj)).astype(np.int64)
-    origin = obj_pixels.min(axis=0) - pad_px
-    shape = tuple(int(v) for v in obj_pixels.max(axis=0) + pad_px - origin + 1)
-    if points.ndim == 3:
-        lo = np.maximum(origin, 0)
-        hi = np.minimum(origin + shape, points.shape[:2])
-        depth = np.full(shape, np.inf)
-        seen = points[lo[0]:hi[0], lo[1]:hi[1], 2].astype(float)
-        depth[lo[0] - origin[0]:hi[0] - origin[0], lo[1] - origin[1]:hi[1] - origin[1]] = \
-            np.where(np.isfinite(seen) & (seen > 0), seen, np.inf)
-    else:
-        near = flat[within_rays(flat, camera, origin, shape)].astype(float)
-        pixels = np.rint(project(camera, near)).astype(np.int64) - origin
-        inside = np.all((pixels >= 0) & (pixels < shape), axis=1)
-        depth = nearest_per_pixel(pixels[inside], near[inside, 2], shape)
-    if points.ndim == 3:      # one return a pixel
-        object_depth = np.full(shape, np.inf)
-        object_depth[obj_pixels[:, 0] - origin[0], obj_pixels[:, 1] - origin[1]] = obj[:, 2]
-    else:
-        object_depth = nearest_per_pixel(obj_pixels - origin, obj[:, 2], shape)
+    ``gap_px`` (no pixel farther out has an object return that near); None when an unorganised
+    cloud keeps no pixel grid (``on_grid_tolerance``, ``min_on_grid_share``:
+    :func:`zgrasp.services.planner.field_of_view.grid_camera`)."""
+    obj = points.reshape(-1, 3)[object_index].astype(float)
+    crop = organised_crop(points, object_index, obj, gap_px) if points.ndim == 3 else \
+        unorganised_crop(points, obj, gap_px, on_grid_tolerance, min_on_grid_share)
+    if crop is None:
+        return None
+    camera, origin, depth, object_depth = crop
     return ShadowImage(camera, origin, depth, least_within(object_depth, gap_px))
+
+
+def organised_crop(points: np.ndarray, object_index: np.ndarray, obj: np.ndarray, pad_px: int) -> tuple:
+    """(camera, origin, depth, object depth) of :func:`shadow_image` for an organised cloud: each
+    pixel's own return (one a pixel), read straight off the image."""
+    camera = pinhole_of_pixels(points, object_index)
+    obj_pixels = np.column_stack(np.divmod(object_index, points.shape[1]))
+    origin, shape = crop_of(obj_pixels, pad_px)
+    lo, hi = np.maximum(origin, 0), np.minimum(origin + shape, points.shape[:2])
+    depth = np.full(shape, np.inf)
+    seen = points[lo[0]:hi[0], lo[1]:hi[1], 2].astype(float)
+    depth[lo[0] - origin[0]:hi[0] - origin[0], lo[1] - origin[1]:hi[1] - origin[1]] = \
+        np.where(np.isfinite(seen) & (seen > 0), seen, np.inf)
+    object_depth = np.full(shape, np.inf)
+    object_depth[obj_pixels[:, 0] - origin[0], obj_pixels[:, 1] - origin[1]] = obj[:, 2]
+    return camera, origin, depth, object_depth
+
+
+def unorganised_crop(points: np.ndarray, obj: np.ndarray, pad_px: int, on_grid_tolerance: float,
+                     min_on_grid_share: float) -> tuple | None:
+    """(camera, origin, depth, object depth) of :func:`shadow_image` for an unorganised cloud, its
+    pixel grid found from the object's rays; each pixel's nearest return. None when the rays keep no
+    grid."""
+    camera = grid_camera(rays(obj), on_grid_tolerance, min_on_grid_share)
+    if camera is None:
+        return None
+    obj_pixels = np.rint(project(camera, obj)).astype(np.int64)
+    origin, shape = crop_of(obj_pixels, pad_px)
+    flat = points.reshape(-1, 3)
+    near = flat[within_rays(flat, camera, origin, shape)].astype(float)
+    pixels = np.rint(project(camera, near)).astype(np.int64) - origin
+    inside = np.all((pixels >= 0) & (pixels < shape), axis=1)
+    depth = nearest_per_pixel(pixels[inside], near[inside, 2], shape)
+    return camera, origin, depth, nearest_per_pixel(obj_pixels - origin, obj[:, 2], shape)
+
+
+def crop_of(pixels: np.ndarray, pad_px: int) -> tuple[np.ndarray, tuple[int, int]]:
+    """(first (row, column), shape) of the crop holding ``pixels`` ((N, 2)) grown by ``pad_px``."""
+    origin = pixels.min(axis=0) - pad_px
+    return origin, tuple(int(v) for v in pixels.max(axis=0) + pad_px - origin + 1)
 
 
 def least_within(image: np.ndarray, radius_px: int) -> np.ndarray:

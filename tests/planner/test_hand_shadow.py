@@ -40,7 +40,7 @@ def on_ray(row: float, col: float, depth_m: float) -> np.ndarray:
 
 def test_behind_the_wall_is_shadow_and_beside_it_is_free():
     points, wall = synthetic_cloud(0.5, 0.9, dropped=0.0)
-    image = shadow_image(points, wall, gap_px=2, pad_px=4, on_grid_tolerance=0.1, min_on_grid_share=0.95)
+    image = shadow_image(points, wall, gap_px=2, on_grid_tolerance=0.1, min_on_grid_share=0.95)
     samples = np.array([on_ray(60, 80, 0.55),     # behind the wall, within the depth
                         on_ray(60, 80, 0.48),     # in front of it
                         on_ray(60, 80, 0.75),     # behind it, deeper than the back may run
@@ -54,7 +54,7 @@ def test_a_dropped_pixel_counts_its_neighbours_and_an_unorganised_cloud_gives_th
     lost = np.flatnonzero(np.isnan(points[..., 2]))
     rows, cols = np.divmod(lost, 160)
     samples = np.stack([on_ray(r, c, 0.56) for r, c in zip(rows, cols)])
-    organised = shadow_image(points, wall, 2, 4, 0.1, 0.95)
+    organised = shadow_image(points, wall, 2, 0.1, 0.95)
     inside = in_object_shadow(organised, samples, 0.005, 0.2)
     assert inside.mean() > 0.99, "a ray the sensor dropped on the wall is still behind it"
     flat = points.reshape(-1, 3)
@@ -62,7 +62,7 @@ def test_a_dropped_pixel_counts_its_neighbours_and_an_unorganised_cloud_gives_th
     order = np.random.default_rng(1).permutation(len(valid))
     unorganised = flat[valid[order]]
     object_rows = np.flatnonzero(np.isin(valid[order], wall))
-    image = shadow_image(unorganised, object_rows, 2, 4, 0.1, 0.95)
+    image = shadow_image(unorganised, object_rows, 2, 0.1, 0.95)
     assert image is not None
     assert np.array_equal(in_object_shadow(image, samples, 0.005, 0.2), inside)
     beside = np.stack([on_ray(60, c, 0.56) for c in (50, 55, 105, 110)])
