@@ -71,7 +71,11 @@ class MoveRequest(Message):
     ``obstacles`` (N, 3) float32, world frame, m: points the arm, the hand and the camera keep the
     arm's ``obstacle_margin_m`` from on the way and at the goal (the scene a plan saw: its
     ``obstacles``); the hand (coupling, palm, fingers) is not checked against them on a move that
-    allows contact. Empty: the table and the arm itself only."""
+    allows contact. Empty: the table and the arm itself only.
+
+    ``then_linear_to`` (a free move to a pre-grasp, frame ``frame``): where the arm goes next in a
+    straight line, the hand allowed contact; of the goal's IK solutions the arm takes the nearest
+    from which that line is clear of ``obstacles`` (none: the nearest)."""
 
     SCHEMA: ClassVar[str] = "zgrasp/MoveRequest"
     ARRAYS: ClassVar[dict[str, ArrayRule]] = {"obstacles": OBSTACLES}
@@ -81,6 +85,7 @@ class MoveRequest(Message):
     speed_scale: float = Field(default=1.0, gt=0.0, le=1.0)
     allow_contact: bool = False
     obstacles: np.ndarray = Field(default_factory=no_obstacles)
+    then_linear_to: Pose | None = None
 
 
 class MoveResult(Message):

@@ -85,8 +85,9 @@ class ArmService:
         if not_finite:
             return _fail("bad_request", f"obstacles: {not_finite} of {len(req.obstacles)} points are not finite")
         obstacles = self.collision.outside_arm(req.obstacles, q0)
+        then = None if req.then_linear_to is None else as_array(req.then_linear_to)
         plan = self.planner.plan(q0, T_goal, T_flange_frame, motion=req.motion, allow_contact=req.allow_contact,
-                                 points=obstacles)
+                                 points=obstacles, then_linear_to=then)
         if not plan.ok:
             return _fail(plan.code, plan.reason)
         vmax, amax = joint_limits(self.model, p, req.speed_scale)

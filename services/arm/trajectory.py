@@ -52,11 +52,15 @@ class MotionPlanner:
 
     # ----------------------------------------------------------------------------- entry
     def plan(self, q0: np.ndarray, T_world_frame: np.ndarray, T_flange_frame: np.ndarray | None = None,
-             motion: str = "free", allow_contact: bool = False, points: np.ndarray | None = None) -> PlanResult:
+             motion: str = "free", allow_contact: bool = False, points: np.ndarray | None = None,
+             then_linear_to: np.ndarray | None = None) -> PlanResult:
         """Path from joints ``q0`` to the frame pose ``T_world_frame`` (codes: ok, unreachable,
         ik_failure, collision); ``points`` (N, 3, world): obstacles the bodies keep
         ``obstacle_margin_m`` from, the hand (coupling, palm, fingers) excepted when ``allow_contact``:
-        the planner checked the hand against the cloud on its approach."""
+        the planner checked the hand against the cloud on its approach. ``then_linear_to`` (a free
+        move to a pre-grasp): the frame pose the arm goes on to in a straight line, the hand allowed
+        contact; the goal joints from which that line is clear go first
+        (:meth:`_clear_line_first`)."""
         q0 = np.asarray(q0, float)
         T_flange_frame = self.kin.model.T_flange_tcp if T_flange_frame is None else np.asarray(T_flange_frame, float)
         T_goal = np.asarray(T_world_frame, float)
@@ -70,6 +74,8 @@ class MotionPlanner:
         if motion != "free":
             return PlanResult("bad_request", reason=f"unknown motion {motion!r}")
         goals = self._view_clear_first(ik.solutions, T_goal) if self._is_sensor(T_flange_frame) else ik.solutions
+        if then_linear_to is not None:
+            goals = self._clear_line_first(goals, np.asarray(then_linear_to, float), T_flange_frame, points)
         return self._plan_free(q0, goals, T_flange_frame, kw)
 
     def _is_sensor(self, T_flange_frame: np.ndarray) -> bool:
@@ -83,6 +89,19 @@ class MotionPlanner:
             return solutions
         blocked = self.collision.view_blocked(np.array(solutions), T_world_sensor)
         return [q for q, b in zip(solutions, blocked) if not b] + [q for q, b in zip(solutions, blocked) if b]
+
+    def _clear_line_first(self, solutions: list[np.ndarray], T_then: np.ndarray, T_flange_frame: np.ndarray,
+                          points: np.ndarray | None) -> list[np.ndarray]:
+        """``solutions`` with the first one (in their order) from which the straight line on to
+        ``T_then`` has IK all the way and keeps the arm clear of ``points`` and the table (the hand
+        allowed contact, as on a grasp's approach) moved to the front: of a pre-grasp's IK branches,
+        the nearest can bring the upper arm down onto a tall object's side on the way in. Unchanged
+        when none is clear (the straight move, checked on its own, is then refused)."""
+        kw = dict(allow_contact=True, points=points, ignore_hand_for_points=True)
+        for k, q in enumerate(solutions):
+            if self._plan_linear(q, T_then, T_flange_frame, [], dict(kw, relax_from=q)).ok:
+                return [q, *solutions[:k], *solutions[k + 1:]]
+        return solutions
 
     # ----------------------------------------------------------------------------- free
     def _plan_free(self, q0: np.ndarray, goals: list[np.ndarray], T_flange_frame: np.ndarray, kw: dict) -> PlanResult:

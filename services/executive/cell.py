@@ -115,9 +115,9 @@ class DryRunEpisode(CellEpisode):
         return self._arm
 
     def _move(self, T: np.ndarray, frame: str, motion: str, speed: float, contact: bool = False,
-              raise_on_fail: bool = True) -> MoveResult:
+              raise_on_fail: bool = True, then: np.ndarray | None = None, avoid: bool = False) -> MoveResult:
         try:
-            result = self._checker().move(self._move_request(T, frame, motion, speed, contact))
+            result = self._checker().move(self._move_request(T, frame, motion, speed, contact, then, avoid))
         except RemoteError as e:
             result = MoveResult(ok=False, code="execution_failed", reason=f"{e.code}: {e.message}")
         self.checked_moves += 1

@@ -338,7 +338,8 @@ class Episode:
             if back is None:
                 continue
             approach = self._timed("approach", lambda: self._move(candidate, "tcp", "linear", p.approach_speed_scale,
-                                                                  contact=True, raise_on_fail=False))
+                                                                  contact=True, raise_on_fail=False,
+                                                                  avoid=p.approach_avoids_obstacles))
             if approach.ok:
                 return candidate
             self._refused(refusals, f"approach {approach.code}: {approach.reason}")
@@ -359,7 +360,8 @@ class Episode:
         for offset in offsets:
             back = back_off(offset)
             pre = self._timed("pregrasp", lambda: self._move(T_grasp @ back, "tcp", "free", p.free_speed_scale,
-                                                             raise_on_fail=False))
+                                                             raise_on_fail=False,
+                                                             then=T_grasp if p.approach_avoids_obstacles else None))
             if pre.ok:
                 return back
             self._refused(refusals, f"pregrasp {pre.code}: {pre.reason}")
@@ -383,17 +385,20 @@ class Episode:
         self.ground_truth[label] = truth.header_fields()
 
     # -- service calls -------------------------------------------------------------------------
-    def _move_request(self, T: np.ndarray, frame: str, motion: str, speed: float, contact: bool) -> MoveRequest:
+    def _move_request(self, T: np.ndarray, frame: str, motion: str, speed: float, contact: bool,
+                      then: np.ndarray | None = None, avoid: bool = False) -> MoveRequest:
         """A move of ``frame`` to ``T``; a free move (its path is the arm's to choose) keeps clear of
-        what the last plan saw above the table (``free_moves_avoid_obstacles``); a straight-line move
-        follows the line the planner checked."""
-        avoid = motion == "free" and self.ctx.params.free_moves_avoid_obstacles
+        what the last plan saw above the table (``free_moves_avoid_obstacles``), as does a move with
+        ``avoid`` (a grasp's straight approach: the arm's links, the hand excepted); ``then``: where
+        the arm goes on to in a straight line (a pre-grasp's grasp)."""
+        avoid = avoid or (motion == "free" and self.ctx.params.free_moves_avoid_obstacles)
         return MoveRequest(target=T.tolist(), frame=frame, motion=motion, speed_scale=speed, allow_contact=contact,
-                           obstacles=self._obstacles if avoid else no_obstacles())
+                           obstacles=self._obstacles if avoid else no_obstacles(),
+                           then_linear_to=None if then is None else np.asarray(then).tolist())
 
     def _move(self, T: np.ndarray, frame: str, motion: str, speed: float, contact: bool = False,
-              raise_on_fail: bool = True) -> MoveResult:
-        msg = self._move_request(T, frame, motion, speed, contact)
+              raise_on_fail: bool = True, then: np.ndarray | None = None, avoid: bool = False) -> MoveResult:
+        msg = self._move_request(T, frame, motion, speed, contact, then, avoid)
         result = request(self.ctx.session, self.ctx.keys.arm_move, msg, MoveResult, timeout_s=self.ctx.params.move_timeout_s)
         if raise_on_fail and not result.ok:
             raise EpisodeFailed(self._phase, f"{result.code}: {result.reason}")

@@ -42,6 +42,12 @@ class ExecutiveParams(BaseModel):
         True, description="a free move (to a pre-grasp, a next view) sends the arm what the last plan saw above "
                           "the table (the plan's obstacles), and the arm's path and goal keep clear of it; a "
                           "straight-line move follows the line the planner checked")
+    approach_avoids_obstacles: bool = Field(
+        True, description="a grasp's straight approach also sends the plan's obstacles: the planner checked the "
+                          "hand, the arm checks its other links (and the camera) against them; and the pre-grasp "
+                          "move asks for the joints from which that line is clear (MoveRequest.then_linear_to): "
+                          "of a pre-grasp's IK branches the nearest can bring the upper arm down onto a tall "
+                          "object on the way in")
     exclusive_robot: bool = Field(True, description="while an episode runs, the arm, gripper and sim refuse commands "
                                   "from anyone else (false: allow manual jogging during episodes)")
     required_services: list[str] = Field(["sim", "camera", "planner", "arm", "gripper"])
