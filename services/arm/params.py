@@ -69,6 +69,7 @@ class ArmParams(BaseModel):
     linear_step_rad: PositiveFloat = 0.035  # rotation step of a linear move
     linear_max_joint_jump_rad: PositiveFloat = 0.15  # any joint changing more per step: a jump, rejected
     linear_max_bisections: int = Field(default=4, ge=0)
+    then_line_check_step_m: PositiveFloat = 0.02  # Cartesian IK step of the line a pre-grasp's joints are chosen for
     lift_heights_m: list[PositiveFloat] = Field(default=[0.10, 0.20, 0.30])  # via-waypoint retract heights
 
     # --- service ------------------------------------------------------------------------------

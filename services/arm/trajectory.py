@@ -96,10 +96,13 @@ class MotionPlanner:
         ``T_then`` has IK all the way and keeps the arm clear of ``points`` and the table (the hand
         allowed contact, as on a grasp's approach) moved to the front: of a pre-grasp's IK branches,
         the nearest can bring the upper arm down onto a tall object's side on the way in. Unchanged
-        when none is clear (the straight move, checked on its own, is then refused)."""
+        when none is clear (the straight move, checked on its own, is then refused). The line gets
+        IK every ``then_line_check_step_m`` (the joints between are densified, as on every path);
+        the move along it, when it comes, is planned every ``linear_step_m``."""
         kw = dict(allow_contact=True, points=points, ignore_hand_for_points=True)
+        step = self.params.then_line_check_step_m
         for k, q in enumerate(solutions):
-            if self._plan_linear(q, T_then, T_flange_frame, [], dict(kw, relax_from=q)).ok:
+            if self._plan_linear(q, T_then, T_flange_frame, [], dict(kw, relax_from=q), step).ok:
                 return [q, *solutions[:k], *solutions[k + 1:]]
         return solutions
 
@@ -165,9 +168,9 @@ class MotionPlanner:
 
     # ----------------------------------------------------------------------------- linear
     def _plan_linear(self, q0: np.ndarray, T_goal: np.ndarray, T_flange_frame: np.ndarray,
-                     goals: list[np.ndarray], kw: dict) -> PlanResult:
+                     goals: list[np.ndarray], kw: dict, step_m: float | None = None) -> PlanResult:
         T_start = self.kin.flange_pose(q0) @ T_flange_frame
-        path = self._linear_joints(q0, T_start, T_goal, T_flange_frame)
+        path = self._linear_joints(q0, T_start, T_goal, T_flange_frame, step_m)
         if path is None:
             return PlanResult("ik_failure", reason=self._linear_failure)
         rep = self.collision.check_path(path, **kw)
@@ -175,11 +178,13 @@ class MotionPlanner:
             return PlanResult("collision", reason=f"straight-line path hits at step {rep.first_hit}: {rep.reason()}")
         return PlanResult("ok", waypoints=path, goal=path[-1])
 
-    def _linear_joints(self, q0: np.ndarray, T_a: np.ndarray, T_b: np.ndarray, T_flange_frame: np.ndarray) -> np.ndarray | None:
-        """Joints along the straight line (slerp) from frame pose ``T_a`` (at ``q0``) to ``T_b``."""
+    def _linear_joints(self, q0: np.ndarray, T_a: np.ndarray, T_b: np.ndarray, T_flange_frame: np.ndarray,
+                       step_m: float | None = None) -> np.ndarray | None:
+        """Joints along the straight line (slerp) from frame pose ``T_a`` (at ``q0``) to ``T_b``, IK
+        every ``step_m`` (default ``linear_step_m``) and ``linear_step_rad``."""
         p = self.params
         dist, ang = pose_error(T_a, T_b)
-        n = max(1, int(np.ceil(dist / p.linear_step_m)), int(np.ceil(ang / p.linear_step_rad)))
+        n = max(1, int(np.ceil(dist / (step_m or p.linear_step_m))), int(np.ceil(ang / p.linear_step_rad)))
         slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T_a[:3, :3], T_b[:3, :3]])))
 
         def pose_at(s: float) -> np.ndarray:
