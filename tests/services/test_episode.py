@@ -104,12 +104,16 @@ def test_recorded_cloud_sizes_and_grasp_match_the_messages(water_bottle):
 
 
 def test_the_free_moves_kept_clear_of_what_the_plan_saw(water_bottle):
-    """The executive sent the plan's obstacles with its free moves and the arm planned around them:
-    each move's obstacle points are in the arm's recording, those of the pre-grasp on the bottle."""
+    """The executive sent the plan's obstacles with its free moves and the grasp's straight approach,
+    and the arm planned around them: each move's obstacle points are in the arm's recording, those of
+    the pre-grasp and the approach on the bottle."""
     result, runs_dir, _ = water_bottle
     moves = column(runs_dir / result.episode_id / "episode.rrd", "/arm/trajectory/obstacles", "positions")
     seen = [np.asarray(points, float).reshape(-1, 3) for points in moves if len(points)]
     assert len(moves) >= 4 and seen, "no move carried obstacles"     # survey, pre-grasp, approach, lift at least
+    carried = [len(points) > 0 for points in moves]
+    # the straight approach carries them too (approach_avoids_obstacles): the arm checks its links on that line
+    assert any(first and second for first, second in zip(carried, carried[1:])), carried
     bottle = np.asarray(result.ground_truth["reset"]["T_world_object"])
     for points in seen:
         off_axis = np.linalg.norm(points[:, :2] - bottle[:2, 3], axis=1)
