@@ -70,7 +70,7 @@ class MotionPlanner:
         points = None if points is None or len(points) == 0 else np.asarray(points, float)
         kw = dict(allow_contact=allow_contact, points=points, ignore_hand_for_points=allow_contact, relax_from=q0)
         if motion == "linear":
-            return self._plan_linear(q0, T_goal, T_flange_frame, ik.solutions, kw)
+            return self._plan_linear(q0, T_goal, T_flange_frame, kw)
         if motion != "free":
             return PlanResult("bad_request", reason=f"unknown motion {motion!r}")
         goals = self._view_clear_first(ik.solutions, T_goal) if self._is_sensor(T_flange_frame) else ik.solutions
@@ -102,7 +102,7 @@ class MotionPlanner:
         kw = dict(allow_contact=True, points=points, ignore_hand_for_points=True)
         step = self.params.then_line_check_step_m
         for k, q in enumerate(solutions):
-            if self._plan_linear(q, T_then, T_flange_frame, [], dict(kw, relax_from=q), step).ok:
+            if self._plan_linear(q, T_then, T_flange_frame, dict(kw, relax_from=q), step).ok:
                 return [q, *solutions[:k], *solutions[k + 1:]]
         return solutions
 
@@ -167,8 +167,8 @@ class MotionPlanner:
         return T
 
     # ----------------------------------------------------------------------------- linear
-    def _plan_linear(self, q0: np.ndarray, T_goal: np.ndarray, T_flange_frame: np.ndarray,
-                     goals: list[np.ndarray], kw: dict, step_m: float | None = None) -> PlanResult:
+    def _plan_linear(self, q0: np.ndarray, T_goal: np.ndarray, T_flange_frame: np.ndarray, kw: dict,
+                     step_m: float | None = None) -> PlanResult:
         T_start = self.kin.flange_pose(q0) @ T_flange_frame
         path = self._linear_joints(q0, T_start, T_goal, T_flange_frame, step_m)
         if path is None:

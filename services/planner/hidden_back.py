@@ -195,9 +195,9 @@ def symmetry_bounds(points_world: np.ndarray, sensor_position: np.ndarray, table
     top's centre, :func:`turned_about_top`, with ``turned_top_band_m``) plus ``margin_share`` of the
     observed extent that way, and with ``footprint_margin_m`` the footprint of both. None when no
     bound holds (:func:`symmetry_bounds_hold`)."""
-    away = horizontal_view_direction(sensor_position, points_world.mean(axis=0), table.normal)
-    if away is None or sensor_below_top(points_world, sensor_position, table, top_unseen_margin_m):
+    if not symmetry_bounds_hold(points_world, sensor_position, table, top_unseen_margin_m):
         return None
+    away = horizontal_view_direction(sensor_position, points_world.mean(axis=0), table.normal)
     bound = points_world
     if turned_top_band_m is not None:
         bound = np.concatenate([points_world, turned_about_top(points_world, table.normal, turned_top_band_m,
