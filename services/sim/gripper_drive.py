@@ -7,6 +7,7 @@ force mode and keeps pressing with that force (see :meth:`GripperDrive.update`).
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Callable
 
 import numpy as np
@@ -31,6 +32,8 @@ class GripperDrive:
         self._finger_ids = robot.finger_ids()
         self.goal = spec.max_opening_m
         self.target = spec.max_opening_m
+        self._window_steps = max(1, int(round(p.gripper_speed_window_s / p.dt_s)))
+        self._recent_qpos: deque[np.ndarray] = deque(maxlen=2 * self._window_steps)
         self.set_force(spec.max_force_n)
 
     # --- drive --------------------------------------------------------------------------------------
@@ -61,9 +64,11 @@ class GripperDrive:
             raise BadGripperCommand(f"force {force_n:.1f} N outside (0, {g.max_force_n}] N")
         self.set_force(force_n)
         self.goal = float(width_m)
+        self._recent_qpos.clear()  # a stall is read only from motion since this command
 
     def update(self, dt: float) -> None:
         """Advance the common target by one physics step (called before each step)."""
+        self._recent_qpos.append(self._finger_qpos())
         if self.blocked:
             self._press()
         elif self.target != self.goal:
@@ -82,7 +87,7 @@ class GripperDrive:
         p = self._params
         step = 2 * p.gripper_speed_m_s * dt
         delta = self.goal - self.target
-        stalled = np.max(np.abs(self._finger_qvel())) < p.gripper_stall_velocity_m_s
+        stalled = self.finger_speed(dt) < p.gripper_stall_velocity_m_s
         if delta < 0 and stalled and np.min(self._finger_forces()) >= self.force_n:
             self.blocked = True
         else:
@@ -94,8 +99,16 @@ class GripperDrive:
     def _finger_qpos(self) -> np.ndarray:
         return self._robot.qpos()[self._robot.finger_idx]
 
-    def _finger_qvel(self) -> np.ndarray:
-        return self._robot.qvel()[self._robot.finger_idx]
+    def finger_speed(self, dt: float) -> float:
+        """The faster finger's speed (m/s) between the means of its last two windows of positions
+        (``gripper_speed_window_s`` each; infinite until both are filled). Pressed on a light object
+        the fingers chatter from step to step with joint velocities of 0.1-0.4 m/s while their mean
+        position stays put, so neither a stall nor a settle can be read from the joint velocity."""
+        n = self._window_steps
+        if len(self._recent_qpos) < 2 * n:
+            return float("inf")
+        recent = np.asarray(self._recent_qpos)
+        return float(np.max(np.abs(recent[n:].mean(axis=0) - recent[:n].mean(axis=0))) / (n * dt))
 
     def _finger_forces(self) -> np.ndarray:
         """Each finger's drive spring force toward the closed side (N): stiffness x (position - target)."""
@@ -103,6 +116,9 @@ class GripperDrive:
 
     def width(self) -> float:
         return float(np.sum(self._finger_qpos()))
+
+    def positions(self) -> np.ndarray:
+        return self._finger_qpos().copy()
 
     def reached_goal(self) -> bool:
         """The target is at the goal, or the fingers press on something short of it."""
@@ -122,7 +138,7 @@ class GripperDrive:
         still = 0
         for _ in range(max_steps):
             step()
-            v = np.abs(self._finger_qvel()).max()
+            v = self.finger_speed(dt)
             still = still + 1 if (self.reached_goal() and v < p.gripper_settle_velocity_m_s) else 0
             if still >= min_still:
                 break

@@ -119,8 +119,9 @@ class SimParams(BaseModel):
     camera_mass_kg: PositiveFloat = 0.1
     pad_friction: NonNegativeFloat = 1.0
     pad_torsional_patch_radius_m: NonNegativeFloat = 0.002  # pads: PhysX torsional friction patch (0: point contacts)
-    gripper_stall_velocity_m_s: PositiveFloat = 0.025  # closing stops only once the fingers have stalled ...
+    gripper_stall_velocity_m_s: PositiveFloat = 0.005  # closing stops only once the fingers have stalled ...
     gripper_settle_velocity_m_s: PositiveFloat = 0.002  # fingers count as stopped below this
+    gripper_speed_window_s: PositiveFloat = 0.01  # the fingers' speed: between the mean positions of two such windows
     gripper_settle_min_s: NonNegativeFloat = 0.05
     gripper_detect_margin_m: PositiveFloat = 0.003  # stopped this far short of the target: object
     gripper_min_object_width_m: NonNegativeFloat = 0.002  # narrower than this: closed on nothing

@@ -114,6 +114,10 @@ class SimWorld:
     def gripper_width(self) -> float:
         return self._fingers.width()
 
+    def finger_positions_m(self) -> np.ndarray:
+        """Each finger's travel from the TCP's centre plane (left, right; m): their sum is the width."""
+        return self._fingers.positions()
+
     def link_pose(self, name: str) -> np.ndarray:
         return self._robot.link_pose(name)
 

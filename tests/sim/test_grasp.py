@@ -120,3 +120,30 @@ def test_the_pads_patch_holds_rings_that_point_contacts_let_turn():
     assert points <= with_patch
     assert len(with_patch) >= len(points) + 2, (sorted(points), sorted(with_patch))
     assert len(points) <= len(rings) - 3
+
+
+def test_an_off_centre_light_cup_is_centred_and_pressed_with_the_commanded_force():
+    """Light open cups (14-37 g), each closed on 8 mm off the TCP's centre along the closing axis: the
+    fingers stall on the cup and switch to force mode, so each presses with the commanded force and the
+    equal springs push the cup back to the middle. Read from the joint velocities, the stall was missed
+    on such cups (pressed on them the fingers chatter in place at 0.1-0.4 m/s): the fingers then pressed
+    at their force limit, stayed off-centre, and the cup drifted in the hand with them."""
+    from zgrasp.services.sim.kinematics import top_down_tcp
+    from zgrasp.services.sim.objects import get_object
+    from zgrasp.services.sim.params import load_sim_params
+    from zgrasp.services.sim.world import SimWorld
+
+    cups = [n for n in (f"house-train-{i:04d}" for i in range(40)) if get_object(n).category == "open_cup"]
+    assert len(cups) >= 5
+    world = SimWorld(load_sim_params(), render=False)
+    for name in cups:
+        world.reset(name, seed=1)
+        T_obj, mesh = world.object_pose(), world.object_spec.visual_mesh()
+        centre = T_obj[:3, :3] @ mesh.center_mass + T_obj[:3, 3]
+        T = top_down_tcp(np.array([centre[0], centre[1], mesh.bounds[1, 2] - 0.012]), closing_yaw_rad=0.0)
+        T[:3, 3] += 0.008 * T[:3, 1]
+        out = scripted_grasp(world, T_grasp=T)
+        left, right = world.finger_positions_m()
+        assert abs(left - right) < 1e-3, (name, left, right)
+        assert out.grip.force_n == pytest.approx(world.gripper.max_force_n, rel=0.05), name
+        assert out.verdict.held and out.verdict.slip_m < 1e-3, (name, out.verdict.reason)

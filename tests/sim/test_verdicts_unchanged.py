@@ -17,26 +17,28 @@ from zgrasp.services.sim.params import SimParams
 # table: the scripted grasp comes down from there): the same, but the weak grip on the Ikea cup, which had
 # slipped 19 mm, holds; and when the reset came to settle the object under damping (settle_*_damping) and
 # the pads got their torsional patch: the same verdicts, heights within 0.9 mm, the weak grip on the mayo
-# jar slipping 3.6 mm instead of 2.5
+# jar slipping 3.6 mm instead of 2.5; and when the fingers' stall and settle came to be read from their mean
+# positions instead of their chattering joint velocities (GripperDrive.finger_speed): the same verdicts,
+# heights within 0.95 mm, the weak grip on the mayo jar slipping 2.3 mm instead of 3.6
 REFERENCE = [
-    ('spray_bottle', 1, None, True, 0.14985906332731247, 8.534137295302002e-07),
-    ('spray_bottle', 2, None, True, 0.1498747393488884, 7.246487539951953e-07),
-    ('spray_bottle', 3, 4.0, True, 0.14757328480482101, 0.0013696600224281257),
-    ('ikea_cup', 1, None, True, 0.14993729814887047, 4.9138764071131e-07),
-    ('ikea_cup', 2, None, True, 0.1499507650732994, 5.873868091614917e-07),
-    ('ikea_cup', 3, 4.0, True, 0.14956661313772202, 0.0002023110309085414),
-    ('water_bottle', 1, None, True, 0.14767000079154968, 1.4700816681215085e-06),
-    ('water_bottle', 2, None, True, 0.14792362600564957, 3.502773413054904e-06),
-    ('water_bottle', 3, 4.0, True, 0.14618578553199768, 0.00047896844254572036),
-    ('oatmeal_box', 1, None, True, 0.14986129105091095, 4.6534781328868024e-07),
-    ('oatmeal_box', 2, None, True, 0.14987412095069885, 4.926417397638766e-07),
-    ('oatmeal_box', 3, 4.0, True, 0.147379070520401, 0.0011824827566356217),
-    ('beer_bottle', 1, None, True, 0.1494419425725937, 6.943669738682905e-07),
-    ('beer_bottle', 2, None, True, 0.14981937408447266, 4.595054334663264e-05),
-    ('beer_bottle', 3, 4.0, True, 0.14194439351558685, 0.004248378523047435),
-    ('mayo_jar', 1, None, True, 0.14985468983650208, 7.97364133711486e-07),
-    ('mayo_jar', 2, None, True, 0.1498766988515854, 9.993095045705439e-07),
-    ('mayo_jar', 3, 4.0, True, 0.14473846554756165, 0.0035845630044185205),
+    ('spray_bottle', 1, None, True, 0.14985907822847366, 9.367420875471975e-07),
+    ('spray_bottle', 2, None, True, 0.14987444132566452, 4.99941882682249e-07),
+    ('spray_bottle', 3, 4.0, True, 0.1474192515015602, 0.0015288977066117283),
+    ('ikea_cup', 1, None, True, 0.14993767067790031, 5.786026572370981e-07),
+    ('ikea_cup', 2, None, True, 0.14995088428258896, 3.796457952038634e-07),
+    ('ikea_cup', 3, 4.0, True, 0.14956537634134293, 0.00020673999844482785),
+    ('water_bottle', 1, None, True, 0.14767415821552277, 2.016633786924857e-06),
+    ('water_bottle', 2, None, True, 0.1479446217417717, 5.046993917895717e-07),
+    ('water_bottle', 3, 4.0, True, 0.14623013138771057, 0.00042725674750589485),
+    ('oatmeal_box', 1, None, True, 0.1498611718416214, 5.906416043824999e-07),
+    ('oatmeal_box', 2, None, True, 0.14987412095069885, 5.054964211511634e-07),
+    ('oatmeal_box', 3, 4.0, True, 0.14760561287403107, 0.0009388169490754963),
+    ('beer_bottle', 1, None, True, 0.1497054398059845, 0.00011193011742984475),
+    ('beer_bottle', 2, None, True, 0.14945867657661438, 3.9237104398045084e-07),
+    ('beer_bottle', 3, 4.0, True, 0.1418321579694748, 0.004283558641345026),
+    ('mayo_jar', 1, None, True, 0.14985433220863342, 7.234959760209511e-07),
+    ('mayo_jar', 2, None, True, 0.14987610280513763, 6.143761428768639e-07),
+    ('mayo_jar', 3, 4.0, True, 0.14568865299224854, 0.002275852106269365),
 ]
 # Across machines: PhysX and numpy take other float paths on another CPU (an AMD EPYC gave heights and
 # slips within 0.34 mm of these, measured on an earlier machine, with every verdict the same)
