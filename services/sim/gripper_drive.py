@@ -22,6 +22,17 @@ WIDTH_TOLERANCE_M = 1e-9  # float slack on the command limits
 FORCE_TOLERANCE_N = 1e-9
 
 
+def windowed_speed(positions: np.ndarray, window_steps: int, dt: float) -> float:
+    """The largest speed (m/s) of any column of ``positions`` (one row per step of ``dt`` s, oldest
+    first) between the means of its last two windows of ``window_steps`` rows; infinite until both
+    are filled."""
+    n = window_steps
+    if len(positions) < 2 * n:
+        return float("inf")
+    recent = positions[-2 * n:]
+    return float(np.max(np.abs(recent[n:].mean(axis=0) - recent[:n].mean(axis=0))) / (n * dt))
+
+
 class GripperDrive:
     """The fingers' drive state: commanded width (``goal``), ramped common target, force and force mode."""
 
@@ -32,7 +43,8 @@ class GripperDrive:
         self._finger_ids = robot.finger_ids()
         self.goal = spec.max_opening_m
         self.target = spec.max_opening_m
-        self._window_steps = max(1, int(round(p.gripper_speed_window_s / p.dt_s)))
+        # an even number of steps: the chatter flips every step, and an odd window's mean keeps a share of it
+        self._window_steps = 2 * max(1, int(np.ceil(p.gripper_speed_window_s / p.dt_s / 2)))
         self._recent_qpos: deque[np.ndarray] = deque(maxlen=2 * self._window_steps)
         self.set_force(spec.max_force_n)
 
@@ -100,15 +112,11 @@ class GripperDrive:
         return self._robot.qpos()[self._robot.finger_idx]
 
     def finger_speed(self, dt: float) -> float:
-        """The faster finger's speed (m/s) between the means of its last two windows of positions
-        (``gripper_speed_window_s`` each; infinite until both are filled). Pressed on a light object
-        the fingers chatter from step to step with joint velocities of 0.1-0.4 m/s while their mean
-        position stays put, so neither a stall nor a settle can be read from the joint velocity."""
-        n = self._window_steps
-        if len(self._recent_qpos) < 2 * n:
-            return float("inf")
-        recent = np.asarray(self._recent_qpos)
-        return float(np.max(np.abs(recent[n:].mean(axis=0) - recent[:n].mean(axis=0))) / (n * dt))
+        """The faster finger's speed (m/s) since the latest command (:func:`windowed_speed`). Pressed
+        on a light object the fingers chatter from step to step with joint velocities of 0.1-0.4 m/s
+        while their mean position stays put, so neither a stall nor a settle can be read from the
+        joint velocity."""
+        return windowed_speed(np.asarray(self._recent_qpos), self._window_steps, dt)
 
     def _finger_forces(self) -> np.ndarray:
         """Each finger's drive spring force toward the closed side (N): stiffness x (position - target)."""

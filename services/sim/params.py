@@ -121,7 +121,8 @@ class SimParams(BaseModel):
     pad_torsional_patch_radius_m: NonNegativeFloat = 0.002  # pads: PhysX torsional friction patch (0: point contacts)
     gripper_stall_velocity_m_s: PositiveFloat = 0.005  # closing stops only once the fingers have stalled ...
     gripper_settle_velocity_m_s: PositiveFloat = 0.002  # fingers count as stopped below this
-    gripper_speed_window_s: PositiveFloat = 0.01  # the fingers' speed: between the mean positions of two such windows
+    # the fingers' speed: between the mean positions of two such windows (rounded up to an even number of steps)
+    gripper_speed_window_s: PositiveFloat = 0.01
     gripper_settle_min_s: NonNegativeFloat = 0.05
     gripper_detect_margin_m: PositiveFloat = 0.003  # stopped this far short of the target: object
     gripper_min_object_width_m: NonNegativeFloat = 0.002  # narrower than this: closed on nothing

@@ -19,26 +19,26 @@ from zgrasp.services.sim.params import SimParams
 # the pads got their torsional patch: the same verdicts, heights within 0.9 mm, the weak grip on the mayo
 # jar slipping 3.6 mm instead of 2.5; and when the fingers' stall and settle came to be read from their mean
 # positions instead of their chattering joint velocities (GripperDrive.finger_speed): the same verdicts,
-# heights within 0.95 mm, the weak grip on the mayo jar slipping 2.3 mm instead of 3.6
+# heights within 0.92 mm, the weak grip on the mayo jar slipping 2.4 mm instead of 3.6
 REFERENCE = [
-    ('spray_bottle', 1, None, True, 0.14985907822847366, 9.367420875471975e-07),
-    ('spray_bottle', 2, None, True, 0.14987444132566452, 4.99941882682249e-07),
-    ('spray_bottle', 3, 4.0, True, 0.1474192515015602, 0.0015288977066117283),
-    ('ikea_cup', 1, None, True, 0.14993767067790031, 5.786026572370981e-07),
-    ('ikea_cup', 2, None, True, 0.14995088428258896, 3.796457952038634e-07),
-    ('ikea_cup', 3, 4.0, True, 0.14956537634134293, 0.00020673999844482785),
-    ('water_bottle', 1, None, True, 0.14767415821552277, 2.016633786924857e-06),
-    ('water_bottle', 2, None, True, 0.1479446217417717, 5.046993917895717e-07),
-    ('water_bottle', 3, 4.0, True, 0.14623013138771057, 0.00042725674750589485),
-    ('oatmeal_box', 1, None, True, 0.1498611718416214, 5.906416043824999e-07),
-    ('oatmeal_box', 2, None, True, 0.14987412095069885, 5.054964211511634e-07),
-    ('oatmeal_box', 3, 4.0, True, 0.14760561287403107, 0.0009388169490754963),
-    ('beer_bottle', 1, None, True, 0.1497054398059845, 0.00011193011742984475),
-    ('beer_bottle', 2, None, True, 0.14945867657661438, 3.9237104398045084e-07),
-    ('beer_bottle', 3, 4.0, True, 0.1418321579694748, 0.004283558641345026),
-    ('mayo_jar', 1, None, True, 0.14985433220863342, 7.234959760209511e-07),
-    ('mayo_jar', 2, None, True, 0.14987610280513763, 6.143761428768639e-07),
-    ('mayo_jar', 3, 4.0, True, 0.14568865299224854, 0.002275852106269365),
+    ('spray_bottle', 1, None, True, 0.1498589888215065, 7.595249308730851e-07),
+    ('spray_bottle', 2, None, True, 0.14987457543611526, 5.457090066232759e-07),
+    ('spray_bottle', 3, 4.0, True, 0.1475241854786873, 0.0013406538416094402),
+    ('ikea_cup', 1, None, True, 0.149937953799963, 5.191924417076007e-07),
+    ('ikea_cup', 2, None, True, 0.14995066076517105, 3.4299720593529914e-07),
+    ('ikea_cup', 3, 4.0, True, 0.14955218881368637, 0.00024668732876697945),
+    ('water_bottle', 1, None, True, 0.1476815789937973, 1.1511075745416314e-06),
+    ('water_bottle', 2, None, True, 0.14790748804807663, 1.2195836706256086e-06),
+    ('water_bottle', 3, 4.0, True, 0.14615106582641602, 0.0009879146053724727),
+    ('oatmeal_box', 1, None, True, 0.14986105263233185, 5.223895683303522e-07),
+    ('oatmeal_box', 2, None, True, 0.14987386763095856, 4.963325438918204e-07),
+    ('oatmeal_box', 3, 4.0, True, 0.14743176102638245, 0.0011064827585626012),
+    ('beer_bottle', 1, None, True, 0.14970503747463226, 0.00011796647453295213),
+    ('beer_bottle', 2, None, True, 0.1494559645652771, 4.101852555556993e-07),
+    ('beer_bottle', 3, 4.0, True, 0.1418568193912506, 0.004297856966979975),
+    ('mayo_jar', 1, None, True, 0.14985457062721252, 7.880366915762719e-07),
+    ('mayo_jar', 2, None, True, 0.14987638592720032, 6.31281942562555e-07),
+    ('mayo_jar', 3, 4.0, True, 0.1456582248210907, 0.002370053813808593),
 ]
 # Across machines: PhysX and numpy take other float paths on another CPU (an AMD EPYC gave heights and
 # slips within 0.34 mm of these, measured on an earlier machine, with every verdict the same)
