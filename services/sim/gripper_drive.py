@@ -46,6 +46,7 @@ class GripperDrive:
         # an even number of steps: the chatter flips every step, and an odd window's mean keeps a share of it
         self._window_steps = 2 * max(1, int(np.ceil(p.gripper_speed_window_s / p.dt_s / 2)))
         self._recent_qpos: deque[np.ndarray] = deque(maxlen=2 * self._window_steps)
+        self._settling = False
         self.set_force(spec.max_force_n)
 
     # --- drive --------------------------------------------------------------------------------------
@@ -80,7 +81,8 @@ class GripperDrive:
 
     def update(self, dt: float) -> None:
         """Advance the common target by one physics step (called before each step)."""
-        self._recent_qpos.append(self._finger_qpos())
+        if self._settling or (not self.blocked and self.target != self.goal):
+            self._recent_qpos.append(self._finger_qpos())  # only the ramp and the settle read the speed
         if self.blocked:
             self._press()
         elif self.target != self.goal:
@@ -126,7 +128,7 @@ class GripperDrive:
         return float(np.sum(self._finger_qpos()))
 
     def positions(self) -> np.ndarray:
-        return self._finger_qpos().copy()
+        return self._finger_qpos()
 
     def reached_goal(self) -> bool:
         """The target is at the goal, or the fingers press on something short of it."""
@@ -144,12 +146,16 @@ class GripperDrive:
         max_steps = int(round(min(settle_s, p.gripper_max_settle_s) / dt))
         min_still = max(1, int(round(p.gripper_settle_min_s / dt)))
         still = 0
-        for _ in range(max_steps):
-            step()
-            v = self.finger_speed(dt)
-            still = still + 1 if (self.reached_goal() and v < p.gripper_settle_velocity_m_s) else 0
-            if still >= min_still:
-                break
+        self._settling = True
+        try:
+            for _ in range(max_steps):
+                step()
+                v = self.finger_speed(dt)
+                still = still + 1 if (self.reached_goal() and v < p.gripper_settle_velocity_m_s) else 0
+                if still >= min_still:
+                    break
+        finally:
+            self._settling = False
 
     # --- contacts -----------------------------------------------------------------------------------
     def contacts(self, scene: sapien.Scene, obj: sapien.Entity | None,
